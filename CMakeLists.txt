@@ -1,0 +1,58 @@
+cmake_minimum_required(VERSION 3.22)
+project(octcal VERSION 0.1.0 LANGUAGES CXX)
+
+# Marker-free OCT hand-eye calibration. See README.md and ../shared/DESIGN.md.
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(OCTCAL_BUILD_TESTS "Build the test suite" ON)
+option(OCTCAL_WERROR "Treat warnings as errors" OFF)
+
+# Warnings for our own targets only (third-party headers are included as SYSTEM).
+add_library(octcal_warnings INTERFACE)
+target_compile_options(octcal_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
+                       -Wnon-virtual-dtor -Wold-style-cast -Wcast-align -Wunused
+                       -Woverloaded-virtual -Wnull-dereference -Wformat=2)
+if(OCTCAL_WERROR)
+  target_compile_options(octcal_warnings INTERFACE -Werror)
+endif()
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(Ceres REQUIRED)
+find_package(ZLIB REQUIRED)
+# Debian's TeemConfig.cmake exports a library path from its build tree; find Teem directly.
+find_path(TEEM_INCLUDE_DIR teem/nrrd.h REQUIRED)
+find_library(TEEM_LIBRARY teem REQUIRED)
+add_library(Teem::teem UNKNOWN IMPORTED)
+set_target_properties(Teem::teem PROPERTIES IMPORTED_LOCATION "${TEEM_LIBRARY}"
+                      INTERFACE_INCLUDE_DIRECTORIES "${TEEM_INCLUDE_DIR}")
+find_package(Threads REQUIRED)
+
+include(cmake/OctcalHelpers.cmake)
+
+if(OCTCAL_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+endif()
+
+# Where the real fixtures live (DESIGN: ../shared/data beside the checkout).
+set(OCTCAL_SHARED_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH
+    "Folder with the real OCT datasets (shared/data)")
+
+add_subdirectory(common)
+add_subdirectory(tools)
+if(OCTCAL_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()

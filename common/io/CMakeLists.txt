@@ -1,0 +1,3 @@
+octcal_library(io SOURCES nrrd.cc dataset.cc
+               DEPS octcal::volume octcal::distortion nlohmann_json::nlohmann_json Teem::teem)
+octcal_test(io_test SOURCES nrrd_test.cc dataset_test.cc DEPS octcal::io)

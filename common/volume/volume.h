@@ -1,0 +1,119 @@
+#pragma once
+
+/// @file
+/// An OCT volume as DESIGN §2 fixes it: Nx A-scans per B-scan (fast axis X), Ny B-scans (slow
+/// axis Y), Nz depth samples per A-scan (Z grows downward, away from the objective). Voxel
+/// (i, j, k) sits at raw coordinates (i·dx, j·dy, k·dz) mm and at memory offset
+/// (j·Nx + i)·Nz + k: depth is fastest, so one A-scan is contiguous and one B-scan is a
+/// contiguous Nx × Nz block.
+
+#include <cstddef>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+namespace octcal {
+
+enum class VoxelType { kUint8, kUint16, kFloat32 };
+
+/// "uint8", "uint16" or "float32".
+std::string ToString(VoxelType type);
+/// Bytes per voxel: 1, 2 or 4.
+std::size_t BytesPerVoxel(VoxelType type);
+
+template <typename T> constexpr VoxelType VoxelTypeOf();
+template <> constexpr VoxelType VoxelTypeOf<std::uint8_t>() { return VoxelType::kUint8; }
+template <> constexpr VoxelType VoxelTypeOf<std::uint16_t>() { return VoxelType::kUint16; }
+template <> constexpr VoxelType VoxelTypeOf<float>() { return VoxelType::kFloat32; }
+
+/// Sample counts and spacings of a volume. Spacings in mm.
+struct VolumeGeometry {
+  int nx = 0;  ///< A-scans per B-scan (fast lateral axis X).
+  int ny = 0;  ///< B-scans (slow lateral axis Y).
+  int nz = 0;  ///< Depth samples per A-scan (Z, downward).
+  double dx_mm = 0.0;
+  double dy_mm = 0.0;
+  double dz_mm = 0.0;
+
+  /// Largest sample count accepted per axis, and in total: anything larger is refused before
+  /// memory is allocated (a real MI-OCT volume is at most a few thousand samples per axis).
+  static constexpr int kMaxSamplesPerAxis = 16384;
+  static constexpr std::size_t kMaxVoxels = std::size_t{1} << 31;
+
+  /// True when every count is in [1, kMaxSamplesPerAxis], the product is at most kMaxVoxels and
+  /// every spacing is finite and positive; otherwise false with the reason in *error.
+  bool IsValid(std::string* error) const;
+
+  std::size_t voxel_count() const {
+    return static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny) *
+           static_cast<std::size_t>(nz);
+  }
+  /// Raw coordinates (mm) of voxel (i, j, k); fractional indices are allowed.
+  Eigen::Vector3d RawPoint_mm(double i, double j, double k) const {
+    return {i * dx_mm, j * dy_mm, k * dz_mm};
+  }
+  /// Field of view (mm) spanned by the sample centres: ((N−1)·d per axis).
+  Eigen::Vector3d Extent_mm() const {
+    return {(nx - 1) * dx_mm, (ny - 1) * dy_mm, (nz - 1) * dz_mm};
+  }
+  bool operator==(const VolumeGeometry& other) const;
+};
+
+/// A volume of uint8, uint16 or float32 voxels; owns its memory.
+class Volume {
+ public:
+  Volume() = default;
+  /// A zero-filled volume. Throws std::invalid_argument if `geometry` is not valid.
+  Volume(VoxelType type, const VolumeGeometry& geometry);
+
+  VoxelType type() const { return type_; }
+  const VolumeGeometry& geometry() const { return geometry_; }
+  bool empty() const { return bytes_.empty(); }
+  std::size_t voxel_count() const { return geometry_.voxel_count(); }
+  std::size_t byte_size() const { return bytes_.size(); }
+
+  std::uint8_t* bytes() { return bytes_.data(); }
+  const std::uint8_t* bytes() const { return bytes_.data(); }
+
+  /// Typed access to all voxels. Throws std::logic_error if T is not the voxel type.
+  template <typename T> T* data() {
+    CheckType(VoxelTypeOf<T>());
+    return reinterpret_cast<T*>(bytes_.data());
+  }
+  template <typename T> const T* data() const {
+    CheckType(VoxelTypeOf<T>());
+    return reinterpret_cast<const T*>(bytes_.data());
+  }
+
+  std::size_t Offset(int i, int j, int k) const {
+    return (static_cast<std::size_t>(j) * geometry_.nx + static_cast<std::size_t>(i)) *
+               geometry_.nz + static_cast<std::size_t>(k);
+  }
+  /// Voxel value as double, whatever the type (no bounds check).
+  double ValueAt(int i, int j, int k) const;
+
+  /// B-scan j as an OpenCV matrix that shares this volume's memory: Nx rows (one A-scan per
+  /// row, i) by Nz columns (depth k). Transpose it to display depth downward.
+  /// Throws std::out_of_range if j is not in [0, Ny).
+  cv::Mat BScan(int j);
+  cv::Mat BScan(int j) const;  ///< Read-only by contract (OpenCV has no const Mat).
+
+  /// A copy converted to uint8 by linear mapping of [lo, hi] to [0, 255] (saturating).
+  Volume ToUint8(double lo, double hi) const;
+
+ private:
+  void CheckType(VoxelType requested) const;
+
+  VoxelType type_ = VoxelType::kUint8;
+  VolumeGeometry geometry_;
+  std::vector<std::uint8_t> bytes_;
+};
+
+/// OpenCV depth (CV_8U, CV_16U, CV_32F) of a voxel type.
+int OpenCvDepth(VoxelType type);
+
+}  // namespace octcal

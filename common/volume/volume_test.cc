@@ -1,0 +1,73 @@
+#include "common/volume/volume.h"
+
+#include <gtest/gtest.h>
+
+namespace octcal {
+namespace {
+
+VolumeGeometry Small() { return VolumeGeometry{4, 3, 5, 0.01, 0.02, 0.003}; }
+
+TEST(VolumeTest, LayoutIsDepthFastest) {
+  Volume v(VoxelType::kUint16, Small());
+  EXPECT_EQ(v.byte_size(), 4u * 3u * 5u * 2u);
+  EXPECT_EQ(v.Offset(0, 0, 1), 1u);
+  EXPECT_EQ(v.Offset(1, 0, 0), 5u);
+  EXPECT_EQ(v.Offset(0, 1, 0), 20u);
+  v.data<std::uint16_t>()[v.Offset(2, 1, 3)] = 777;
+  EXPECT_EQ(v.ValueAt(2, 1, 3), 777.0);
+}
+
+TEST(VolumeTest, BScanSharesMemoryWithAScanPerRow) {
+  Volume v(VoxelType::kUint8, Small());
+  cv::Mat b = v.BScan(2);
+  ASSERT_EQ(b.rows, 4);
+  ASSERT_EQ(b.cols, 5);
+  b.at<std::uint8_t>(3, 4) = 9;  // A-scan i = 3, depth k = 4
+  EXPECT_EQ(v.ValueAt(3, 2, 4), 9.0);
+  EXPECT_THROW(v.BScan(3), std::out_of_range);
+  EXPECT_THROW(v.BScan(-1), std::out_of_range);
+}
+
+TEST(VolumeTest, TypedAccessChecksType) {
+  Volume v(VoxelType::kFloat32, Small());
+  EXPECT_NO_THROW(v.data<float>());
+  EXPECT_THROW(v.data<std::uint8_t>(), std::logic_error);
+}
+
+TEST(VolumeTest, RejectsInvalidGeometryBeforeAllocating) {
+  VolumeGeometry g = Small();
+  g.nx = 1000000;
+  std::string error;
+  EXPECT_FALSE(g.IsValid(&error));
+  EXPECT_NE(error.find("Nx"), std::string::npos);
+  EXPECT_THROW(Volume(VoxelType::kUint8, g), std::invalid_argument);
+
+  g = Small();
+  g.nx = g.ny = g.nz = 16000;  // each axis fine, total 4e12 voxels is not
+  EXPECT_FALSE(g.IsValid(&error));
+  EXPECT_NE(error.find("voxels"), std::string::npos);
+
+  g = Small();
+  g.dy_mm = std::nan("");
+  EXPECT_FALSE(g.IsValid(&error));
+  EXPECT_NE(error.find("dy"), std::string::npos);
+  g.dy_mm = -0.1;
+  EXPECT_FALSE(g.IsValid(&error));
+  g = Small();
+  g.nz = 0;
+  EXPECT_FALSE(g.IsValid(&error));
+}
+
+TEST(VolumeTest, ToUint8MapsRangeLinearly) {
+  Volume v(VoxelType::kFloat32, Small());
+  v.data<float>()[0] = 0.5f;
+  v.data<float>()[1] = 2.0f;
+  v.data<float>()[2] = -1.0f;
+  const Volume u = v.ToUint8(0.0, 1.0);
+  EXPECT_NEAR(u.ValueAt(0, 0, 0), 128.0, 1.0);
+  EXPECT_EQ(u.ValueAt(0, 0, 1), 255.0);
+  EXPECT_EQ(u.ValueAt(0, 0, 2), 0.0);
+}
+
+}  // namespace
+}  // namespace octcal
