@@ -79,8 +79,7 @@ void Volume::CheckType(VoxelType requested) const {
   }
 }
 
-double Volume::ValueAt(int i, int j, int k) const {
-  const std::size_t o = Offset(i, j, k);
+double Volume::ValueAtOffset(std::size_t o) const {
   switch (type_) {
     case VoxelType::kUint8: return bytes_[o];
     case VoxelType::kUint16: return reinterpret_cast<const std::uint16_t*>(bytes_.data())[o];

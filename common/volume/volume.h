@@ -94,7 +94,9 @@ class Volume {
                geometry_.nz + static_cast<std::size_t>(k);
   }
   /// Voxel value as double, whatever the type (no bounds check).
-  double ValueAt(int i, int j, int k) const;
+  double ValueAt(int i, int j, int k) const { return ValueAtOffset(Offset(i, j, k)); }
+  /// Value of the voxel at memory offset `offset` (no bounds check).
+  double ValueAtOffset(std::size_t offset) const;
 
   /// B-scan j as an OpenCV matrix that shares this volume's memory: Nx rows (one A-scan per
   /// row, i) by Nz columns (depth k). Transpose it to display depth downward.

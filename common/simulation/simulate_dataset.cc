@@ -1,0 +1,97 @@
+#include "common/simulation/simulate_dataset.h"
+
+#include <chrono>
+#include <cstdio>
+
+#include "common/io/dataset.h"
+#include "common/io/nrrd.h"
+#include "common/io/preview.h"
+
+namespace octcal {
+namespace {
+
+nlohmann::json Array(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+}  // namespace
+
+std::filesystem::path TruthFileFor(const std::filesystem::path& dataset_folder) {
+  std::filesystem::path folder = dataset_folder;
+  if (folder.filename().empty()) folder = folder.parent_path();  // trailing slash
+  return folder.parent_path() / (folder.filename().string() + ".truth.json");
+}
+
+nlohmann::json TruthJson(const SimulatedWorld& world, const std::vector<FrameTruth>& frames) {
+  const Eigen::Isometry3d& X = world.X_RO();
+  nlohmann::json matrix = nlohmann::json::array();
+  for (int r = 0; r < 4; ++r) {
+    matrix.push_back({X.matrix()(r, 0), X.matrix()(r, 1), X.matrix()(r, 2), X.matrix()(r, 3)});
+  }
+  const Eigen::Quaterniond q(X.linear());
+  nlohmann::json j;
+  j["comment"] = "Ground truth of a simulated octcal run. Estimators must not read this.";
+  j["X_RO"] = {{"matrix", matrix},
+               {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}},
+               {"translation_mm", Array(X.translation())}};
+  j["tool_offset_mm"] = Array(world.tool_offset_mm());
+  j["full_poses"] = world.options().full_poses;
+  j["distortion"] = ToJson(world.options().distortion);
+  j["encoder_noise_mm"] = world.options().encoder_noise_mm;
+  j["needle_diameter_mm"] = world.options().needle.diameter_mm;
+  j["seed"] = world.options().seed;
+  nlohmann::json jf = nlohmann::json::array();
+  for (const FrameTruth& t : frames) {
+    nlohmann::json f{{"p_Tip_O_mm", Array(t.p_Tip_O)},
+                     {"p_Tip_raw_mm", Array(t.p_Tip_raw)},
+                     {"p_Tip_R_mm", Array(t.p_Tip_R)},
+                     {"axis_O", Array(t.axis_O)}};
+    if (t.p_Ball_O) f["p_Ball_O_mm"] = Array(*t.p_Ball_O);
+    jf.push_back(f);
+  }
+  j["frames"] = jf;
+  return j;
+}
+
+SimulateDatasetSummary SimulateDataset(const SimulatedWorld& world,
+                                       const std::vector<Eigen::Vector3d>& trajectory_mm,
+                                       const std::filesystem::path& folder, bool write_distortion,
+                                       const std::string& preview_prefix,
+                                       const std::function<void(int, int)>& progress) {
+  std::filesystem::create_directories(folder);
+  Dataset dataset;
+  dataset.folder = folder;
+  if (write_distortion) dataset.oct.distortion = world.options().distortion;
+  dataset.oct.needle_diameter_mm = world.options().needle.diameter_mm;
+  dataset.extra["generator"] = "octcal simulate";
+
+  SimulateDatasetSummary summary;
+  summary.dataset_folder = folder;
+  summary.truth_file = TruthFileFor(folder);
+  std::vector<FrameTruth> truths;
+  const int total = static_cast<int>(trajectory_mm.size());
+  for (int f = 0; f < total; ++f) {
+    const auto start = std::chrono::steady_clock::now();
+    const SimulatedFrame frame = world.Acquire(trajectory_mm[static_cast<std::size_t>(f)], f);
+    summary.render_seconds +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    char name[32];
+    std::snprintf(name, sizeof(name), "frame_%03d.nrrd", f);
+    WriteNrrd(frame.volume, folder / name);
+    if (f == 0 && !preview_prefix.empty()) WritePreview(frame.volume, preview_prefix);
+    DatasetFrame df;
+    df.volume = name;
+    if (frame.reported_rotation) {
+      df.robot_pose = RobotPose{frame.reported_position_mm, *frame.reported_rotation};
+    } else {
+      df.robot_position_mm = frame.reported_position_mm;
+    }
+    dataset.frames.push_back(df);
+    truths.push_back(frame.truth);
+    if (progress) progress(f + 1, total);
+  }
+  WriteDataset(dataset, folder);
+  WriteJsonFile(TruthJson(world, truths), summary.truth_file);
+  summary.frames = total;
+  return summary;
+}
+
+}  // namespace octcal

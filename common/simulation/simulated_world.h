@@ -1,0 +1,110 @@
+#pragma once
+
+/// @file
+/// The simulated world of the embedded default: a needle (optionally with the reference ball)
+/// on a robot, an eye phantom under a microscope-integrated OCT, and the hidden ground truth.
+/// Only the simulated robot and the simulated OCT may read the truth; nothing that estimates.
+///
+/// Frames: O = corrected OCT frame (mm, z down), R = robot base frame (mm, z up).
+/// X_RO maps O to R: p_R = X_RO · p_O. The robot reports its tool reference point; with pure
+/// translations the needle tip sits at p_Tip_R = reported + ε (encoder noise ε, ~1 µm) plus
+/// a constant offset that the hand-eye translation absorbs. With full poses the tip is at
+/// R_flange · o + p_flange with the tool offset o unknown to the estimator.
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "common/distortion/fan_model.h"
+#include "common/simulation/oct_renderer.h"
+#include "common/simulation/scene.h"
+#include "common/volume/volume.h"
+
+namespace octcal {
+
+/// Paper trajectory #1: from the start, 10 steps of `step_mm` along robot X, then 10 along Z,
+/// then 10 along Y (31 positions, offsets from the start).
+std::vector<Eigen::Vector3d> PaperTrajectory1(double step_mm = 0.02);
+/// Paper trajectory #2 (zigzag): 5 steps along X, 5 along Z, 5 along Y, repeated once
+/// (31 positions).
+std::vector<Eigen::Vector3d> PaperTrajectory2(double step_mm = 0.02);
+
+enum class VolumeSize { kFull, kSmall, kTiny };
+/// The paper's field of view 3.01 × 3.10 × 2.60 mm sampled at 512 × 128 × 1024 (full),
+/// 256 × 64 × 512 (small) or 128 × 32 × 256 (tiny, unit tests).
+VolumeGeometry PaperGeometry(VolumeSize size);
+
+struct SimulatedWorldOptions {
+  VolumeGeometry geometry = PaperGeometry(VolumeSize::kFull);
+  FanModel distortion = FanModel::Paper();
+  OctRealism realism;
+  NeedleModel needle;  ///< The needle at the robot's start position, in O.
+  bool ball = false;   ///< Glue the 0.5 mm reference ball on the needle's end.
+  bool retina = true;  ///< Eye phantom under the needle.
+  RetinaModel retina_model;
+  double encoder_noise_mm = 0.001;  ///< σ per axis between reported and actual position.
+  double mount_perturbation_deg = 20.0;  ///< Random mount: nominal (z flipped) ± this.
+  bool full_poses = false;  ///< Robot reports flange poses and rotates the tool.
+  double pose_rotation_deg = 3.0;  ///< σ of the random tool rotation per frame (full poses).
+  std::uint64_t seed = 1;
+
+  bool IsValid(std::string* error) const;
+};
+
+/// What the world hides: the truth for one acquisition.
+struct FrameTruth {
+  Eigen::Vector3d p_Tip_O;          ///< Needle's sharp point, corrected OCT frame (mm).
+  Eigen::Vector3d p_Tip_raw;        ///< Same point in raw (distorted) OCT coordinates.
+  Eigen::Vector3d axis_O;           ///< Needle direction towards the tip.
+  std::optional<Eigen::Vector3d> p_Ball_O;  ///< Ball centre when there is a ball.
+  Eigen::Vector3d p_Tip_R;          ///< The tip in the robot frame (actual, not reported).
+};
+
+/// One acquisition: the robot's report and the OCT volume taken there, plus the truth.
+struct SimulatedFrame {
+  Eigen::Vector3d reported_position_mm;          ///< Tool reference point (translations).
+  std::optional<Eigen::Quaterniond> reported_rotation;  ///< Flange rotation (full poses).
+  Volume volume;
+  FrameTruth truth;
+};
+
+class SimulatedWorld {
+ public:
+  /// Draws the hidden mount (X_RO), the robot's start position and, for full poses, the tool
+  /// offset. Throws std::invalid_argument if the options are invalid.
+  explicit SimulatedWorld(const SimulatedWorldOptions& options);
+
+  /// Moves the robot to `offset_mm` from its start (robot frame; with full poses also to a
+  /// random tool rotation) and acquires a volume. Frame `index` seeds the noise.
+  SimulatedFrame Acquire(const Eigen::Vector3d& offset_mm, int index) const;
+
+  /// The truth at `offset_mm` without rendering (for choosing feasible targets).
+  FrameTruth TruthAt(const Eigen::Vector3d& offset_mm, const Eigen::Matrix3d& R_flange) const;
+
+  const Eigen::Isometry3d& X_RO() const { return X_RO_; }
+  const Eigen::Vector3d& tool_offset_mm() const { return tool_offset_mm_; }
+  const Eigen::Vector3d& start_position_mm() const { return start_R_; }
+  const SimulatedWorldOptions& options() const { return options_; }
+
+  /// A trajectory of `count` random offsets in a cube of side `cube_mm` around the start,
+  /// keeping the tip inside the field of view (≥ 0.25 mm from every lateral edge) and
+  /// ≥ 0.3 mm above the retina.
+  std::vector<Eigen::Vector3d> RandomTrajectory(int count, double cube_mm) const;
+
+ private:
+  Eigen::Matrix3d RotationForFrame(int index) const;
+  Scene SceneFor(const FrameTruth& truth) const;
+
+  SimulatedWorldOptions options_;
+  Eigen::Isometry3d X_RO_;
+  Eigen::Vector3d start_R_;         ///< Reported position at the start.
+  Eigen::Vector3d tool_offset_mm_;  ///< Tip in the flange frame (full poses).
+  Eigen::Vector3d axis_tool_;       ///< Needle direction in the flange frame.
+  Eigen::Vector3d start_tip_R_;     ///< Tip in R at the start.
+};
+
+}  // namespace octcal

@@ -1,0 +1,3 @@
+add_executable(octcal main.cc cli_common.cc simulate_command.cc distortion_calibrate_command.cc)
+target_link_libraries(octcal PRIVATE octcal::simulation octcal::distortion octcal::io CLI11::CLI11
+                      octcal_warnings)

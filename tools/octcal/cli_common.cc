@@ -1,0 +1,57 @@
+#include "tools/octcal/cli_common.h"
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <iostream>
+
+namespace octcal::cli {
+
+void Emit(const nlohmann::json& result, const std::string& human, bool json) {
+  if (json) {
+    std::cout << result.dump() << std::endl;
+  } else {
+    std::cout << human;
+    if (!human.empty() && human.back() != '\n') std::cout << '\n';
+    std::cout.flush();
+  }
+}
+
+int Fail(const std::string& reason, bool json, nlohmann::json partial) {
+  std::string line = reason;
+  for (char& c : line) {
+    if (c == '\n') c = ' ';
+  }
+  std::cerr << "octcal: " << line << std::endl;
+  if (json) {
+    partial["status"] = line;
+    std::cout << partial.dump() << std::endl;
+  }
+  return kExitFailure;
+}
+
+int Guarded(bool json, const std::function<int()>& body) {
+  try {
+    return body();
+  } catch (const std::exception& e) {
+    return Fail(e.what(), json);
+  }
+}
+
+Progress::Progress(std::string label, int total)
+    : label_(std::move(label)), total_(total), enabled_(isatty(STDERR_FILENO) != 0) {}
+
+Progress::~Progress() {
+  if (enabled_) std::fprintf(stderr, "\n");
+}
+
+void Progress::Update(int done) {
+  if (!enabled_ || total_ <= 0) return;
+  const int width = 30;
+  const int filled = width * done / total_;
+  std::fprintf(stderr, "\r%s [%s%s] %d/%d", label_.c_str(), std::string(static_cast<std::size_t>(filled), '#').c_str(),
+               std::string(static_cast<std::size_t>(width - filled), '.').c_str(), done, total_);
+  std::fflush(stderr);
+}
+
+}  // namespace octcal::cli

@@ -1,0 +1,47 @@
+#pragma once
+
+/// @file
+/// What every `octcal` subcommand shares: the output contract of DESIGN §3 (one JSON object on
+/// stdout with --json, human text otherwise; a one-line reason on stderr and a non-zero exit
+/// on failure) and a progress bar for terminals.
+
+#include <functional>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+namespace octcal::cli {
+
+/// Exit codes: 0 ok, 1 the input could not be honoured or the job failed, 2 usage error.
+constexpr int kExitOk = 0;
+constexpr int kExitFailure = 1;
+
+/// Prints `result` (a JSON object with "status") as JSON or as `human` text.
+void Emit(const nlohmann::json& result, const std::string& human, bool json);
+
+/// Reports a failure: `reason` on stderr (one line) and, with --json, {"status": reason, ...}
+/// merged with `partial` on stdout. Returns kExitFailure.
+int Fail(const std::string& reason, bool json, nlohmann::json partial = nlohmann::json::object());
+
+/// Runs `body`, turning any exception into Fail(what()).
+int Guarded(bool json, const std::function<int()>& body);
+
+/// A one-line progress bar on stderr, drawn only when stderr is a terminal.
+class Progress {
+ public:
+  Progress(std::string label, int total);
+  ~Progress();
+  void Update(int done);
+
+ private:
+  std::string label_;
+  int total_;
+  bool enabled_;
+};
+
+/// Registers the subcommands (each in its own file); a command stores its exit code.
+void AddSimulateCommand(CLI::App& app, int* exit_code);
+void AddDistortionCalibrateCommand(CLI::App& app, int* exit_code);
+
+}  // namespace octcal::cli

@@ -1,0 +1,184 @@
+// octcal simulate: writes a simulated calibration run (or slide volumes) with its hidden truth.
+
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <sstream>
+
+#include "common/io/dataset.h"
+#include "common/io/nrrd.h"
+#include "common/io/preview.h"
+#include "common/simulation/simulate_dataset.h"
+#include "common/simulation/simulated_world.h"
+#include "common/simulation/random.h"
+#include "tools/octcal/cli_common.h"
+
+namespace octcal::cli {
+namespace {
+
+struct SimulateArgs {
+  std::string out_dir;
+  std::string scene = "needle";
+  std::string trajectory = "1";
+  std::string size = "full";
+  double noise_sigma = 0.0;
+  bool ball = false;
+  std::uint64_t seed = 1;
+  bool preview = false;
+  bool poses = false;
+  int frames = 31;
+  double cube_mm = 1.0;
+  double step_mm = 0.02;
+  std::string scanner_distortion;  // FILE; empty = the paper's
+  std::string dataset_distortion = "scanner";
+  bool no_retina = false;
+  double tilt_deg = 1.0;
+  int threads = 1;
+  bool json = false;
+};
+
+VolumeSize ParseSize(const std::string& s) {
+  if (s == "full") return VolumeSize::kFull;
+  if (s == "small") return VolumeSize::kSmall;
+  return VolumeSize::kTiny;
+}
+
+int RunSlides(const SimulateArgs& a, const SimulatedWorldOptions& o) {
+  // Slide volumes at random tilts up to ±tilt_deg about both lateral axes, for
+  // `octcal distortion-calibrate`.
+  std::filesystem::create_directories(a.out_dir);
+  SplitMix64 rng(MixSeed(a.seed, 0x736c696465));  // "slide"
+  nlohmann::json truth{{"comment", "Ground truth of simulated slide volumes."},
+                       {"distortion", ToJson(o.distortion)},
+                       {"slides", nlohmann::json::array()}};
+  nlohmann::json files = nlohmann::json::array();
+  Progress progress("rendering slides", a.frames);
+  for (int f = 0; f < a.frames; ++f) {
+    const double deg = 3.14159265358979323846 / 180.0;
+    const double tx = a.tilt_deg * (2.0 * rng.Uniform() - 1.0);
+    const double ty = a.tilt_deg * (2.0 * rng.Uniform() - 1.0);
+    const double depth = 0.9 + 0.6 * rng.Uniform();
+    Scene scene;
+    SlideModel slide;
+    slide.p_Point_O = Eigen::Vector3d(0.5 * o.geometry.Extent_mm().x(), 0.5 * o.geometry.Extent_mm().y(), depth);
+    slide.normal_O = Eigen::AngleAxisd(tx * deg, Eigen::Vector3d::UnitY()) *
+                     Eigen::AngleAxisd(ty * deg, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitZ();
+    scene.slide = slide;
+    const Volume v = RenderOctVolume(scene, o.geometry, o.distortion, o.realism, MixSeed(a.seed, 5000 + f));
+    char name[32];
+    std::snprintf(name, sizeof(name), "slide_%03d.nrrd", f);
+    WriteNrrd(v, std::filesystem::path(a.out_dir) / name);
+    if (f == 0 && a.preview) WritePreview(v, (std::filesystem::path(a.out_dir) / "preview").string());
+    files.push_back((std::filesystem::path(a.out_dir) / name).string());
+    truth["slides"].push_back({{"volume", name}, {"tilt_about_y_deg", tx}, {"tilt_about_x_deg", ty},
+                               {"depth_mm", depth}});
+    progress.Update(f + 1);
+  }
+  const std::filesystem::path truth_file = TruthFileFor(a.out_dir);
+  WriteJsonFile(truth, truth_file);
+  nlohmann::json result{{"status", "ok"}, {"scene", "slide"}, {"volumes", files},
+                        {"truth_file", truth_file.string()}};
+  std::ostringstream human;
+  human << "wrote " << a.frames << " slide volumes to " << a.out_dir << " (truth: " << truth_file.string()
+        << ")\n";
+  Emit(result, human.str(), a.json);
+  return kExitOk;
+}
+
+int Run(const SimulateArgs& a) {
+  SimulatedWorldOptions o;
+  o.geometry = PaperGeometry(ParseSize(a.size));
+  if (!a.scanner_distortion.empty()) o.distortion = ReadFanModel(a.scanner_distortion);
+  o.realism.added_noise_sigma = a.noise_sigma;
+  o.realism.threads = a.threads;
+  o.ball = a.ball;
+  o.retina = !a.no_retina;
+  o.full_poses = a.poses;
+  o.seed = a.seed;
+  if (a.scene == "slide") return RunSlides(a, o);
+
+  const SimulatedWorld world(o);
+  std::vector<Eigen::Vector3d> trajectory;
+  if (a.trajectory == "1") trajectory = PaperTrajectory1(a.step_mm);
+  else if (a.trajectory == "2") trajectory = PaperTrajectory2(a.step_mm);
+  else trajectory = world.RandomTrajectory(a.frames, a.cube_mm);
+
+  // What the dataset says about the scanner's distortion: the scanner's own model (a
+  // perfectly calibrated OCT), none, or a model from a file (e.g. distortion-calibrate).
+  const bool write_scanner_model = a.dataset_distortion == "scanner";
+  const std::string preview = a.preview ? (std::filesystem::path(a.out_dir) / "preview").string() : "";
+  Progress progress("simulating", static_cast<int>(trajectory.size()));
+  const SimulateDatasetSummary s = SimulateDataset(
+      world, trajectory, a.out_dir, write_scanner_model, preview,
+      [&](int done, int) { progress.Update(done); });
+  if (a.dataset_distortion != "scanner" && a.dataset_distortion != "none") {
+    Dataset d = ReadDataset(a.out_dir);
+    d.oct.distortion = ReadFanModel(a.dataset_distortion);
+    WriteDataset(d, a.out_dir);
+  }
+  nlohmann::json result{{"status", "ok"},
+                        {"dataset", s.dataset_folder.string()},
+                        {"truth_file", s.truth_file.string()},
+                        {"frames", s.frames},
+                        {"trajectory", a.trajectory},
+                        {"size", a.size},
+                        {"noise_sigma", a.noise_sigma},
+                        {"ball", a.ball},
+                        {"full_poses", a.poses},
+                        {"render_seconds_per_frame", s.render_seconds / std::max(1, s.frames)}};
+  std::ostringstream human;
+  human << "wrote " << s.frames << " frames to " << s.dataset_folder.string() << " ("
+        << s.render_seconds / std::max(1, s.frames) << " s per volume); ground truth in "
+        << s.truth_file.string() << "\n";
+  Emit(result, human.str(), a.json);
+  return kExitOk;
+}
+
+}  // namespace
+
+void AddSimulateCommand(CLI::App& app, int* exit_code) {
+  auto args = std::make_shared<SimulateArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "simulate",
+      "Write a simulated calibration run (dataset folder, DESIGN §3) and, beside it in "
+      "OUT_DIR.truth.json, the hidden ground truth; or, with --scene slide, flat-slide volumes "
+      "for distortion-calibrate.");
+  cmd->add_option("OUT_DIR", args->out_dir, "Dataset folder to write")->required();
+  cmd->add_option("--scene", args->scene, "needle: a calibration run; slide: glass-slide volumes")
+      ->check(CLI::IsMember({"needle", "slide"}))->capture_default_str();
+  cmd->add_option("--trajectory", args->trajectory,
+                  "1, 2 (the paper's trajectories #1 and #2) or random")
+      ->check(CLI::IsMember({"1", "2", "random"}))->capture_default_str();
+  cmd->add_option("--size", args->size, "full (512×128×1024), small (256×64×512) or tiny (128×32×256)")
+      ->check(CLI::IsMember({"full", "small", "tiny"}))->capture_default_str();
+  cmd->add_option("--noise-sigma", args->noise_sigma,
+                  "Gaussian noise added to every B-scan, grey levels (paper: 0…40)")
+      ->check(CLI::Range(0.0, 255.0))->capture_default_str();
+  cmd->add_flag("--ball", args->ball, "Glue the 0.5 mm steel reference ball on the needle");
+  cmd->add_option("--seed", args->seed, "Seed of the hidden mount and all noise")->capture_default_str();
+  cmd->add_flag("--preview", args->preview, "Write PNGs of B-scans and an en-face view of the first volume");
+  cmd->add_flag("--poses", args->poses,
+                "Report full flange poses with random tool rotations (tool offset unknown)");
+  cmd->add_option("--frames", args->frames, "Positions for --trajectory random, or slide volumes")
+      ->check(CLI::Range(1, 100000))->capture_default_str();
+  cmd->add_option("--cube-mm", args->cube_mm, "Side of the cube of random positions (mm)")
+      ->check(CLI::Range(0.0, 3.0))->capture_default_str();
+  cmd->add_option("--step-mm", args->step_mm, "Step of the paper trajectories (mm)")
+      ->check(CLI::Range(0.0, 0.2))->capture_default_str();
+  cmd->add_option("--scanner-distortion", args->scanner_distortion,
+                  "Fan model FILE of the simulated scanner (default: the paper's Table I)")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--dataset-distortion", args->dataset_distortion,
+                  "What oct.distortion says: scanner (its true model), none, or a FILE")
+      ->capture_default_str();
+  cmd->add_flag("--no-retina", args->no_retina, "Needle in air, no eye phantom");
+  cmd->add_option("--tilt-deg", args->tilt_deg, "Largest slide tilt about each lateral axis (degrees)")
+      ->check(CLI::Range(0.0, 10.0))->capture_default_str();
+  cmd->add_option("--threads", args->threads, "Rendering threads")->check(CLI::Range(1, 64))->capture_default_str();
+  cmd->add_flag("--json", args->json, "Print one JSON object on stdout");
+  cmd->callback([args, exit_code] {
+    *exit_code = Guarded(args->json, [&] { return Run(*args); });
+  });
+}
+
+}  // namespace octcal::cli

@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# The README's main command: install what is missing, build, and run the main job on the
+# embedded default (the simulated robot and OCT). Results go to ${OCTCAL_OUT:-out/demo}.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+build="${OCTCAL_BUILD_DIR:-$root/build}"
+out="${OCTCAL_OUT:-$root/out/demo}"
+"$root/tools/build.sh" >/dev/null
+octcal="$build/tools/octcal/octcal"
+rm -rf "$out"
+mkdir -p "$out"
+
+echo "== 1. OCT calibration (paper §III-A): simulated glass-slide volumes at random tilts"
+"$octcal" simulate "$out/slides" --scene slide --frames 3 --threads 2 >/dev/null
+"$octcal" distortion-calibrate "$out"/slides/slide_*.nrrd --out "$out/distortion.json"
+
+echo "== 2. Calibration run: trajectory #1 (31 full-size volumes) with the estimated distortion"
+"$octcal" simulate "$out/trajectory1" --trajectory 1 --threads 2 --preview \
+  --dataset-distortion "$out/distortion.json"
+echo "   previews: $out/trajectory1/preview_*.png"
