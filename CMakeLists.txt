@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.22)
-project(octcal VERSION 0.1.0 LANGUAGES CXX)
+project(octcal VERSION 0.1.0 LANGUAGES C CXX)
 
 # Marker-free OCT hand-eye calibration. See README.md and ../shared/DESIGN.md.
 
@@ -38,6 +38,9 @@ add_library(Teem::teem UNKNOWN IMPORTED)
 set_target_properties(Teem::teem PROPERTIES IMPORTED_LOCATION "${TEEM_LIBRARY}"
                       INTERFACE_INCLUDE_DIRECTORIES "${TEEM_INCLUDE_DIR}")
 find_package(Threads REQUIRED)
+# Debian's PCL config loads VTK, whose exported targets need MPI::MPI_C to exist.
+find_package(MPI REQUIRED COMPONENTS C)
+find_package(PCL 1.13 REQUIRED COMPONENTS common filters search kdtree segmentation sample_consensus)
 
 include(cmake/OctcalHelpers.cmake)
 

@@ -1,0 +1,809 @@
+#include "common/detection/needle_detector.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <numeric>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+
+#include <ceres/ceres.h>
+#include <Eigen/Eigenvalues>
+#include <opencv2/imgproc.hpp>
+#include <pcl/filters/voxel_grid.h>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+#include <pcl/sample_consensus/method_types.h>
+#include <pcl/sample_consensus/model_types.h>
+#include <pcl/search/kdtree.h>
+#include <pcl/segmentation/extract_clusters.h>
+#include <pcl/segmentation/sac_segmentation.h>
+
+#include "common/detection/surface_peak.h"
+
+namespace octcal {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Seconds(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double>(b - a).count();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Segmentation (paper §III-B).
+
+struct ForegroundPixel {
+  int i, j, k;
+  bool voted;
+};
+
+struct Segmentation {
+  std::vector<ForegroundPixel> pixels;
+  std::vector<int> pixel_cluster;        // per pixel, −1 = none
+  std::vector<double> bscan_threshold;   // T_j
+  std::vector<bool> artifact_row;        // per depth sample
+  pcl::PointCloud<pcl::PointXYZI>::Ptr grid{new pcl::PointCloud<pcl::PointXYZI>};
+  std::vector<int> grid_cluster;         // per voxel-grid point
+  std::vector<int> cluster_votes, cluster_points;
+  int ellipses_fitted = 0;
+  int needle_ellipses = 0;
+  double ellipse_sq_residual_sum = 0.0;
+  int ellipse_residual_count = 0;
+  std::vector<NeedleDetection::Ellipse> ellipses;
+};
+
+std::vector<bool> FindArtifactRows(const Volume& v, double fraction, double level) {
+  const VolumeGeometry& g = v.geometry();
+  std::vector<bool> rows(static_cast<std::size_t>(g.nz), false);
+  if (fraction <= 0.0) return rows;
+  std::vector<int> bright(static_cast<std::size_t>(g.nz), 0);
+  const std::uint8_t* data = v.data<std::uint8_t>();
+  const std::size_t a_scans = static_cast<std::size_t>(g.nx) * static_cast<std::size_t>(g.ny);
+  for (std::size_t a = 0; a < a_scans; ++a) {
+    const std::uint8_t* s = data + a * static_cast<std::size_t>(g.nz);
+    for (int k = 0; k < g.nz; ++k) bright[static_cast<std::size_t>(k)] += s[k] >= level;
+  }
+  std::vector<bool> core(rows.size(), false);
+  for (int k = 0; k < g.nz; ++k) {
+    core[static_cast<std::size_t>(k)] = bright[static_cast<std::size_t>(k)] > fraction * static_cast<double>(a_scans);
+  }
+  // The artefacts' flanks are partial rows: widen each core row by two samples.
+  for (int k = 0; k < g.nz; ++k) {
+    if (!core[static_cast<std::size_t>(k)]) continue;
+    for (int d = -2; d <= 2; ++d) {
+      const int kk = k + d;
+      if (kk >= 0 && kk < g.nz) rows[static_cast<std::size_t>(kk)] = true;
+    }
+  }
+  return rows;
+}
+
+// Distance (mm, approximate) from point q to the ellipse `e` (mm units).
+double DistanceToEllipse(const cv::RotatedRect& e, double x, double z) {
+  const double angle = e.angle * CV_PI / 180.0;
+  const double dx = x - e.center.x, dz = z - e.center.y;
+  const double u = std::cos(angle) * dx + std::sin(angle) * dz;
+  const double w = -std::sin(angle) * dx + std::cos(angle) * dz;
+  const double a = 0.5 * e.size.width, b = 0.5 * e.size.height;
+  const double rho = std::sqrt((u / a) * (u / a) + (w / b) * (w / b));
+  return std::abs(rho - 1.0) * std::min(a, b);
+}
+
+void SegmentBScan(const Volume& volume, int j, const NeedleDetectorOptions& o,
+                  const std::vector<bool>& artifact_row, Segmentation* seg, DetectionTimings* t) {
+  const VolumeGeometry& g = volume.geometry();
+  const auto t0 = Clock::now();
+  // Native orientation: row i = A-scan, column k = depth.
+  cv::Mat image = volume.BScan(j).clone();
+  for (int k = 0; k < g.nz; ++k) {
+    if (artifact_row[static_cast<std::size_t>(k)]) image.col(k).setTo(0);
+  }
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(image, mean, stddev);
+  const double threshold = std::max(o.min_threshold_grey, mean[0] + o.threshold_k * stddev[0]);
+  seg->bscan_threshold[static_cast<std::size_t>(j)] = threshold;
+  cv::Mat binary;
+  cv::threshold(image, binary, threshold, 255, cv::THRESH_BINARY);
+  if (o.median_kernel_px > 1) cv::medianBlur(binary, binary, o.median_kernel_px);
+  if (o.gaussian_kernel_px > 1) {
+    cv::GaussianBlur(binary, binary, cv::Size(o.gaussian_kernel_px, o.gaussian_kernel_px), 0);
+    cv::threshold(binary, binary, 127, 255, cv::THRESH_BINARY);
+  }
+  const auto t1 = Clock::now();
+
+  // Topmost contour: first foreground sample of every A-scan.
+  std::vector<int> top(static_cast<std::size_t>(g.nx), -1);
+  for (int i = 0; i < g.nx; ++i) {
+    const std::uint8_t* row = binary.ptr<std::uint8_t>(i);
+    for (int k = 0; k < g.nz; ++k) {
+      if (row[k]) {
+        top[static_cast<std::size_t>(i)] = k;
+        break;
+      }
+    }
+  }
+  const double max_jump_mm = std::max(o.contour_max_jump_mm, 2.0 * g.dx_mm);
+  std::vector<cv::RotatedRect> needle_ellipses;
+  const double m_e = o.ellipse_max_minor_mm > 0.0 ? o.ellipse_max_minor_mm : 1.25 * o.needle_diameter_mm;
+  auto fit_run = [&](int begin, int end) {  // A-scans [begin, end)
+    if (end - begin < o.min_run_points) return;
+    if ((end - begin) * g.dx_mm < o.min_run_width_fraction * o.needle_diameter_mm) return;
+    std::vector<cv::Point2f> points;
+    for (int i = begin; i < end; ++i) {
+      points.emplace_back(static_cast<float>(i * g.dx_mm), static_cast<float>(top[static_cast<std::size_t>(i)] * g.dz_mm));
+    }
+    const cv::RotatedRect e = cv::fitEllipse(points);
+    ++seg->ellipses_fitted;
+    const double minor = std::min(e.size.width, e.size.height);
+    const double major = std::max(e.size.width, e.size.height);
+    if (!std::isfinite(minor) || !std::isfinite(major)) return;
+    // A cylinder's section is an ellipse whose minor axis is the diameter.
+    if (minor > m_e || minor < 0.5 * o.needle_diameter_mm || major > o.ellipse_max_axis_ratio * minor) return;
+    double sum_sq = 0.0;
+    for (const cv::Point2f& p : points) sum_sq += std::pow(DistanceToEllipse(e, p.x, p.y), 2);
+    if (std::sqrt(sum_sq / static_cast<double>(points.size())) > o.ellipse_max_rms_mm) return;
+    needle_ellipses.push_back(e);
+    ++seg->needle_ellipses;
+    seg->ellipse_sq_residual_sum += sum_sq;
+    seg->ellipse_residual_count += static_cast<int>(points.size());
+    seg->ellipses.push_back({j, e.center.x, e.center.y, e.size.width, e.size.height, e.angle});
+  };
+  int run_start = -1;
+  for (int i = 0; i <= g.nx; ++i) {
+    const bool has = i < g.nx && top[static_cast<std::size_t>(i)] >= 0;
+    const bool continues = has && run_start >= 0 &&
+                           std::abs(top[static_cast<std::size_t>(i)] - top[static_cast<std::size_t>(i - 1)]) * g.dz_mm <= max_jump_mm;
+    if (run_start >= 0 && !continues) {
+      fit_run(run_start, i);
+      run_start = -1;
+    }
+    if (has && run_start < 0) run_start = i;
+  }
+
+  // Foreground pixels with their votes.
+  for (int i = 0; i < g.nx; ++i) {
+    const std::uint8_t* row = binary.ptr<std::uint8_t>(i);
+    for (int k = 0; k < g.nz; ++k) {
+      if (!row[k]) continue;
+      bool voted = false;
+      for (const cv::RotatedRect& e : needle_ellipses) {
+        if (DistanceToEllipse(e, i * g.dx_mm, k * g.dz_mm) <= o.vote_tolerance_mm) {
+          voted = true;
+          break;
+        }
+      }
+      seg->pixels.push_back({i, j, k, voted});
+    }
+  }
+  const auto t2 = Clock::now();
+  t->threshold_filter_s += Seconds(t0, t1);
+  t->contours_ellipses_s += Seconds(t1, t2);
+}
+
+void ClusterPixels(const Volume& volume, const NeedleDetectorOptions& o, Segmentation* seg,
+                   DetectionTimings* t) {
+  const VolumeGeometry& g = volume.geometry();
+  const auto t0 = Clock::now();
+  pcl::PointCloud<pcl::PointXYZI>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZI>);
+  cloud->reserve(seg->pixels.size());
+  for (const ForegroundPixel& p : seg->pixels) {
+    pcl::PointXYZI q;
+    q.x = static_cast<float>(p.i * g.dx_mm);
+    q.y = static_cast<float>(p.j * g.dy_mm);
+    q.z = static_cast<float>(p.k * g.dz_mm);
+    q.intensity = p.voted ? 1.0f : 0.0f;
+    cloud->push_back(q);
+  }
+  pcl::VoxelGrid<pcl::PointXYZI> grid;
+  grid.setInputCloud(cloud);
+  const float leaf = static_cast<float>(o.voxel_leaf_mm);
+  grid.setLeafSize(leaf, leaf, leaf);
+  grid.setSaveLeafLayout(true);
+  grid.filter(*seg->grid);
+  std::vector<int> pixel_leaf(seg->pixels.size());
+  for (std::size_t n = 0; n < seg->pixels.size(); ++n) pixel_leaf[n] = grid.getCentroidIndex((*cloud)[n]);
+  const auto t1 = Clock::now();
+
+  pcl::search::KdTree<pcl::PointXYZI>::Ptr tree(new pcl::search::KdTree<pcl::PointXYZI>);
+  tree->setInputCloud(seg->grid);
+  std::vector<pcl::PointIndices> clusters;
+  pcl::EuclideanClusterExtraction<pcl::PointXYZI> extraction;
+  extraction.setClusterTolerance(o.cluster_tolerance_mm > 0.0 ? o.cluster_tolerance_mm
+                                                              : std::max(0.05, 1.6 * std::max(g.dx_mm, g.dy_mm)));
+  extraction.setMinClusterSize(o.min_cluster_points);
+  extraction.setMaxClusterSize(std::numeric_limits<int>::max());
+  extraction.setSearchMethod(tree);
+  extraction.setInputCloud(seg->grid);
+  extraction.extract(clusters);
+
+  seg->grid_cluster.assign(seg->grid->size(), -1);
+  seg->cluster_votes.assign(clusters.size(), 0);
+  seg->cluster_points.assign(clusters.size(), 0);
+  for (std::size_t c = 0; c < clusters.size(); ++c) {
+    for (int index : clusters[c].indices) {
+      seg->grid_cluster[static_cast<std::size_t>(index)] = static_cast<int>(c);
+      ++seg->cluster_points[c];
+      // Algorithm 1: a voxel votes if it holds a voted pixel.
+      if ((*seg->grid)[static_cast<std::size_t>(index)].intensity > 0.0f) ++seg->cluster_votes[c];
+    }
+  }
+  seg->pixel_cluster.resize(seg->pixels.size());
+  for (std::size_t n = 0; n < seg->pixels.size(); ++n) {
+    seg->pixel_cluster[n] = pixel_leaf[n] >= 0 ? seg->grid_cluster[static_cast<std::size_t>(pixel_leaf[n])] : -1;
+  }
+  t->cloud_voxel_grid_s += Seconds(t0, t1);
+  t->clustering_s += Seconds(t1, Clock::now());
+}
+
+// ---------------------------------------------------------------------------------------------
+// Tip localisation.
+
+struct SurfaceSample {
+  int i, j;
+  Eigen::Vector3d p_raw;  // mm
+  Eigen::Vector3d p;      // corrected mm (= raw without a model)
+};
+
+// Top surface of every A-scan of the needle's footprint, to a fraction of a sample.
+std::vector<SurfaceSample> NeedleSurface(const Volume& volume, const Segmentation& seg, int needle,
+                                         const std::optional<FanModel>& fan) {
+  const VolumeGeometry& g = volume.geometry();
+  std::map<std::pair<int, int>, int> top;  // (i, j) → topmost needle pixel
+  for (std::size_t n = 0; n < seg.pixels.size(); ++n) {
+    if (seg.pixel_cluster[n] != needle) continue;
+    const ForegroundPixel& p = seg.pixels[n];
+    auto [it, inserted] = top.emplace(std::make_pair(p.i, p.j), p.k);
+    if (!inserted) it->second = std::min(it->second, p.k);
+  }
+  std::vector<SurfaceSample> out;
+  out.reserve(top.size());
+  for (const auto& [ij, k_top] : top) {
+    const auto [i, j] = ij;
+    const std::uint8_t* a = volume.data<std::uint8_t>() + volume.Offset(i, j, 0);
+    const double threshold = seg.bscan_threshold[static_cast<std::size_t>(j)];
+    // The filtered mask may sit a sample off the raw threshold crossing.
+    int k = std::max(1, k_top - 3);
+    while (k < std::min(g.nz - 1, k_top + 4) && (a[k] <= threshold || seg.artifact_row[static_cast<std::size_t>(k)])) ++k;
+    const std::optional<double> depth = SurfacePeakDepth(a, g.nz, k);
+    if (!depth) continue;
+    SurfaceSample s{i, j, g.RawPoint_mm(i, j, *depth), Eigen::Vector3d::Zero()};
+    s.p = fan ? fan->Correct(s.p_raw) : s.p_raw;
+    out.push_back(s);
+  }
+  return out;
+}
+
+// Principal direction and centroid of points.
+void FitLine(const std::vector<Eigen::Vector3d>& points, Eigen::Vector3d* centroid, Eigen::Vector3d* direction,
+             double* rms) {
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& p : points) c += p;
+  c /= static_cast<double>(points.size());
+  Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+  for (const auto& p : points) scatter += (p - c) * (p - c).transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter);
+  *centroid = c;
+  *direction = eig.eigenvectors().col(2);
+  double sum = 0.0;
+  for (const auto& p : points) {
+    const Eigen::Vector3d d = p - c;
+    sum += (d - d.dot(*direction) * *direction).squaredNorm();
+  }
+  *rms = std::sqrt(sum / static_cast<double>(points.size()));
+}
+
+// The footprint near the tip, in en-face coordinates (s along the axis, v across it). A
+// cylinder of radius R cut by a plane at slope k to its axis (a bevel, up or down) is seen from
+// above with half-width h(s) = √(2Ru − u²), u = min(R, k·(s₀ − s)) for s < s₀ and 0 beyond:
+// a chord of the cross-section at height u. Every A-scan of the window is a sample of that
+// shape, in (label 1) or out (label 0); a sigmoid of width τ makes the fit differentiable.
+// Residual: label − σ((h(s) − |v − v_c|) / τ).
+struct FootprintResidual {
+  FootprintResidual(double s_mm, double v_mm, double in, double tau_mm)
+      : s(s_mm), v(v_mm), label(in), tau(tau_mm) {}
+  template <typename T>
+  bool operator()(const T* shape, T* residual) const {  // s₀, log k, v_c, R
+    using std::abs;
+    using std::exp;
+    using std::sqrt;
+    const T R = shape[3];
+    T u = exp(shape[1]) * (shape[0] - T(s));
+    if (u > R) u = R;
+    const T h2 = T(2.0) * R * u - u * u;
+    const T h = h2 > T(1e-12) ? sqrt(h2) : T(0.0);
+    const T d = h - abs(T(v) - shape[2]);
+    residual[0] = T(label) - T(1.0) / (T(1.0) + exp(-d / T(tau)));
+    return true;
+  }
+  double s, v, label, tau;
+};
+
+struct FootprintFit {
+  double s0 = 0.0, v_c = 0.0, slope = 0.0, radius = 0.0, rms = 0.0;
+  bool ok = false;
+};
+
+struct WindowSample {
+  double s, v;
+  bool in;
+};
+
+FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max, double tau,
+                          double length) {
+  FootprintFit fit;
+  std::vector<double> v_in;
+  for (const WindowSample& w : window) {
+    if (w.in) v_in.push_back(w.v);
+  }
+  if (v_in.size() < 8) return fit;
+  std::sort(v_in.begin(), v_in.end());
+  const double v_c = v_in[v_in.size() / 2];
+  double h_max = 0.0;
+  for (const WindowSample& w : window) {
+    if (w.in) h_max = std::max(h_max, std::abs(w.v - v_c));
+  }
+  // Start: the bevel reaching full width at the window's far end.
+  double shape[4] = {s_max + 0.25 * tau, std::log(h_max / length), v_c, h_max};
+  ceres::Problem problem;
+  for (const WindowSample& w : window) {
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<FootprintResidual, 1, 4>(
+                                 new FootprintResidual(w.s, w.v, w.in ? 1.0 : 0.0, tau)),
+                             nullptr, shape);
+  }
+  problem.SetParameterLowerBound(shape, 0, s_max - length);
+  problem.SetParameterUpperBound(shape, 0, s_max + length);
+  problem.SetParameterLowerBound(shape, 3, 0.5 * h_max);
+  problem.SetParameterUpperBound(shape, 3, 2.0 * h_max);
+  ceres::Solver::Options options;
+  options.linear_solver_type = ceres::DENSE_QR;
+  options.max_num_iterations = 200;
+  ceres::Solver::Summary summary;
+  ceres::Solve(options, &problem, &summary);
+  if (!summary.IsSolutionUsable()) return fit;
+  fit.s0 = shape[0];
+  fit.slope = std::exp(shape[1]);
+  fit.v_c = shape[2];
+  fit.radius = shape[3];
+  fit.rms = std::sqrt(2.0 * summary.final_cost / static_cast<double>(window.size()));
+  fit.ok = true;
+  return fit;
+}
+
+Eigen::Vector3d DirectionVector(InsertionDirection d) {
+  switch (d) {
+    case InsertionDirection::kPlusX: return Eigen::Vector3d::UnitX();
+    case InsertionDirection::kMinusX: return -Eigen::Vector3d::UnitX();
+    case InsertionDirection::kPlusY: return Eigen::Vector3d::UnitY();
+    case InsertionDirection::kMinusY: return -Eigen::Vector3d::UnitY();
+  }
+  return Eigen::Vector3d::UnitY();
+}
+
+// Distance of a raw point to the nearest face of the scanned box (lateral or depth).
+double EdgeDistance(const VolumeGeometry& g, const Eigen::Vector3d& p_raw) {
+  const Eigen::Vector3d e = g.Extent_mm();
+  return std::min({p_raw.x(), e.x() - p_raw.x(), p_raw.y(), e.y() - p_raw.y(), p_raw.z(),
+                   e.z() - p_raw.z()});
+}
+
+void LocateTipPaper(const Volume& volume, const Segmentation& seg, int needle, const NeedleDetectorOptions& o,
+                    const std::optional<FanModel>& fan, NeedleDetection* r) {
+  const VolumeGeometry& g = volume.geometry();
+  const InsertionDirection d = *o.insertion_direction;
+  const bool along_y = d == InsertionDirection::kPlusY || d == InsertionDirection::kMinusY;
+  const bool positive = d == InsertionDirection::kPlusY || d == InsertionDirection::kPlusX;
+  // The needle's first B-scan (slice) for the insertion direction, on the voxel grid.
+  int best_slice = positive ? std::numeric_limits<int>::min() : std::numeric_limits<int>::max();
+  auto slice_of = [&](const pcl::PointXYZI& q) {
+    return static_cast<int>(std::lround(along_y ? q.y / g.dy_mm : q.x / g.dx_mm));
+  };
+  for (std::size_t n = 0; n < seg.grid->size(); ++n) {
+    if (seg.grid_cluster[n] != needle) continue;
+    const int s = slice_of((*seg.grid)[n]);
+    best_slice = positive ? std::max(best_slice, s) : std::min(best_slice, s);
+  }
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  int count = 0;
+  for (std::size_t n = 0; n < seg.grid->size(); ++n) {
+    if (seg.grid_cluster[n] != needle || slice_of((*seg.grid)[n]) != best_slice) continue;
+    const pcl::PointXYZI& q = (*seg.grid)[n];
+    sum += Eigen::Vector3d(q.x, q.y, q.z);
+    ++count;
+  }
+  r->tip_raw_mm = sum / std::max(1, count);
+  r->tip_mm = fan ? fan->Correct(r->tip_raw_mm) : r->tip_raw_mm;
+  r->insertion_direction = d;
+  r->edge_distance_mm = EdgeDistance(g, r->tip_raw_mm);
+  const int last = along_y ? g.ny - 1 : g.nx - 1;
+  if ((positive && best_slice >= last) || (!positive && best_slice <= 0)) {
+    r->status = "tip out of view";
+    r->message = "the needle reaches the field's edge in the insertion direction";
+    return;
+  }
+  r->status = "ok";
+}
+
+void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, const NeedleDetectorOptions& o,
+                   const std::optional<FanModel>& fan, NeedleDetection* r) {
+  const VolumeGeometry& g = volume.geometry();
+  const std::vector<SurfaceSample> surface = NeedleSurface(volume, seg, needle, fan);
+  r->footprint_a_scans = static_cast<int>(surface.size());
+  if (surface.size() < 20) {
+    r->status = "no needle";
+    r->message = "the needle's surface was found in only " + std::to_string(surface.size()) + " A-scans";
+    return;
+  }
+  std::vector<Eigen::Vector3d> points;
+  for (const SurfaceSample& s : surface) points.push_back(s.p);
+  Eigen::Vector3d centroid, axis;
+  double rms = 0.0;
+  FitLine(points, &centroid, &axis, &rms);
+  r->axis_rms_residual_mm = rms;
+  Eigen::Vector2d axis_xy(axis.x(), axis.y());
+  if (axis_xy.norm() < 0.5) {
+    r->status = "needle too steep";
+    r->message = "the needle points within 60° of the beam; its tip cannot be told from its footprint";
+    return;
+  }
+  axis_xy.normalize();
+
+  // Which end is the tip: the end that does not reach the field's edge.
+  auto s_of = [&](const Eigen::Vector3d& p) { return Eigen::Vector2d(p.x(), p.y()).dot(axis_xy); };
+  double s_min = std::numeric_limits<double>::infinity(), s_max = -s_min;
+  for (const auto& p : points) {
+    s_min = std::min(s_min, s_of(p));
+    s_max = std::max(s_max, s_of(p));
+  }
+  // An end reaches the edge if the needle's voxels touch a face of the scanned box there.
+  bool min_end_at_edge = false, max_end_at_edge = false;
+  for (std::size_t n = 0; n < seg.pixels.size(); ++n) {
+    if (seg.pixel_cluster[n] != needle) continue;
+    const ForegroundPixel& q = seg.pixels[n];
+    const Eigen::Vector3d raw = g.RawPoint_mm(q.i, q.j, q.k);
+    if (EdgeDistance(g, raw) > o.edge_margin_mm) continue;
+    const double sp = s_of(fan ? fan->Correct(raw) : raw);
+    (sp - s_min < s_max - sp ? min_end_at_edge : max_end_at_edge) = true;
+  }
+  bool flip = false;
+  if (min_end_at_edge && max_end_at_edge) {
+    r->status = "tip out of view";
+    r->message = "the needle crosses the field from edge to edge";
+    return;
+  } else if (max_end_at_edge) {
+    flip = true;
+  } else if (!min_end_at_edge) {
+    if (!o.insertion_direction) {
+      r->status = "tip ambiguous";
+      r->message = "both needle ends are inside the field; give the insertion direction";
+      return;
+    }
+    const Eigen::Vector3d d = DirectionVector(*o.insertion_direction);
+    flip = Eigen::Vector2d(d.x(), d.y()).dot(axis_xy) < 0.0;
+  }
+  if (flip) {
+    axis = -axis;
+    axis_xy = -axis_xy;
+    std::swap(s_min, s_max);
+    s_min = -s_min;
+    s_max = -s_max;
+  }
+  const Eigen::Vector2d across(-axis_xy.y(), axis_xy.x());
+  auto v_of = [&](const Eigen::Vector3d& p) { return Eigen::Vector2d(p.x(), p.y()).dot(across); };
+
+  // The window near the tip: every A-scan within taper_fit_length behind the distal end and a
+  // little beyond it, in or out of the footprint, at the tip region's mean depth.
+  double z_ref = 0.0, v_lo = std::numeric_limits<double>::infinity(), v_hi = -v_lo;
+  int n_ref = 0;
+  std::set<std::pair<int, int>> footprint;
+  for (const SurfaceSample& s : surface) {
+    footprint.insert({s.i, s.j});
+    if (s_of(s.p) < s_max - o.taper_fit_length_mm) continue;
+    z_ref += s.p_raw.z();
+    ++n_ref;
+    v_lo = std::min(v_lo, v_of(s.p));
+    v_hi = std::max(v_hi, v_of(s.p));
+  }
+  z_ref /= std::max(1, n_ref);
+  const double spacing = std::max(g.dx_mm, g.dy_mm);
+  std::vector<WindowSample> window;
+  for (int j = 0; j < g.ny; ++j) {
+    for (int i = 0; i < g.nx; ++i) {
+      const Eigen::Vector3d raw = g.RawPoint_mm(i, j, z_ref / g.dz_mm);
+      const Eigen::Vector3d p = fan ? fan->Correct(raw) : raw;
+      const double sp = s_of(p), vp = v_of(p);
+      if (sp < s_max - o.taper_fit_length_mm || sp > s_max + 3.0 * spacing) continue;
+      if (vp < v_lo - 3.0 * spacing || vp > v_hi + 3.0 * spacing) continue;
+      window.push_back({sp, vp, footprint.count({i, j}) > 0});
+    }
+  }
+  const FootprintFit fit = FitFootprint(window, s_max, 0.3 * std::min(g.dx_mm, g.dy_mm), o.taper_fit_length_mm);
+  if (!fit.ok) {
+    r->status = "no needle";
+    r->message = "too few footprint A-scans near the needle's end to fit its shape";
+    return;
+  }
+  r->taper_slope = fit.slope;
+  r->taper_rms_residual_mm = fit.rms;
+
+  // Depth at the tip: a plane z = z₀ + g_s (s − s₀) + g_v (v − v_c) through the surface points
+  // of the window, evaluated at (s₀, v_c).
+  std::vector<Eigen::Vector3d> local;
+  for (const auto& p : points) {
+    if (s_of(p) >= s_max - o.taper_fit_length_mm) local.push_back(p);
+  }
+  Eigen::MatrixXd A(static_cast<Eigen::Index>(local.size()), 3);
+  Eigen::VectorXd z(static_cast<Eigen::Index>(local.size()));
+  for (std::size_t n = 0; n < local.size(); ++n) {
+    const auto row = static_cast<Eigen::Index>(n);
+    A(row, 0) = 1.0;
+    A(row, 1) = s_of(local[n]) - fit.s0;
+    A(row, 2) = v_of(local[n]) - fit.v_c;
+    z(row) = local[n].z();
+  }
+  const Eigen::Vector3d plane = A.colPivHouseholderQr().solve(z);
+  const Eigen::Vector2d tip_xy = fit.s0 * axis_xy + fit.v_c * across;
+  const Eigen::Vector3d tip(tip_xy.x(), tip_xy.y(), plane[0]);
+  r->axis = axis;
+  r->tip_mm = tip;
+  r->tip_raw_mm = fan ? fan->Distort(tip) : tip;
+  r->edge_distance_mm = EdgeDistance(g, r->tip_raw_mm);
+  if (r->edge_distance_mm < o.edge_margin_mm) {
+    r->status = "tip out of view";
+    r->message = "the tip is within " + std::to_string(o.edge_margin_mm) + " mm of the field's edge";
+    return;
+  }
+  // Report the insertion direction found: the lateral axis closest to the needle's.
+  r->insertion_direction = std::abs(axis_xy.x()) > std::abs(axis_xy.y())
+                               ? (axis_xy.x() > 0 ? InsertionDirection::kPlusX : InsertionDirection::kMinusX)
+                               : (axis_xy.y() > 0 ? InsertionDirection::kPlusY : InsertionDirection::kMinusY);
+  r->status = "ok";
+}
+
+// Least-squares sphere |p − c| = r.
+struct SphereResidual {
+  explicit SphereResidual(const Eigen::Vector3d& point) : p(point) {}
+  template <typename T>
+  bool operator()(const T* centre, const T* radius, T* residual) const {
+    const T dx = T(p.x()) - centre[0], dy = T(p.y()) - centre[1], dz = T(p.z()) - centre[2];
+    residual[0] = ceres::sqrt(dx * dx + dy * dy + dz * dz) - radius[0];
+    return true;
+  }
+  Eigen::Vector3d p;
+};
+
+// RANSAC sphere with the radius prior (PCL's sphere model). Returns false if no sphere has
+// enough inliers or the sphere is not under its cap (the ball is seen from above).
+bool RansacSphere(const std::vector<Eigen::Vector3d>& points, const NeedleDetectorOptions& o,
+                  Eigen::Vector3d* centre, double* radius, std::vector<int>* inliers) {
+  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
+  for (const auto& p : points) {
+    cloud->push_back(pcl::PointXYZ(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z())));
+  }
+  pcl::SACSegmentation<pcl::PointXYZ> sac;
+  sac.setModelType(pcl::SACMODEL_SPHERE);
+  sac.setMethodType(pcl::SAC_RANSAC);
+  sac.setDistanceThreshold(o.ransac_distance_mm);
+  sac.setRadiusLimits(o.ball_radius_mm - o.ball_radius_tolerance_mm, o.ball_radius_mm + o.ball_radius_tolerance_mm);
+  sac.setMaxIterations(5000);
+  sac.setProbability(0.999);
+  sac.setInputCloud(cloud);
+  pcl::PointIndices found;
+  pcl::ModelCoefficients coefficients;
+  sac.segment(found, coefficients);
+  if (coefficients.values.size() < 4 || found.indices.size() < 30) return false;
+  *centre = Eigen::Vector3d(coefficients.values[0], coefficients.values[1], coefficients.values[2]);
+  *radius = coefficients.values[3];
+  *inliers = found.indices;
+  double mean_z = 0.0;
+  for (int n : found.indices) mean_z += points[static_cast<std::size_t>(n)].z();
+  mean_z /= static_cast<double>(found.indices.size());
+  return centre->z() > mean_z;  // z grows downward: the centre lies below the visible cap
+}
+
+void LocateBall(const Volume& volume, const Segmentation& seg, int needle, const NeedleDetectorOptions& o,
+                const std::optional<FanModel>& fan, NeedleDetection* r) {
+  const VolumeGeometry& g = volume.geometry();
+  // The ball may be its own cluster beside the needle's: try every cluster that holds votes
+  // (tissue holds none) and keep the sphere with most inliers.
+  std::vector<Eigen::Vector3d> points;
+  Eigen::Vector3d centre;
+  double radius = 0.0;
+  std::vector<int> inliers;
+  for (std::size_t c = 0; c < seg.cluster_votes.size(); ++c) {
+    if (static_cast<int>(c) != needle && seg.cluster_votes[c] < std::max(1, o.min_needle_votes / 3)) continue;
+    std::vector<Eigen::Vector3d> candidate;
+    if (o.method == TipMethod::kPaper) {
+      // The paper: the cluster's voxel-grid points (raw), the centre corrected afterwards.
+      for (std::size_t n = 0; n < seg.grid->size(); ++n) {
+        if (seg.grid_cluster[n] != static_cast<int>(c)) continue;
+        const pcl::PointXYZI& q = (*seg.grid)[n];
+        candidate.emplace_back(q.x, q.y, q.z);
+      }
+    } else {
+      // octcal: the sub-sample top surface, corrected, then a least-squares refinement.
+      for (const SurfaceSample& s : NeedleSurface(volume, seg, static_cast<int>(c), fan)) candidate.push_back(s.p);
+    }
+    Eigen::Vector3d candidate_centre;
+    double candidate_radius = 0.0;
+    std::vector<int> candidate_inliers;
+    if (RansacSphere(candidate, o, &candidate_centre, &candidate_radius, &candidate_inliers) &&
+        candidate_inliers.size() > inliers.size()) {
+      points = std::move(candidate);
+      centre = candidate_centre;
+      radius = candidate_radius;
+      inliers = std::move(candidate_inliers);
+    }
+  }
+  if (inliers.empty()) {
+    r->status = "no ball";
+    r->message = "RANSAC found no sphere of radius " + std::to_string(o.ball_radius_mm) + " ± " +
+                 std::to_string(o.ball_radius_tolerance_mm) + " mm under a visible cap";
+    return;
+  }
+  r->ball_inlier_ratio = static_cast<double>(inliers.size()) / static_cast<double>(points.size());
+  if (o.method == TipMethod::kPaper) {
+    r->tip_raw_mm = centre;
+    r->tip_mm = fan ? fan->Correct(centre) : centre;
+    r->ball_radius_mm = radius;
+  } else {
+    // Only the cap facing the beam: on steep flanks the beam's width smears the surface
+    // outwards and downwards (by several µm at 60°), which would bias the centre down.
+    const double min_cos = std::cos(o.ball_cap_max_angle_deg * 3.14159265358979323846 / 180.0);
+    std::vector<int> cap;
+    for (int n : inliers) {
+      if ((centre.z() - points[static_cast<std::size_t>(n)].z()) / radius >= min_cos) cap.push_back(n);
+    }
+    if (cap.size() < 30) cap = inliers;
+    inliers = cap;
+    double c[3] = {centre.x(), centre.y(), centre.z()};
+    ceres::Problem problem;
+    for (int n : inliers) {
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<SphereResidual, 1, 3, 1>(
+                                   new SphereResidual(points[static_cast<std::size_t>(n)])),
+                               new ceres::HuberLoss(0.5 * o.ransac_distance_mm), c, &radius);
+    }
+    ceres::Solver::Options options;
+    options.linear_solver_type = ceres::DENSE_QR;
+    ceres::Solver::Summary summary;
+    ceres::Solve(options, &problem, &summary);
+    r->tip_mm = Eigen::Vector3d(c[0], c[1], c[2]);
+    r->tip_raw_mm = fan ? fan->Distort(r->tip_mm) : r->tip_mm;
+    r->ball_radius_mm = radius;
+    double sum = 0.0;
+    for (int n : inliers) sum += std::pow((points[static_cast<std::size_t>(n)] - r->tip_mm).norm() - radius, 2);
+    r->ball_rms_residual_mm = std::sqrt(sum / static_cast<double>(inliers.size()));
+  }
+  r->edge_distance_mm = EdgeDistance(g, r->tip_raw_mm);
+  r->status = "ok";
+}
+
+}  // namespace
+
+std::optional<TipMethod> ParseTipMethod(const std::string& name) {
+  if (name == "paper") return TipMethod::kPaper;
+  if (name == "axis") return TipMethod::kAxis;
+  return std::nullopt;
+}
+
+std::optional<InsertionDirection> ParseInsertionDirection(const std::string& name) {
+  if (name == "+x") return InsertionDirection::kPlusX;
+  if (name == "-x") return InsertionDirection::kMinusX;
+  if (name == "+y") return InsertionDirection::kPlusY;
+  if (name == "-y") return InsertionDirection::kMinusY;
+  return std::nullopt;
+}
+
+std::string ToString(TipMethod m) { return m == TipMethod::kPaper ? "paper" : "axis"; }
+
+std::string ToString(InsertionDirection d) {
+  switch (d) {
+    case InsertionDirection::kPlusX: return "+x";
+    case InsertionDirection::kMinusX: return "-x";
+    case InsertionDirection::kPlusY: return "+y";
+    case InsertionDirection::kMinusY: return "-y";
+  }
+  return "?";
+}
+
+bool NeedleDetectorOptions::IsValid(std::string* error) const {
+  std::ostringstream why;
+  if (method == TipMethod::kPaper && !ball && !insertion_direction) {
+    why << "the paper's tip method needs the insertion direction (+x, -x, +y or -y)";
+  } else if (!(needle_diameter_mm > 0.0 && needle_diameter_mm < 5.0)) {
+    why << "needle_diameter_mm = " << needle_diameter_mm << " is outside (0, 5)";
+  } else if (!(threshold_k >= 0.0 && threshold_k < 20.0)) {
+    why << "threshold_k = " << threshold_k << " is outside [0, 20)";
+  } else if (median_kernel_px < 1 || median_kernel_px % 2 == 0 || median_kernel_px > 15 ||
+             gaussian_kernel_px < 1 || gaussian_kernel_px % 2 == 0 || gaussian_kernel_px > 15) {
+    why << "filter kernels must be odd sizes in [1, 15] px";
+  } else if (!(voxel_leaf_mm > 0.0 && voxel_leaf_mm < 0.5)) {
+    why << "voxel_leaf_mm = " << voxel_leaf_mm << " is outside (0, 0.5)";
+  } else if (!(cluster_tolerance_mm >= 0.0 && cluster_tolerance_mm < 1.0)) {
+    why << "cluster_tolerance_mm = " << cluster_tolerance_mm << " is outside [0, 1) (0 = automatic)";
+  } else if (!(taper_fit_length_mm > 0.0) || !(axis_fit_length_mm > 0.0)) {
+    why << "taper and axis fit lengths must be positive";
+  } else if (!(artifact_row_fraction >= 0.0 && artifact_row_fraction <= 1.0)) {
+    why << "artifact_row_fraction must be in [0, 1]";
+  } else if (!(ball_radius_mm > 0.0 && ball_radius_tolerance_mm >= 0.0)) {
+    why << "ball radius must be positive";
+  } else if (min_run_points < 5) {
+    why << "min_run_points must be ≥ 5 (an ellipse needs five points)";
+  } else {
+    return true;
+  }
+  if (error) *error = why.str();
+  return false;
+}
+
+NeedleDetection DetectNeedle(const Volume& volume, const std::optional<FanModel>& distortion,
+                             const NeedleDetectorOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument("needle detector: " + error);
+  if (volume.type() != VoxelType::kUint8) {
+    throw std::invalid_argument("needle detector: volume is " + ToString(volume.type()) +
+                                "; convert it to uint8 first");
+  }
+  if (distortion && !distortion->IsValid(&error)) throw std::invalid_argument("distortion: " + error);
+  const auto start = Clock::now();
+  const VolumeGeometry& g = volume.geometry();
+  NeedleDetection r;
+  Segmentation seg;
+  seg.bscan_threshold.assign(static_cast<std::size_t>(g.ny), 0.0);
+  seg.artifact_row = FindArtifactRows(volume, options.artifact_row_fraction, 128.0);
+  r.artifact_rows = static_cast<int>(std::count(seg.artifact_row.begin(), seg.artifact_row.end(), true));
+  for (int j = 0; j < g.ny; ++j) SegmentBScan(volume, j, options, seg.artifact_row, &seg, &r.timings);
+  r.ellipses_fitted = seg.ellipses_fitted;
+  r.needle_ellipses = seg.needle_ellipses;
+  r.needle_ellipse_list = seg.ellipses;
+  r.ellipse_rms_residual_mm =
+      seg.ellipse_residual_count > 0 ? std::sqrt(seg.ellipse_sq_residual_sum / seg.ellipse_residual_count) : 0.0;
+  if (!seg.pixels.empty()) ClusterPixels(volume, options, &seg, &r.timings);
+  r.clusters = static_cast<int>(seg.cluster_votes.size());
+  for (std::size_t n = 0; n < seg.grid->size(); ++n) {
+    const pcl::PointXYZI& q = (*seg.grid)[n];
+    r.cloud.push_back({Eigen::Vector3f(q.x, q.y, q.z), seg.grid_cluster[n], q.intensity > 0.0f});
+  }
+
+  // Algorithm 1: the needle is the cluster with most votes.
+  const auto tip_start = Clock::now();
+  int needle = -1;
+  for (std::size_t c = 0; c < seg.cluster_votes.size(); ++c) {
+    if (needle < 0 || seg.cluster_votes[c] > seg.cluster_votes[static_cast<std::size_t>(needle)]) needle = static_cast<int>(c);
+  }
+  for (std::size_t c = 0; c < seg.cluster_votes.size(); ++c) {
+    if (static_cast<int>(c) != needle) r.second_cluster_votes = std::max(r.second_cluster_votes, seg.cluster_votes[c]);
+  }
+  if (needle >= 0) {
+    r.needle_votes = seg.cluster_votes[static_cast<std::size_t>(needle)];
+    r.needle_cluster_points = seg.cluster_points[static_cast<std::size_t>(needle)];
+  }
+  if (needle < 0 || r.needle_votes < options.min_needle_votes) {
+    r.status = "no needle";
+    r.message = "no cluster has at least " + std::to_string(options.min_needle_votes) + " needle votes (best: " +
+                std::to_string(r.needle_votes) + ")";
+  } else if (r.second_cluster_votes >= options.ambiguous_vote_ratio * r.needle_votes) {
+    r.status = "two needle-like clusters";
+    r.message = "clusters with " + std::to_string(r.needle_votes) + " and " + std::to_string(r.second_cluster_votes) +
+                " votes";
+  } else if (r.needle_votes < options.min_voted_fraction * r.needle_cluster_points) {
+    r.status = "needle touches tissue";
+    r.message = "only " + std::to_string(r.needle_votes) + " of the needle cluster's " +
+                std::to_string(r.needle_cluster_points) + " voxels look like needle: it has merged with other structures";
+  } else if (options.ball) {
+    LocateBall(volume, seg, needle, options, distortion, &r);
+  } else if (options.method == TipMethod::kPaper) {
+    LocateTipPaper(volume, seg, needle, options, distortion, &r);
+  } else {
+    LocateTipAxis(volume, seg, needle, options, distortion, &r);
+  }
+  const auto end = Clock::now();
+  r.timings.tip_s = Seconds(tip_start, end);
+  r.timings.total_s = Seconds(start, end);
+  return r;
+}
+
+}  // namespace octcal

@@ -1,0 +1,192 @@
+#pragma once
+
+/// @file
+/// Needle tip (and reference ball) detection in one raw OCT volume — paper §III-B and §IV,
+/// then beyond them.
+///
+/// Segmentation (the paper's pipeline, OpenCV + PCL), per B-scan j:
+///   1. threshold T_j = mean_j + k·std_j of the B-scan (adaptive, after Roodaki et al.),
+///      never below `min_threshold_grey`;
+///   2. median filter, then Gaussian filter, of the binary image (kernels ≪ the needle);
+///   3. topmost contours: the first foreground pixel of every A-scan, grouped into runs of
+///      neighbouring A-scans whose depths differ by less than `contour_max_jump_mm`;
+///   4. an ellipse fitted to every run (cv::fitEllipse, in mm); it is a needle cross-section
+///      if its minor axis is at most m_e (`ellipse_max_minor_mm`) — and, beyond the paper,
+///      at least half the diameter, the run at least `min_run_width_fraction` of the
+///      diameter wide and fitted to `ellipse_max_rms_mm` (speckled tissue makes short,
+///      jagged runs that an unconstrained ellipse fits with any minor axis);
+///   5. votes: a foreground pixel votes "needle" if it lies within `vote_tolerance_mm` of a
+///      needle ellipse.
+/// Then over the volume: the point cloud of foreground pixels (x, y, z mm, vote), a voxel grid
+/// of leaf 0.02 mm, Euclidean clusters with tolerance t over a kd-tree, and the needle = the
+/// cluster with most votes (Algorithm 1).
+///
+/// Tip, method `paper`: the centroid of the needle cluster in its first B-scan for the
+/// insertion direction (+y: the largest j), corrected by the distortion model.
+/// Tip, method `axis` (octcal's default; no alignment or insertion direction needed):
+///   a. surface: for every A-scan of the needle's footprint, the sub-sample depth of its top
+///      surface (surface_peak.h), corrected by the distortion model;
+///   b. axis: the principal direction a of these points; the tip is at the end of the needle
+///      away from the field's edge;
+///   c. the footprint's end: in en-face coordinates (s along a, v across) a cylinder of
+///      radius R cut by a bevel of slope k is seen from above with half-width
+///      h(s) = √(2Ru − u²), u = min(R, k·(s₀ − s)), for s < s₀ (a chord of the cross-section).
+///      s₀, k, v_c, R are fitted to every A-scan within `taper_fit_length_mm` of the end, in
+///      the footprint or not — which locates the tip between B-scans, since every A-scan
+///      contributes, not only the last slice;
+///   d. depth: a plane through the surface points of that window, evaluated at (s₀, v_c).
+/// Every step translates with the needle, so a constant offset between this "visible tip"
+/// and the physical point cancels in the hand-eye calibration (DESIGN §2).
+///
+/// Ball (`--ball`): PCL's RANSAC sphere model with the radius prior finds the ball's cap — in the
+/// needle cluster's voxel-grid points (paper), or in its sub-sample, corrected top-surface
+/// points (octcal), whose inliers are then fitted by robust least squares with a free radius.
+/// The result is the centre.
+///
+/// Failures are statuses, never a wrong point: no needle; two needle-like clusters; the needle
+/// touching tissue (its cluster is mostly unvoted); the tip out of view (at the field's edge);
+/// no ball.
+
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "common/distortion/fan_model.h"
+#include "common/volume/volume.h"
+
+namespace octcal {
+
+enum class TipMethod { kPaper, kAxis };
+/// "+x", "-x", "+y", "-y".
+enum class InsertionDirection { kPlusX, kMinusX, kPlusY, kMinusY };
+
+std::optional<TipMethod> ParseTipMethod(const std::string& name);
+std::optional<InsertionDirection> ParseInsertionDirection(const std::string& name);
+std::string ToString(TipMethod method);
+std::string ToString(InsertionDirection direction);
+
+struct NeedleDetectorOptions {
+  TipMethod method = TipMethod::kAxis;
+  /// Required by the paper method; optional for the axis method (which then finds it).
+  std::optional<InsertionDirection> insertion_direction;
+  bool ball = false;  ///< Locate the reference ball's centre instead of the needle tip.
+
+  double needle_diameter_mm = 0.31;
+  // Per-B-scan segmentation.
+  double threshold_k = 2.0;
+  double min_threshold_grey = 20.0;
+  int median_kernel_px = 3;
+  int gaussian_kernel_px = 3;
+  double contour_max_jump_mm = 0.03;
+  int min_run_points = 5;
+  /// m_e: largest minor axis of a needle ellipse; 0 = 1.25 × needle diameter. (A cylinder's
+  /// section has the diameter as its minor axis; sections with a minor axis below half the
+  /// diameter are not needle either.)
+  double ellipse_max_minor_mm = 0.0;
+  /// Largest major/minor ratio: a needle crossing the B-scan plane at ≥ 14.5° (4); long flat
+  /// tissue arcs fit far thinner ellipses.
+  double ellipse_max_axis_ratio = 4.0;
+  /// Runs narrower than this fraction of the diameter are not fitted (speckle on tissue).
+  double min_run_width_fraction = 0.4;
+  /// A needle ellipse fits its run to this RMS distance (mm); jagged tissue contours do not.
+  double ellipse_max_rms_mm = 0.008;
+  double vote_tolerance_mm = 0.012;
+  /// Depth rows bright in more than this fraction of all A-scans are fixed-pattern artefacts
+  /// (reflections inside the scanner) and ignored; 0 disables.
+  double artifact_row_fraction = 0.9;
+  // Volume-level clustering.
+  double voxel_leaf_mm = 0.02;
+  /// Euclidean cluster tolerance t; 0 = max(0.05 mm, 1.6 × the coarser lateral spacing), so
+  /// that neighbouring B-scans of one object always connect.
+  double cluster_tolerance_mm = 0.0;
+  int min_cluster_points = 20;
+  int min_needle_votes = 30;
+  /// A second cluster with at least this fraction of the needle's votes makes it ambiguous.
+  double ambiguous_vote_ratio = 0.5;
+  /// Below this fraction of voted points the needle's cluster has merged with other
+  /// structures (the needle touches tissue).
+  double min_voted_fraction = 0.15;
+  // Tip localisation (axis method).
+  double taper_fit_length_mm = 0.3;
+  double axis_fit_length_mm = 1.0;
+  /// The tip must be at least this far from the faces of the scanned box.
+  double edge_margin_mm = 0.05;
+  // Ball.
+  double ball_radius_mm = 0.25;
+  double ball_radius_tolerance_mm = 0.03;
+  double ransac_distance_mm = 0.008;
+  /// The least-squares refinement uses the cap within this angle of the beam.
+  double ball_cap_max_angle_deg = 45.0;
+
+  bool IsValid(std::string* error) const;
+};
+
+/// Wall time of each stage, seconds.
+struct DetectionTimings {
+  double threshold_filter_s = 0.0;
+  double contours_ellipses_s = 0.0;
+  double cloud_voxel_grid_s = 0.0;
+  double clustering_s = 0.0;
+  double tip_s = 0.0;
+  double total_s = 0.0;
+};
+
+struct NeedleDetection {
+  /// "ok" or the reason there is no tip: "no needle", "two needle-like clusters", "needle
+  /// touches tissue", "tip out of view", "no ball", ….
+  std::string status = "no needle";
+  bool ok() const { return status == "ok"; }
+  std::string message;  ///< Detail for humans.
+
+  Eigen::Vector3d tip_mm = Eigen::Vector3d::Zero();      ///< Corrected OCT frame (or raw if no model).
+  Eigen::Vector3d tip_raw_mm = Eigen::Vector3d::Zero();  ///< Raw OCT coordinates.
+  Eigen::Vector3d axis = Eigen::Vector3d::Zero();        ///< Unit, towards the tip (axis method).
+  std::optional<InsertionDirection> insertion_direction;  ///< Used or found.
+
+  // Quality figures.
+  int needle_votes = 0;
+  int needle_cluster_points = 0;
+  int second_cluster_votes = 0;
+  int clusters = 0;
+  int ellipses_fitted = 0;
+  int needle_ellipses = 0;
+  double ellipse_rms_residual_mm = 0.0;  ///< Of the needle ellipses' contour points.
+  int footprint_a_scans = 0;
+  double taper_slope = 0.0;           ///< k of the footprint fit (tan of the bevel angle).
+  double taper_rms_residual_mm = 0.0;
+  double axis_rms_residual_mm = 0.0;  ///< Of the surface points about the fitted line.
+  double edge_distance_mm = 0.0;      ///< Tip's distance to the scanned box's faces.
+  // Ball.
+  double ball_radius_mm = 0.0;
+  double ball_inlier_ratio = 0.0;
+  double ball_rms_residual_mm = 0.0;
+  int artifact_rows = 0;
+
+  DetectionTimings timings;
+
+  /// For overlays and PLY export: the clusters (voxel-grid points, raw mm) with their votes.
+  struct ClusterPoint {
+    Eigen::Vector3f p_raw_mm;
+    int cluster;  ///< −1 = no cluster
+    bool voted;
+  };
+  std::vector<ClusterPoint> cloud;
+  /// Needle ellipses per B-scan (centre x, z mm; full axes mm; angle deg), for overlays.
+  struct Ellipse {
+    int j;
+    double centre_x_mm, centre_z_mm, width_mm, height_mm, angle_deg;
+  };
+  std::vector<Ellipse> needle_ellipse_list;
+};
+
+/// Detects the needle tip (or, with options.ball, the ball centre) in a raw volume. The
+/// distortion model, if given, corrects the result (and the axis method's surface points).
+/// Throws std::invalid_argument for invalid options or a volume that is not uint8 (convert
+/// first); a volume without a needle is a status, not an exception.
+NeedleDetection DetectNeedle(const Volume& volume, const std::optional<FanModel>& distortion,
+                             const NeedleDetectorOptions& options);
+
+}  // namespace octcal
