@@ -93,14 +93,12 @@ double DistanceToEllipse(const cv::RotatedRect& e, double x, double z) {
   return std::abs(rho - 1.0) * std::min(a, b);
 }
 
-void SegmentBScan(const Volume& volume, int j, const NeedleDetectorOptions& o,
-                  const std::vector<bool>& artifact_row, Segmentation* seg, DetectionTimings* t) {
+// Steps 1–2 for B-scan j: the filtered binary image (native orientation: row i = A-scan).
+cv::Mat ThresholdBScan(const Volume& volume, int j, const NeedleDetectorOptions& o, Segmentation* seg) {
   const VolumeGeometry& g = volume.geometry();
-  const auto t0 = Clock::now();
-  // Native orientation: row i = A-scan, column k = depth.
   cv::Mat image = volume.BScan(j).clone();
   for (int k = 0; k < g.nz; ++k) {
-    if (artifact_row[static_cast<std::size_t>(k)]) image.col(k).setTo(0);
+    if (seg->artifact_row[static_cast<std::size_t>(k)]) image.col(k).setTo(0);
   }
   cv::Scalar mean, stddev;
   cv::meanStdDev(image, mean, stddev);
@@ -113,75 +111,102 @@ void SegmentBScan(const Volume& volume, int j, const NeedleDetectorOptions& o,
     cv::GaussianBlur(binary, binary, cv::Size(o.gaussian_kernel_px, o.gaussian_kernel_px), 0);
     cv::threshold(binary, binary, 127, 255, cv::THRESH_BINARY);
   }
-  const auto t1 = Clock::now();
+  return binary;
+}
 
-  // Topmost contour: first foreground sample of every A-scan.
-  std::vector<int> top(static_cast<std::size_t>(g.nx), -1);
-  for (int i = 0; i < g.nx; ++i) {
-    const std::uint8_t* row = binary.ptr<std::uint8_t>(i);
-    for (int k = 0; k < g.nz; ++k) {
-      if (row[k]) {
-        top[static_cast<std::size_t>(i)] = k;
-        break;
-      }
-    }
-  }
-  const double max_jump_mm = std::max(o.contour_max_jump_mm, 2.0 * g.dx_mm);
-  std::vector<cv::RotatedRect> needle_ellipses;
+// Steps 3–4 along one line of A-scans: `top[n]` is the first foreground depth sample of the
+// n-th A-scan (−1: none), `pitch_mm` the lateral spacing. Returns the needle ellipses, in mm
+// of (lateral position along the line, depth).
+std::vector<cv::RotatedRect> NeedleEllipses(const std::vector<int>& top, double pitch_mm, double dz_mm,
+                                            const NeedleDetectorOptions& o, int slice, Segmentation* seg) {
+  std::vector<cv::RotatedRect> out;
+  const double max_jump_mm = std::max(o.contour_max_jump_mm, 2.0 * pitch_mm);
   const double m_e = o.ellipse_max_minor_mm > 0.0 ? o.ellipse_max_minor_mm : 1.25 * o.needle_diameter_mm;
+  const int n = static_cast<int>(top.size());
   auto fit_run = [&](int begin, int end) {  // A-scans [begin, end)
     if (end - begin < o.min_run_points) return;
-    if ((end - begin) * g.dx_mm < o.min_run_width_fraction * o.needle_diameter_mm) return;
+    if ((end - begin) * pitch_mm < o.min_run_width_fraction * o.needle_diameter_mm) return;
     std::vector<cv::Point2f> points;
-    for (int i = begin; i < end; ++i) {
-      points.emplace_back(static_cast<float>(i * g.dx_mm), static_cast<float>(top[static_cast<std::size_t>(i)] * g.dz_mm));
+    for (int a = begin; a < end; ++a) {
+      points.emplace_back(static_cast<float>(a * pitch_mm), static_cast<float>(top[static_cast<std::size_t>(a)] * dz_mm));
     }
     const cv::RotatedRect e = cv::fitEllipse(points);
     ++seg->ellipses_fitted;
     const double minor = std::min(e.size.width, e.size.height);
     const double major = std::max(e.size.width, e.size.height);
     if (!std::isfinite(minor) || !std::isfinite(major)) return;
-    // A cylinder's section is an ellipse whose minor axis is the diameter.
     if (minor > m_e || minor < 0.5 * o.needle_diameter_mm || major > o.ellipse_max_axis_ratio * minor) return;
     double sum_sq = 0.0;
     for (const cv::Point2f& p : points) sum_sq += std::pow(DistanceToEllipse(e, p.x, p.y), 2);
     if (std::sqrt(sum_sq / static_cast<double>(points.size())) > o.ellipse_max_rms_mm) return;
-    needle_ellipses.push_back(e);
+    out.push_back(e);
     ++seg->needle_ellipses;
     seg->ellipse_sq_residual_sum += sum_sq;
     seg->ellipse_residual_count += static_cast<int>(points.size());
-    seg->ellipses.push_back({j, e.center.x, e.center.y, e.size.width, e.size.height, e.angle});
+    seg->ellipses.push_back({slice, e.center.x, e.center.y, e.size.width, e.size.height, e.angle});
   };
   int run_start = -1;
-  for (int i = 0; i <= g.nx; ++i) {
-    const bool has = i < g.nx && top[static_cast<std::size_t>(i)] >= 0;
+  for (int a = 0; a <= n; ++a) {
+    const bool has = a < n && top[static_cast<std::size_t>(a)] >= 0;
     const bool continues = has && run_start >= 0 &&
-                           std::abs(top[static_cast<std::size_t>(i)] - top[static_cast<std::size_t>(i - 1)]) * g.dz_mm <= max_jump_mm;
+                           std::abs(top[static_cast<std::size_t>(a)] - top[static_cast<std::size_t>(a - 1)]) * dz_mm <= max_jump_mm;
     if (run_start >= 0 && !continues) {
-      fit_run(run_start, i);
+      fit_run(run_start, a);
       run_start = -1;
     }
-    if (has && run_start < 0) run_start = i;
+    if (has && run_start < 0) run_start = a;
   }
+  return out;
+}
 
-  // Foreground pixels with their votes.
+int FirstForeground(const cv::Mat& binary, int row) {
+  const std::uint8_t* p = binary.ptr<std::uint8_t>(row);
+  for (int k = 0; k < binary.cols; ++k) {
+    if (p[k]) return k;
+  }
+  return -1;
+}
+
+// Steps 1–5 over the volume. Beyond the paper, the ellipses are sought both in the X B-scans
+// (fixed j) and across them (fixed i), so that a needle at any lateral angle crosses one
+// family of sections at 45° or more; a pixel votes if it lies on a needle ellipse of either.
+void SegmentVolume(const Volume& volume, const NeedleDetectorOptions& o, Segmentation* seg, DetectionTimings* t) {
+  const VolumeGeometry& g = volume.geometry();
+  auto t0 = Clock::now();
+  std::vector<cv::Mat> binary(static_cast<std::size_t>(g.ny));
+  for (int j = 0; j < g.ny; ++j) binary[static_cast<std::size_t>(j)] = ThresholdBScan(volume, j, o, seg);
+  auto t1 = Clock::now();
+  std::vector<std::vector<cv::RotatedRect>> along_x(static_cast<std::size_t>(g.ny)), along_y(static_cast<std::size_t>(g.nx));
+  std::vector<int> top;
+  for (int j = 0; j < g.ny; ++j) {
+    top.assign(static_cast<std::size_t>(g.nx), -1);
+    for (int i = 0; i < g.nx; ++i) top[static_cast<std::size_t>(i)] = FirstForeground(binary[static_cast<std::size_t>(j)], i);
+    along_x[static_cast<std::size_t>(j)] = NeedleEllipses(top, g.dx_mm, g.dz_mm, o, j, seg);
+  }
   for (int i = 0; i < g.nx; ++i) {
-    const std::uint8_t* row = binary.ptr<std::uint8_t>(i);
-    for (int k = 0; k < g.nz; ++k) {
-      if (!row[k]) continue;
-      bool voted = false;
-      for (const cv::RotatedRect& e : needle_ellipses) {
-        if (DistanceToEllipse(e, i * g.dx_mm, k * g.dz_mm) <= o.vote_tolerance_mm) {
-          voted = true;
-          break;
+    top.assign(static_cast<std::size_t>(g.ny), -1);
+    for (int j = 0; j < g.ny; ++j) top[static_cast<std::size_t>(j)] = FirstForeground(binary[static_cast<std::size_t>(j)], i);
+    along_y[static_cast<std::size_t>(i)] = NeedleEllipses(top, g.dy_mm, g.dz_mm, o, -1 - i, seg);
+  }
+  for (int j = 0; j < g.ny; ++j) {
+    const cv::Mat& b = binary[static_cast<std::size_t>(j)];
+    for (int i = 0; i < g.nx; ++i) {
+      const std::uint8_t* row = b.ptr<std::uint8_t>(i);
+      for (int k = 0; k < g.nz; ++k) {
+        if (!row[k]) continue;
+        bool voted = false;
+        for (const cv::RotatedRect& e : along_x[static_cast<std::size_t>(j)]) {
+          voted = voted || DistanceToEllipse(e, i * g.dx_mm, k * g.dz_mm) <= o.vote_tolerance_mm;
         }
+        for (const cv::RotatedRect& e : along_y[static_cast<std::size_t>(i)]) {
+          voted = voted || DistanceToEllipse(e, j * g.dy_mm, k * g.dz_mm) <= o.vote_tolerance_mm;
+        }
+        seg->pixels.push_back({i, j, k, voted});
       }
-      seg->pixels.push_back({i, j, k, voted});
     }
   }
-  const auto t2 = Clock::now();
   t->threshold_filter_s += Seconds(t0, t1);
-  t->contours_ellipses_s += Seconds(t1, t2);
+  t->contours_ellipses_s += Seconds(t1, Clock::now());
 }
 
 void ClusterPixels(const Volume& volume, const NeedleDetectorOptions& o, Segmentation* seg,
@@ -237,6 +262,28 @@ void ClusterPixels(const Volume& volume, const NeedleDetectorOptions& o, Segment
   }
   t->cloud_voxel_grid_s += Seconds(t0, t1);
   t->clustering_s += Seconds(t1, Clock::now());
+}
+
+// Width of a cluster across its main axis: 4σ along the second principal axis of its
+// voxel-grid points' en-face positions.
+double LateralWidth(const Segmentation& seg, int cluster) {
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  int n = 0;
+  for (std::size_t k = 0; k < seg.grid->size(); ++k) {
+    if (seg.grid_cluster[k] != cluster) continue;
+    mean += Eigen::Vector2d((*seg.grid)[k].x, (*seg.grid)[k].y);
+    ++n;
+  }
+  if (n < 3) return 0.0;
+  mean /= n;
+  Eigen::Matrix2d scatter = Eigen::Matrix2d::Zero();
+  for (std::size_t k = 0; k < seg.grid->size(); ++k) {
+    if (seg.grid_cluster[k] != cluster) continue;
+    const Eigen::Vector2d d = Eigen::Vector2d((*seg.grid)[k].x, (*seg.grid)[k].y) - mean;
+    scatter += d * d.transpose();
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(scatter / n);
+  return 4.0 * std::sqrt(std::max(0.0, eig.eigenvalues()[0]));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -755,7 +802,7 @@ NeedleDetection DetectNeedle(const Volume& volume, const std::optional<FanModel>
   seg.bscan_threshold.assign(static_cast<std::size_t>(g.ny), 0.0);
   seg.artifact_row = FindArtifactRows(volume, options.artifact_row_fraction, 128.0);
   r.artifact_rows = static_cast<int>(std::count(seg.artifact_row.begin(), seg.artifact_row.end(), true));
-  for (int j = 0; j < g.ny; ++j) SegmentBScan(volume, j, options, seg.artifact_row, &seg, &r.timings);
+  SegmentVolume(volume, options, &seg, &r.timings);
   r.ellipses_fitted = seg.ellipses_fitted;
   r.needle_ellipses = seg.needle_ellipses;
   r.needle_ellipse_list = seg.ellipses;
@@ -793,6 +840,10 @@ NeedleDetection DetectNeedle(const Volume& volume, const std::optional<FanModel>
     r.status = "needle touches tissue";
     r.message = "only " + std::to_string(r.needle_votes) + " of the needle cluster's " +
                 std::to_string(r.needle_cluster_points) + " voxels look like needle: it has merged with other structures";
+  } else if (const double width = LateralWidth(seg, needle); width > options.max_width_diameters * options.needle_diameter_mm) {
+    r.status = "needle touches tissue";
+    r.message = "the needle's cluster spreads " + std::to_string(width) +
+                " mm across its axis: it has merged with other structures";
   } else if (options.ball) {
     LocateBall(volume, seg, needle, options, distortion, &r);
   } else if (options.method == TipMethod::kPaper) {

@@ -4,7 +4,8 @@
 /// Needle tip (and reference ball) detection in one raw OCT volume — paper §III-B and §IV,
 /// then beyond them.
 ///
-/// Segmentation (the paper's pipeline, OpenCV + PCL), per B-scan j:
+/// Segmentation (the paper's pipeline, OpenCV + PCL; steps 3–5 are also run across the B-scans,
+/// on the sections of fixed i, so that no alignment of the needle is needed), per B-scan j:
 ///   1. threshold T_j = mean_j + k·std_j of the B-scan (adaptive, after Roodaki et al.),
 ///      never below `min_threshold_grey`;
 ///   2. median filter, then Gaussian filter, of the binary image (kernels ≪ the needle);
@@ -103,12 +104,14 @@ struct NeedleDetectorOptions {
   /// that neighbouring B-scans of one object always connect.
   double cluster_tolerance_mm = 0.0;
   int min_cluster_points = 20;
-  int min_needle_votes = 30;
+  int min_needle_votes = 10;
   /// A second cluster with at least this fraction of the needle's votes makes it ambiguous.
   double ambiguous_vote_ratio = 0.5;
-  /// Below this fraction of voted points the needle's cluster has merged with other
-  /// structures (the needle touches tissue).
-  double min_voted_fraction = 0.15;
+  /// The needle's cluster has merged with other structures (the needle touches tissue) when
+  /// fewer than this fraction of its voxels voted, or when it spreads across its axis over
+  /// more than `max_width_diameters` needle diameters (4σ of its second principal axis).
+  double min_voted_fraction = 0.01;
+  double max_width_diameters = 4.0;
   // Tip localisation (axis method).
   double taper_fit_length_mm = 0.3;
   double axis_fit_length_mm = 1.0;
@@ -174,7 +177,9 @@ struct NeedleDetection {
     bool voted;
   };
   std::vector<ClusterPoint> cloud;
-  /// Needle ellipses per B-scan (centre x, z mm; full axes mm; angle deg), for overlays.
+  /// Needle ellipses (centre: lateral, depth mm; full axes mm; angle deg), for overlays.
+  /// slice ≥ 0: the X B-scan j = slice (lateral = x); slice < 0: the Y section i = −1 − slice
+  /// (lateral = y).
   struct Ellipse {
     int j;
     double centre_x_mm, centre_z_mm, width_mm, height_mm, angle_deg;
