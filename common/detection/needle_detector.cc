@@ -645,10 +645,20 @@ bool RansacSphere(const std::vector<Eigen::Vector3d>& points, const NeedleDetect
   *centre = Eigen::Vector3d(coefficients.values[0], coefficients.values[1], coefficients.values[2]);
   *radius = coefficients.values[3];
   *inliers = found.indices;
-  double mean_z = 0.0;
-  for (int n : found.indices) mean_z += points[static_cast<std::size_t>(n)].z();
-  mean_z /= static_cast<double>(found.indices.size());
-  return centre->z() > mean_z;  // z grows downward: the centre lies below the visible cap
+  // A ball shows a cap: its inliers cover a disc seen from above (4σ across ≥ the radius),
+  // where a sphere matched to a patch of the needle's cylinder covers only a strip.
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (int n : found.indices) mean += points[static_cast<std::size_t>(n)];
+  mean /= static_cast<double>(found.indices.size());
+  Eigen::Matrix2d scatter = Eigen::Matrix2d::Zero();
+  for (int n : found.indices) {
+    const Eigen::Vector2d d = (points[static_cast<std::size_t>(n)] - mean).head<2>();
+    scatter += d * d.transpose();
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(scatter / static_cast<double>(found.indices.size()));
+  const double narrow_extent = 4.0 * std::sqrt(std::max(0.0, eig.eigenvalues()[0]));
+  return centre->z() > mean.z() &&  // z grows downward: the centre lies below the visible cap
+         narrow_extent >= o.ball_radius_mm;
 }
 
 void LocateBall(const Volume& volume, const Segmentation& seg, int needle, const NeedleDetectorOptions& o,
@@ -684,6 +694,20 @@ void LocateBall(const Volume& volume, const Segmentation& seg, int needle, const
       radius = candidate_radius;
       inliers = std::move(candidate_inliers);
     }
+  }
+  // Coverage: a ball's cap (within 45° of the beam) fills the A-scans under it; a sphere
+  // matched to some curved patch of the needle leaves most of them empty.
+  if (!inliers.empty()) {
+    const double a = radius * std::sin(3.14159265358979323846 / 4.0);
+    std::set<std::pair<int, int>> covered;
+    for (int n : inliers) {
+      const Eigen::Vector3d& p = points[static_cast<std::size_t>(n)];
+      if ((p - centre).head<2>().norm() < a) {
+        covered.insert({static_cast<int>(std::lround(p.x() / g.dx_mm)), static_cast<int>(std::lround(p.y() / g.dy_mm))});
+      }
+    }
+    const double disc_a_scans = 3.14159265358979323846 * a * a / (g.dx_mm * g.dy_mm);
+    if (static_cast<double>(covered.size()) < o.ball_min_cap_coverage * disc_a_scans) inliers.clear();
   }
   if (inliers.empty()) {
     r->status = "no ball";

@@ -121,6 +121,9 @@ struct NeedleDetectorOptions {
   double ball_radius_mm = 0.25;
   double ball_radius_tolerance_mm = 0.03;
   double ransac_distance_mm = 0.008;
+  /// Fraction of the A-scans over the cap (within 45° of the beam) that the sphere's inliers
+  /// must cover.
+  double ball_min_cap_coverage = 0.6;
   /// The least-squares refinement uses the cap within this angle of the beam.
   double ball_cap_max_angle_deg = 45.0;
 

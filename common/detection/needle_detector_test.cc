@@ -1,17 +1,238 @@
 #include "common/detection/needle_detector.h"
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+
 #include <gtest/gtest.h>
+
+#include "common/io/dataset.h"
+#include "common/io/nrrd.h"
+#include "common/simulation/oct_renderer.h"
+#include "common/simulation/simulated_world.h"
 
 namespace octcal {
 namespace {
 
-TEST(NeedleDetectorOptionsTest, PaperMethodNeedsAnInsertionDirection) {
-  NeedleDetectorOptions o;
-  o.method = TipMethod::kPaper;
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0.0 : v[v.size() / 2];
+}
+
+struct TrackErrors {
+  int detected = 0, failed = 0;
+  Eigen::Vector3d displacement_median_um = Eigen::Vector3d::Zero();  // per axis
+  Eigen::Vector3d scatter_rms_um = Eigen::Vector3d::Zero();          // after the mean offset
+  Eigen::Vector3d offset_um = Eigen::Vector3d::Zero();
+};
+
+// Robot steps are pure translations, so a constant offset between detected and true tip
+// cancels in calibration: what matters is the error of frame-to-frame displacements and the
+// scatter about the mean offset.
+TrackErrors Track(const SimulatedWorldOptions& world_options, const std::vector<Eigen::Vector3d>& trajectory,
+                  const NeedleDetectorOptions& options) {
+  const SimulatedWorld world(world_options);
+  std::vector<Eigen::Vector3d> estimated, truth;
+  TrackErrors e;
+  for (std::size_t f = 0; f < trajectory.size(); ++f) {
+    const SimulatedFrame frame = world.Acquire(trajectory[f], static_cast<int>(f));
+    const NeedleDetection d = DetectNeedle(frame.volume, world_options.distortion, options);
+    if (!d.ok()) {
+      ++e.failed;
+      std::printf("  frame %zu refused: %s (%s)\n", f, d.status.c_str(), d.message.c_str());
+      continue;
+    }
+    ++e.detected;
+    estimated.push_back(d.tip_mm);
+    truth.push_back(options.ball ? *frame.truth.p_Ball_O : frame.truth.p_Tip_O);
+  }
+  std::vector<double> axis[3];
+  for (std::size_t n = 1; n < estimated.size(); ++n) {
+    const Eigen::Vector3d err = (estimated[n] - estimated[n - 1]) - (truth[n] - truth[n - 1]);
+    for (int a = 0; a < 3; ++a) axis[a].push_back(1000.0 * std::abs(err[a]));
+  }
+  for (int a = 0; a < 3; ++a) e.displacement_median_um[a] = Median(axis[a]);
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (std::size_t n = 0; n < estimated.size(); ++n) mean += estimated[n] - truth[n];
+  mean /= std::max<std::size_t>(1, estimated.size());
+  Eigen::Vector3d sq = Eigen::Vector3d::Zero();
+  for (std::size_t n = 0; n < estimated.size(); ++n) sq += (1000.0 * (estimated[n] - truth[n] - mean)).cwiseAbs2();
+  e.scatter_rms_um = (sq / std::max<std::size_t>(1, estimated.size())).cwiseSqrt();
+  e.offset_um = 1000.0 * mean;
+  return e;
+}
+
+void Print(const char* label, const TrackErrors& e) {
+  std::printf("[%s] %d detected, %d refused; displacement error median (x, y, z) = (%.2f, %.2f, %.2f) um; "
+              "scatter (%.2f, %.2f, %.2f) um; mean offset (%.1f, %.1f, %.1f) um\n",
+              label, e.detected, e.failed, e.displacement_median_um.x(), e.displacement_median_um.y(),
+              e.displacement_median_um.z(), e.scatter_rms_um.x(), e.scatter_rms_um.y(), e.scatter_rms_um.z(),
+              e.offset_um.x(), e.offset_um.y(), e.offset_um.z());
+}
+
+SimulatedWorldOptions World(VolumeSize size, double sigma, bool ball = false) {
+  SimulatedWorldOptions o;
+  o.geometry = PaperGeometry(size);
+  o.realism.added_noise_sigma = sigma;
+  o.realism.threads = 2;
+  o.ball = ball;
+  return o;
+}
+
+// Issue #3 acceptance, at the paper's full size (512 × 128 × 1024, B-scans 24 µm apart):
+// displacement error medians ≤ 2 µm in X and Z and ≤ 4 µm in Y with the sub-slice method.
+TEST(NeedleDetectorAccuracyTest, SubSliceTipOnTrajectory1AtFullSize) {
+  NeedleDetectorOptions options;
+  const TrackErrors e = Track(World(VolumeSize::kFull, 0.0), PaperTrajectory1(), options);
+  Print("axis, full size, sigma 0, trajectory 1", e);
+  EXPECT_EQ(e.failed, 0);
+  EXPECT_LE(e.displacement_median_um.x(), 2.0);
+  EXPECT_LE(e.displacement_median_um.y(), 4.0);
+  EXPECT_LE(e.displacement_median_um.z(), 2.0);
+}
+
+// The paper's method on the same kind of data, for comparison: its tip is quantised to the
+// B-scan spacing along Y (49 µm at small size), so only a loose bound holds.
+TEST(NeedleDetectorAccuracyTest, PaperMethodIsQuantisedToTheSliceSpacing) {
+  NeedleDetectorOptions options;
+  options.method = TipMethod::kPaper;
+  options.insertion_direction = InsertionDirection::kPlusY;
+  const TrackErrors paper = Track(World(VolumeSize::kSmall, 0.0), PaperTrajectory1(), options);
+  Print("paper, small size, sigma 0, trajectory 1", paper);
+  const TrackErrors axis = Track(World(VolumeSize::kSmall, 0.0), PaperTrajectory1(), NeedleDetectorOptions{});
+  Print("axis, small size, sigma 0, trajectory 1", axis);
+  EXPECT_EQ(paper.failed, 0);
+  const double slice_um = 1000.0 * PaperGeometry(VolumeSize::kSmall).dy_mm;
+  EXPECT_LE(paper.scatter_rms_um.y(), slice_um);   // within a slice
+  EXPECT_LT(axis.scatter_rms_um.y(), paper.scatter_rms_um.y());  // sub-slice beats first-slice
+}
+
+// Issue #3: success ≥ 99 % for σ up to 40, with the accuracy that calibration needs. Small
+// volumes keep CI short; the bound is that of full size with the small size's coarser pixels
+// (2 × the sampling).
+TEST(NeedleDetectorAccuracyTest, RobustToThePapersNoiseSigma40OnTrajectory2) {
+  const TrackErrors e = Track(World(VolumeSize::kSmall, 40.0), PaperTrajectory2(), NeedleDetectorOptions{});
+  Print("axis, small size, sigma 40, trajectory 2", e);
+  EXPECT_EQ(e.failed, 0);
+  EXPECT_LE(e.displacement_median_um.x(), 4.0);
+  EXPECT_LE(e.displacement_median_um.y(), 8.0);
+  EXPECT_LE(e.displacement_median_um.z(), 4.0);
+}
+
+// Issue #3: ball centre error ≤ 2 µm without noise — absolute, against the true centre.
+TEST(NeedleDetectorAccuracyTest, BallCentreWithin2um) {
+  NeedleDetectorOptions options;
+  options.ball = true;
+  const SimulatedWorldOptions w = World(VolumeSize::kSmall, 0.0, true);
+  const SimulatedWorld world(w);
+  const auto trajectory = PaperTrajectory2();
+  for (std::size_t f = 0; f < trajectory.size(); f += 6) {
+    const SimulatedFrame frame = world.Acquire(trajectory[f], static_cast<int>(f));
+    const NeedleDetection d = DetectNeedle(frame.volume, w.distortion, options);
+    ASSERT_TRUE(d.ok()) << d.status << ": " << d.message;
+    const double error_um = 1000.0 * (d.tip_mm - *frame.truth.p_Ball_O).norm();
+    std::printf("  ball frame %zu: centre error %.2f um, radius %.4f mm, inliers %.2f\n", f, error_um,
+                d.ball_radius_mm, d.ball_inlier_ratio);
+    EXPECT_LE(error_um, 2.0);
+    EXPECT_NEAR(d.ball_radius_mm, 0.25, 0.005);
+  }
+}
+
+// --- Honest failure: a status, never a point. ------------------------------------------------
+
+Volume Render(const Scene& scene) {
+  OctRealism realism;
+  realism.threads = 2;
+  return RenderOctVolume(scene, PaperGeometry(VolumeSize::kSmall), FanModel::Paper(), realism, 77);
+}
+
+NeedleModel DefaultNeedle() { return NeedleModel{}; }
+
+TEST(NeedleDetectorFailureTest, NoNeedle) {
+  Scene scene;
+  scene.retina = RetinaModel{};
+  const NeedleDetection d = DetectNeedle(Render(scene), FanModel::Paper(), NeedleDetectorOptions{});
+  EXPECT_EQ(d.status, "no needle") << d.message;
+}
+
+TEST(NeedleDetectorFailureTest, TipOutOfView) {
+  Scene scene;
+  scene.retina = RetinaModel{};
+  NeedleModel n = DefaultNeedle();
+  n.p_Tip_O = Eigen::Vector3d(1.5, 3.4, 1.0);  // past the last B-scan (y = 3.1 mm)
+  scene.needles = {n};
+  const NeedleDetection d = DetectNeedle(Render(scene), FanModel::Paper(), NeedleDetectorOptions{});
+  EXPECT_EQ(d.status, "tip out of view") << d.message;
+}
+
+TEST(NeedleDetectorFailureTest, TwoNeedles) {
+  Scene scene;
+  scene.retina = RetinaModel{};
+  NeedleModel a = DefaultNeedle(), b = DefaultNeedle();
+  a.p_Tip_O = Eigen::Vector3d(0.9, 1.8, 1.0);
+  b.p_Tip_O = Eigen::Vector3d(2.1, 1.8, 1.0);
+  scene.needles = {a, b};
+  const NeedleDetection d = DetectNeedle(Render(scene), FanModel::Paper(), NeedleDetectorOptions{});
+  EXPECT_EQ(d.status, "two needle-like clusters") << d.message;
+}
+
+TEST(NeedleDetectorFailureTest, NeedleTouchingTissue) {
+  Scene scene;
+  scene.retina = RetinaModel{};
+  NeedleModel n = DefaultNeedle();
+  n.p_Tip_O = Eigen::Vector3d(1.5, 1.55, 1.72);  // 20 µm into the retina at its apex
+  scene.needles = {n};
+  const NeedleDetection d = DetectNeedle(Render(scene), FanModel::Paper(), NeedleDetectorOptions{});
+  EXPECT_EQ(d.status, "needle touches tissue") << d.message;
+}
+
+TEST(NeedleDetectorFailureTest, NoBall) {
+  Scene scene;
+  scene.retina = RetinaModel{};
+  scene.needles = {DefaultNeedle()};
+  NeedleDetectorOptions options;
+  options.ball = true;
+  const NeedleDetection d = DetectNeedle(Render(scene), FanModel::Paper(), options);
+  EXPECT_EQ(d.status, "no ball") << d.message << " centre " << d.tip_mm.transpose() << " r " << d.ball_radius_mm << " inliers " << d.ball_inlier_ratio;
+}
+
+TEST(NeedleDetectorFailureTest, RejectsBadInputs) {
+  NeedleDetectorOptions options;
+  options.method = TipMethod::kPaper;
   std::string error;
-  EXPECT_FALSE(o.IsValid(&error));
-  o.insertion_direction = InsertionDirection::kPlusY;
-  EXPECT_TRUE(o.IsValid(&error)) << error;
+  EXPECT_FALSE(options.IsValid(&error));
+  EXPECT_NE(error.find("insertion direction"), std::string::npos);
+  Volume floats(VoxelType::kFloat32, PaperGeometry(VolumeSize::kTiny));
+  EXPECT_THROW(DetectNeedle(floats, std::nullopt, NeedleDetectorOptions{}), std::invalid_argument);
+  NeedleDetectorOptions bad;
+  bad.median_kernel_px = 4;
+  EXPECT_THROW(DetectNeedle(Render(Scene{}), std::nullopt, bad), std::invalid_argument);
+}
+
+// --- Real volumes (shared/data): a tip or an honest refusal on every frame. ----------------
+
+TEST(NeedleDetectorRealDataTest, HexapodVolumesGetATipOrARefusal) {
+  const std::filesystem::path folder = std::filesystem::path(OCTCAL_SHARED_DATA_DIR) / "hexapod-needle-oct";
+  if (!std::filesystem::exists(folder)) GTEST_SKIP() << "real data not found at " << folder;
+  const Dataset dataset = ReadDataset(folder);
+  std::map<std::string, int> statuses;
+  int ok = 0;
+  for (std::size_t f = 0; f < dataset.frames.size(); ++f) {
+    const NeedleDetection d = DetectNeedle(ReadNrrd(dataset.VolumePath(f)), std::nullopt, NeedleDetectorOptions{});
+    ++statuses[d.status];
+    if (d.ok()) {
+      ++ok;
+      EXPECT_TRUE(d.tip_mm.allFinite());
+      EXPECT_GE(d.edge_distance_mm, NeedleDetectorOptions{}.edge_margin_mm);
+    } else {
+      EXPECT_FALSE(d.message.empty()) << "frame " << f << ": a refusal says why";
+    }
+  }
+  for (const auto& [status, count] : statuses) std::printf("  %s: %d\n", status.c_str(), count);
+  // Issue #3: a tip on ≥ 92 % of the frames (in some the tip has left the field of view).
+  EXPECT_GE(ok, static_cast<int>(0.92 * static_cast<double>(dataset.frames.size())));
 }
 
 }  // namespace

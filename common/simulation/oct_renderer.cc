@@ -46,6 +46,7 @@ struct Hit {
 // Entry of the ray o + t·d into a needle (infinite cylinder ∩ bevel half-space), t > 0.
 struct NeedleGeometry {
   Eigen::Vector3d axis, tip, bevel_normal;
+  Eigen::Vector3d axis_point;  // on the axis, level with the sharp point
   double radius = 0.0;
 };
 
@@ -66,8 +67,8 @@ NeedleGeometry MakeNeedleGeometry(const NeedleModel& n) {
   // makes angle β with the axis; the needle is where (p − T)·n_b ≤ 0, n_b = cos β u + sin β a.
   const double beta = n.bevel_angle_deg * kPi / 180.0;
   g.bevel_normal = std::cos(beta) * u + std::sin(beta) * g.axis;
-  // The sharp point given is on the cylinder surface; store the axis through it.
-  g.tip = n.p_Tip_O;
+  // The sharp point lies on the surface opposite the face, r from the axis.
+  g.axis_point = g.tip + g.radius * u;
   return g;
 }
 
@@ -100,13 +101,7 @@ class Renderer {
     metal_diff_ = FromDb(realism.metal_diffuse_db);
     glass_ = FromDb(realism.glass_surface_db);
     tissue_ = FromDb(realism.tissue_db);
-    if (scene.needle) {
-      needle_ = MakeNeedleGeometry(*scene.needle);
-      // A point on the needle's axis: the sharp point lies r below it (opposite the face).
-      const Eigen::Vector3d u = (needle_.bevel_normal - needle_.bevel_normal.dot(needle_.axis) *
-                                                            needle_.axis).normalized();
-      needle_axis_point_ = needle_.tip + needle_.radius * u;
-    }
+    for (const NeedleModel& model : scene.needles) needles_.push_back(MakeNeedleGeometry(model));
     // Sub-rays of the Gaussian beam: a 5 × 5 grid at ±2σ, weights ∝ exp(−ρ²/2σ²).
     const double sigma = 0.5 * realism.beam_waist_mm;
     double total = 0.0;
@@ -175,18 +170,18 @@ class Renderer {
 
   Hit MetalHit(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double margin) const {
     Hit best;
-    if (scene_.needle) {
+    for (const NeedleGeometry& needle : needles_) {
       double t0, t1;
-      if (IntersectCylinder(o, d, needle_axis_point_, needle_.axis, needle_.radius + margin, &t0,
+      if (IntersectCylinder(o, d, needle.axis_point, needle.axis, needle.radius + margin, &t0,
                             &t1)) {
         if (margin > 0.0) {
-          best.t = std::max(t0, 0.0);  // only "is it near?": report the padded hit
+          best.t = std::min(best.t, std::max(t0, 0.0));  // only "is it near?": the padded hit
         } else {
           Eigen::Vector3d normal = Eigen::Vector3d::Zero();
           double entry = t0;
           double exit = t1;
-          const double dn = d.dot(needle_.bevel_normal);
-          const double on = (o - needle_.tip).dot(needle_.bevel_normal);
+          const double dn = d.dot(needle.bevel_normal);
+          const double on = (o - needle.tip).dot(needle.bevel_normal);
           bool inside = true;
           bool enters_by_bevel = false;
           if (std::abs(dn) < 1e-15) {
@@ -200,12 +195,12 @@ class Renderer {
               enters_by_bevel = true;
             }
           }
-          if (inside && entry < exit && entry > 0.0) {
+          if (inside && entry < exit && entry > 0.0 && entry < best.t) {
             if (enters_by_bevel) {
-              normal = needle_.bevel_normal;
+              normal = needle.bevel_normal;
             } else {
-              const Eigen::Vector3d p = o + entry * d - needle_axis_point_;
-              normal = (p - p.dot(needle_.axis) * needle_.axis).normalized();
+              const Eigen::Vector3d p = o + entry * d - needle.axis_point;
+              normal = (p - p.dot(needle.axis) * needle.axis).normalized();
             }
             best.t = entry;
             best.reflectance = MetalReflectance(normal, d);
@@ -247,7 +242,7 @@ class Renderer {
     // Metal: trace the beam as sub-rays only where it passes near metal.
     std::array<std::pair<double, double>, 25> blocked{};  // (depth, weight)
     std::size_t n_blocked = 0;
-    if ((scene_.needle || scene_.ball) && MetalHit(o, d, beam_margin_mm_).t < kInf) {
+    if ((!scene_.needles.empty() || scene_.ball) && MetalHit(o, d, beam_margin_mm_).t < kInf) {
       Eigen::Vector3d e1 = Eigen::Vector3d::UnitX() - d.x() * d;
       e1.normalize();
       const Eigen::Vector3d e2 = d.cross(e1);
@@ -344,8 +339,7 @@ class Renderer {
   const std::uint64_t seed_;
   double psf_sigma_mm_ = 0.0, grey_per_db_ = 0.0;
   double metal_spec_ = 0.0, metal_diff_ = 0.0, glass_ = 0.0, tissue_ = 0.0;
-  NeedleGeometry needle_;
-  Eigen::Vector3d needle_axis_point_ = Eigen::Vector3d::Zero();
+  std::vector<NeedleGeometry> needles_;
   std::vector<SubRay> sub_rays_;
   double beam_margin_mm_ = 0.0;
   std::vector<float> floor_grey_;
@@ -399,7 +393,9 @@ Volume RenderOctVolume(const Scene& scene, const VolumeGeometry& geometry,
   if (!geometry.IsValid(&error)) throw std::invalid_argument("volume geometry: " + error);
   if (!distortion.IsValid(&error)) throw std::invalid_argument("distortion: " + error);
   if (!realism.IsValid(&error)) throw std::invalid_argument("OCT realism: " + error);
-  if (scene.needle && !scene.needle->IsValid(&error)) throw std::invalid_argument(error);
+  for (const NeedleModel& n : scene.needles) {
+    if (!n.IsValid(&error)) throw std::invalid_argument(error);
+  }
   return Renderer(scene, geometry, distortion, realism, seed).Render();
 }
 

@@ -19,7 +19,7 @@ Scene HorizontalNeedle() {
   NeedleModel n;
   n.axis_O = Eigen::Vector3d::UnitY();
   n.p_Tip_O = Eigen::Vector3d(1.5, 2.0, 1.0 + 0.155);  // bevel up: the sharp point is below
-  s.needle = n;
+  s.needles = {n};
   s.retina = RetinaModel{};
   return s;
 }

@@ -6,6 +6,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -49,7 +50,7 @@ struct RetinaModel {
 };
 
 struct Scene {
-  std::optional<NeedleModel> needle;
+  std::vector<NeedleModel> needles;  ///< Usually one; more to test ambiguity handling.
   std::optional<BallModel> ball;
   std::optional<SlideModel> slide;
   std::optional<RetinaModel> retina;

@@ -134,7 +134,7 @@ Scene SimulatedWorld::SceneFor(const FrameTruth& truth) const {
   NeedleModel n = options_.needle;
   n.p_Tip_O = truth.p_Tip_O;
   n.axis_O = truth.axis_O;
-  scene.needle = n;
+  scene.needles = {n};
   if (truth.p_Ball_O) scene.ball = BallModel{*truth.p_Ball_O, 0.25};
   if (options_.retina) scene.retina = options_.retina_model;
   return scene;
