@@ -40,7 +40,8 @@ set_target_properties(Teem::teem PROPERTIES IMPORTED_LOCATION "${TEEM_LIBRARY}"
 find_package(Threads REQUIRED)
 # Debian's PCL config loads VTK, whose exported targets need MPI::MPI_C to exist.
 find_package(MPI REQUIRED COMPONENTS C)
-find_package(PCL 1.13 REQUIRED COMPONENTS common filters search kdtree segmentation sample_consensus)
+find_package(PCL 1.13 REQUIRED COMPONENTS common io filters search kdtree segmentation
+             sample_consensus)
 
 include(cmake/OctcalHelpers.cmake)
 

@@ -11,6 +11,8 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "common/detection/needle_detector.h"
+
 namespace octcal::cli {
 
 /// Exit codes: 0 ok, 1 the input could not be honoured or the job failed, 2 usage error.
@@ -40,8 +42,15 @@ class Progress {
   bool enabled_;
 };
 
+/// The detection result as JSON (DESIGN §3: status, tip_mm, tip_raw_mm, quality, timings).
+nlohmann::json DetectionJson(const NeedleDetection& d, const NeedleDetectorOptions& o);
+/// Detector options shared by detect and calibrate, and their application after parsing.
+void AddDetectorOptions(CLI::App* cmd, NeedleDetectorOptions* o, std::string* method, std::string* direction);
+void ApplyDetectorOptions(NeedleDetectorOptions* o, const std::string& method, const std::string& direction);
+
 /// Registers the subcommands (each in its own file); a command stores its exit code.
 void AddSimulateCommand(CLI::App& app, int* exit_code);
 void AddDistortionCalibrateCommand(CLI::App& app, int* exit_code);
+void AddDetectCommand(CLI::App& app, int* exit_code);
 
 }  // namespace octcal::cli

@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
   int exit_code = octcal::cli::kExitOk;
   octcal::cli::AddSimulateCommand(app, &exit_code);
   octcal::cli::AddDistortionCalibrateCommand(app, &exit_code);
+  octcal::cli::AddDetectCommand(app, &exit_code);
   CLI11_PARSE(app, argc, argv);
   return exit_code;
 }
