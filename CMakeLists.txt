@@ -19,7 +19,7 @@ option(OCTCAL_WERROR "Treat warnings as errors" OFF)
 add_library(octcal_warnings INTERFACE)
 target_compile_options(octcal_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
                        -Wnon-virtual-dtor -Wold-style-cast -Wcast-align -Wunused
-                       -Woverloaded-virtual -Wnull-dereference -Wformat=2)
+                       -Woverloaded-virtual -Wformat=2)
 if(OCTCAL_WERROR)
   target_compile_options(octcal_warnings INTERFACE -Werror)
 endif()

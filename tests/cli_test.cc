@@ -2,6 +2,7 @@
 
 #include <cstdio>
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <sys/wait.h>
 #include <filesystem>
@@ -9,6 +10,7 @@
 #include <sstream>
 #include <string>
 
+#include <Eigen/Geometry>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -121,6 +123,78 @@ TEST_F(CliTest, FailuresExitNonZeroWithOneLineOnStderr) {
   r = Octcal("simulate");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.err.find("OUT_DIR is required"), std::string::npos) << r.err;
+}
+
+TEST_F(CliTest, DetectReportsATipOrAReason) {
+  const fs::path ds = dir_ / "run";
+  ASSERT_EQ(Octcal("simulate " + ds.string() + " --size small --trajectory random --frames 1").exit_code, 0);
+  CommandResult r = Octcal("detect " + (ds / "frame_000.nrrd").string() + " --json --overlay " +
+                           (dir_ / "o.png").string() + " --ply " + (dir_ / "c.ply").string() + " --distortion " +
+                           (ds / "dataset.json").string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j.at("status"), "ok");
+  EXPECT_EQ(j.at("tip_mm").size(), 3u);
+  EXPECT_EQ(j.at("tip_raw_mm").size(), 3u);
+  EXPECT_TRUE(j.at("distortion_applied").get<bool>());
+  const nlohmann::json truth = nlohmann::json::parse(Slurp((dir_ / "run.truth.json").string()));
+  // The visible tip lies within a few tens of µm of the sharp point (a constant offset).
+  double d2 = 0.0;
+  for (int a = 0; a < 3; ++a) d2 += std::pow(j["tip_mm"][a].get<double>() - truth["frames"][0]["p_Tip_O_mm"][a].get<double>(), 2);
+  EXPECT_LT(std::sqrt(d2), 0.03);
+  EXPECT_GT(fs::file_size(dir_ / "o.png"), 0u);
+  EXPECT_GT(fs::file_size(dir_ / "c.ply"), 0u);
+
+  // A volume without a needle: non-zero exit, the reason on stderr and in "status".
+  ASSERT_EQ(Octcal("simulate " + (dir_ / "slides").string() + " --scene slide --frames 1 --size tiny").exit_code, 0);
+  r = Octcal("detect " + (dir_ / "slides" / "slide_000.nrrd").string() + " --json");
+  EXPECT_EQ(r.exit_code, 1);
+  j = nlohmann::json::parse(r.out);
+  EXPECT_NE(j.at("status").get<std::string>().find("no needle"), std::string::npos) << r.out;
+  EXPECT_FALSE(j.contains("tip_mm"));
+}
+
+// Issue #5 on the simulator (small volumes to keep CI short): calibrate on trajectory #1,
+// then evaluate on held-out random positions; the rotation error is within the tool's own
+// predicted 90 % bound (the Cramér–Rao-limited ±0.2–0.8° of a 200 µm trajectory).
+TEST_F(CliTest, CalibrateThenEvaluateOnHeldOutPositions) {
+  const fs::path t1 = dir_ / "t1", held = dir_ / "held";
+  ASSERT_EQ(Octcal("simulate " + t1.string() + " --size small --trajectory 1 --threads 2").exit_code, 0);
+  ASSERT_EQ(Octcal("simulate " + held.string() + " --size small --trajectory random --frames 12 --cube-mm 1.0 --threads 2").exit_code, 0);
+  CommandResult r = Octcal("calibrate " + t1.string() + " --json --out " + (dir_ / "cal.json").string() + " --tfm " +
+                           (dir_ / "cal.tfm").string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json cal = nlohmann::json::parse(r.out);
+  EXPECT_EQ(cal.at("status"), "ok");
+  EXPECT_EQ(cal.at("method"), "robust");
+  EXPECT_EQ(cal.at("matrix").size(), 4u);
+  EXPECT_EQ(cal.at("residuals_mm").size(), cal.at("frames_used").get<std::size_t>());
+  EXPECT_GE(cal.at("frames_used").get<int>(), 29);
+  // Small volumes: B-scans 49 µm apart, so e_i is a few µm (full size: see the experiment).
+  EXPECT_LT(cal.at("residual_stats_mm").at("mean").get<double>(), 0.006);
+  const nlohmann::json truth = nlohmann::json::parse(Slurp((dir_ / "t1.truth.json").string()));
+  Eigen::Matrix3d R, R_true;
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) {
+      R(a, b) = cal["rotation"][a][b].get<double>();
+      R_true(a, b) = truth["X_RO"]["matrix"][a][b].get<double>();
+    }
+  const double angle_deg = Eigen::AngleAxisd(R * R_true.transpose()).angle() * 180.0 / M_PI;
+  EXPECT_LT(angle_deg, 1.5 * cal.at("rotation_bound90_deg").get<double>());
+  EXPECT_NE(Slurp((dir_ / "cal.tfm").string()).find("AffineTransform_double_3_3"), std::string::npos);
+
+  r = Octcal("evaluate " + (dir_ / "cal.json").string() + " " + held.string() + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json ev = nlohmann::json::parse(r.out);
+  EXPECT_EQ(ev.at("errors_mm").size(), 12u);
+  // Held-out positions up to 0.5 mm from the 0.2 mm calibration track: the rotation error
+  // (~0.5°) grows to ~5 µm there; allow 15 µm at small size.
+  EXPECT_LT(ev.at("error_stats_mm").at("median").get<double>(), 0.015);
+
+  // Degenerate input: two frames cannot calibrate.
+  r = Octcal("calibrate " + t1.string() + " --frames 0:1");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("at least 3 pairs"), std::string::npos) << r.err;
 }
 
 }  // namespace

@@ -44,28 +44,37 @@ struct Rng {
 };
 
 // p_R ≈ R·diag(s)·p_O + T with R as an angle-axis vector and s as log-scales.
+// S = diag(exp(log_scale)); with `shared` (similarity) all axes use log_scale[0].
+template <typename T>
+void Scale(const T* log_scale, bool shared, const Eigen::Vector3d& p, T* out) {
+  for (int a = 0; a < 3; ++a) out[a] = exp(log_scale[shared ? 0 : a]) * T(p[a]);
+}
+
 struct PairResidual {
-  PairResidual(const Eigen::Vector3d& o, const Eigen::Vector3d& r) : p_O(o), p_R(r) {}
+  PairResidual(const Eigen::Vector3d& o, const Eigen::Vector3d& r, bool shared_scale)
+      : p_O(o), p_R(r), shared(shared_scale) {}
   template <typename T>
   bool operator()(const T* angle_axis, const T* log_scale, const T* t, T* residual) const {
-    const T scaled[3] = {exp(log_scale[0]) * T(p_O.x()), exp(log_scale[1]) * T(p_O.y()),
-                         exp(log_scale[2]) * T(p_O.z())};
+    T scaled[3];
+    Scale(log_scale, shared, p_O, scaled);
     T rotated[3];
     ceres::AngleAxisRotatePoint(angle_axis, scaled, rotated);
     for (int a = 0; a < 3; ++a) residual[a] = T(p_R[a]) - (rotated[a] + t[a]);
     return true;
   }
   Eigen::Vector3d p_O, p_R;
+  bool shared;
 };
 
 // Full poses: R_i·o + t_i ≈ R·diag(s)·p_O + T.
 struct PoseResidual {
-  PoseResidual(const Eigen::Vector3d& o, const Eigen::Vector3d& t_flange, const Eigen::Matrix3d& R_flange)
-      : p_O(o), t_i(t_flange), R_i(R_flange) {}
+  PoseResidual(const Eigen::Vector3d& o, const Eigen::Vector3d& t_flange, const Eigen::Matrix3d& R_flange,
+               bool shared_scale)
+      : p_O(o), t_i(t_flange), R_i(R_flange), shared(shared_scale) {}
   template <typename T>
   bool operator()(const T* angle_axis, const T* log_scale, const T* t, const T* offset, T* residual) const {
-    const T scaled[3] = {exp(log_scale[0]) * T(p_O.x()), exp(log_scale[1]) * T(p_O.y()),
-                         exp(log_scale[2]) * T(p_O.z())};
+    T scaled[3];
+    Scale(log_scale, shared, p_O, scaled);
     T rotated[3];
     ceres::AngleAxisRotatePoint(angle_axis, scaled, rotated);
     for (int a = 0; a < 3; ++a) {
@@ -76,6 +85,7 @@ struct PoseResidual {
   }
   Eigen::Vector3d p_O, t_i;
   Eigen::Matrix3d R_i;
+  bool shared;
 };
 
 struct Estimate {
@@ -99,36 +109,42 @@ Estimate Refine(const std::vector<PointPair>& pairs, const std::vector<int>& use
   double t[3] = {e.T.x(), e.T.y(), e.T.z()};
   double o[3] = {0.0, 0.0, 0.0};
   if (e.offset) o[0] = e.offset->x(), o[1] = e.offset->y(), o[2] = e.offset->z();
+  const bool shared = scale == ScaleModel::kSimilarity;
   ceres::Problem problem;
   ceres::LossFunction* loss = robust ? new ceres::CauchyLoss(0.005) : nullptr;
   for (int i : use) {
     const PointPair& p = pairs[static_cast<std::size_t>(i)];
     if (p.R_flange) {
       problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PoseResidual, 3, 3, 3, 3, 3>(
-                                   new PoseResidual(p.p_O, p.p_R, *p.R_flange)),
+                                   new PoseResidual(p.p_O, p.p_R, *p.R_flange, shared)),
                                loss, aa, log_s, t, o);
     } else {
       problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<PairResidual, 3, 3, 3, 3>(new PairResidual(p.p_O, p.p_R)), loss, aa,
+          new ceres::AutoDiffCostFunction<PairResidual, 3, 3, 3, 3>(new PairResidual(p.p_O, p.p_R, shared)), loss, aa,
           log_s, t);
     }
+  }
+  for (int a = 0; a < 3; ++a) {  // nominal OCT spacings are right to within a factor of 5
+    problem.SetParameterLowerBound(log_s, a, std::log(0.2));
+    problem.SetParameterUpperBound(log_s, a, std::log(5.0));
   }
   if (scale == ScaleModel::kRigid) {
     problem.SetParameterBlockConstant(log_s);
   } else if (scale == ScaleModel::kSimilarity) {
-    // One scale for all axes: log_s[1] and log_s[2] follow log_s[0].
-    problem.SetManifold(log_s, new ceres::SubsetManifold(3, {}));
+    problem.SetManifold(log_s, new ceres::SubsetManifold(3, {1, 2}));  // only log_s[0] is used
   }
   ceres::Solver::Options options;
   options.linear_solver_type = ceres::DENSE_QR;
   options.max_num_iterations = 200;
   options.function_tolerance = 1e-15;
   options.parameter_tolerance = 1e-15;
+  options.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
   ceres::Solve(options, &problem, &summary);
   Estimate out = e;
   ceres::AngleAxisToRotationMatrix(aa, ceres::ColumnMajorAdapter3x3(out.R.data()));
-  out.scale = Eigen::Vector3d(std::exp(log_s[0]), std::exp(log_s[1]), std::exp(log_s[2]));
+  out.scale = shared ? Eigen::Vector3d::Constant(std::exp(log_s[0]))
+                     : Eigen::Vector3d(std::exp(log_s[0]), std::exp(log_s[1]), std::exp(log_s[2]));
   out.T = Eigen::Vector3d(t[0], t[1], t[2]);
   if (e.offset) out.offset = Eigen::Vector3d(o[0], o[1], o[2]);
   return out;

@@ -114,8 +114,9 @@ nlohmann::json DetectionJson(const NeedleDetection& d, const NeedleDetectorOptio
   return j;
 }
 
-void AddDetectorOptions(CLI::App* cmd, NeedleDetectorOptions* o, std::string* method, std::string* direction) {
-  cmd->add_option("--method", *method, "axis (octcal: sub-slice, any needle angle) or paper (first-slice centroid)")
+void AddDetectorOptions(CLI::App* cmd, const std::string& method_flag, NeedleDetectorOptions* o, std::string* method,
+                        std::string* direction) {
+  cmd->add_option(method_flag, *method, "Tip method: axis (octcal: sub-slice, any needle angle) or paper (first-slice centroid)")
       ->check(CLI::IsMember({"axis", "paper"}))->capture_default_str();
   cmd->add_option("--insertion-direction", *direction, "+x, -x, +y or -y (needed by --method paper)")
       ->check(CLI::IsMember({"+x", "-x", "+y", "-y"}));
@@ -170,7 +171,7 @@ void AddDetectCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("VOLUME", args->volume, "OCT volume (NRRD, uint8)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--distortion", args->distortion, "Fan model FILE to correct the result")->check(CLI::ExistingFile);
   cmd->add_flag("--ball", args->options.ball, "Locate the 0.5 mm steel reference ball instead");
-  AddDetectorOptions(cmd, &args->options, &args->method, &args->insertion_direction);
+  AddDetectorOptions(cmd, "--method", &args->options, &args->method, &args->insertion_direction);
   cmd->add_option("--overlay", args->overlay, "Write the B-scan at the tip with the needle ellipses (PNG)");
   cmd->add_option("--ply", args->ply, "Write the clusters coloured by votes (PLY)");
   cmd->add_flag("--json", args->json, "Print one JSON object on stdout");

@@ -17,6 +17,8 @@ int main(int argc, char** argv) {
   octcal::cli::AddSimulateCommand(app, &exit_code);
   octcal::cli::AddDistortionCalibrateCommand(app, &exit_code);
   octcal::cli::AddDetectCommand(app, &exit_code);
+  octcal::cli::AddCalibrateCommand(app, &exit_code);
+  octcal::cli::AddEvaluateCommand(app, &exit_code);
   CLI11_PARSE(app, argc, argv);
   return exit_code;
 }

@@ -1,0 +1,273 @@
+// octcal calibrate: the hand-eye transform from a recorded (or simulated) calibration run.
+// octcal evaluate: the error of an existing calibration on other frames (held-out validation).
+
+#include <algorithm>
+#include <fstream>
+#include <iomanip>
+#include <memory>
+#include <numeric>
+#include <sstream>
+#include <thread>
+
+#include "common/io/input_error.h"
+#include "tools/octcal/cli_common.h"
+#include "tools/octcal/dataset_detection.h"
+
+namespace octcal::cli {
+namespace {
+
+nlohmann::json Array(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+nlohmann::json MatrixJson(const Eigen::MatrixXd& m) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (Eigen::Index r = 0; r < m.rows(); ++r) {
+    nlohmann::json row = nlohmann::json::array();
+    for (Eigen::Index c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+struct Stats {
+  double mean = 0.0, median = 0.0, max = 0.0;
+};
+Stats Summarise(std::vector<double> v) {
+  Stats s;
+  if (v.empty()) return s;
+  s.mean = std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
+  std::sort(v.begin(), v.end());
+  s.median = v[v.size() / 2];
+  s.max = v.back();
+  return s;
+}
+nlohmann::json StatsJson(const Stats& s) { return {{"mean", s.mean}, {"median", s.median}, {"max", s.max}}; }
+
+// ITK/3D Slicer transform file: an AffineTransform whose matrix maps OCT mm to robot mm.
+void WriteTfm(const Eigen::Matrix4d& M, const std::string& file) {
+  std::ofstream out(file);
+  out << std::setprecision(17) << "#Insight Transform File V1.0\n#Transform 0\n"
+      << "Transform: AffineTransform_double_3_3\nParameters:";
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) out << ' ' << M(r, c);
+  for (int r = 0; r < 3; ++r) out << ' ' << M(r, 3);
+  out << "\nFixedParameters: 0 0 0\n";
+  if (!out) throw std::runtime_error(file + ": cannot write");
+}
+
+struct DetectionArgs {
+  std::string dataset;
+  std::string distortion;
+  std::string method = "axis";
+  std::string insertion_direction;
+  std::string frames;
+  NeedleDetectorOptions options;
+  int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  bool json = false;
+  CLI::Option* diameter = nullptr;
+  CLI::Option* detector_flag = nullptr;
+};
+
+void AddDetectionArgs(CLI::App* cmd, DetectionArgs* a) {
+  cmd->add_option("--distortion", a->distortion, "Fan model FILE (default: the dataset's oct.distortion)")
+      ->check(CLI::ExistingFile);
+  cmd->add_flag("--ball", a->options.ball, "Use the reference ball's centre instead of the needle tip");
+  cmd->add_option("--frames", a->frames, "Frames A:B (inclusive; default all)");
+  cmd->add_option("--threads", a->threads, "Frames detected in parallel")->check(CLI::Range(1, 256))->capture_default_str();
+  AddDetectorOptions(cmd, "--detector", &a->options, &a->method, &a->insertion_direction);
+  a->diameter = cmd->get_option("--needle-diameter");
+  a->detector_flag = cmd->get_option("--detector");
+  cmd->add_flag("--json", a->json, "Print one JSON object on stdout");
+}
+
+struct Detected {
+  Dataset dataset;
+  std::optional<FanModel> distortion;
+  std::vector<FrameDetection> frames;
+  double detect_seconds = 0.0;
+};
+
+// Detects over the chosen frames. The distortion model: --distortion, else `fallback` (the one
+// a calibration was made with), else the dataset's.
+Detected DetectAll(DetectionArgs& a, const std::string& label, const std::optional<FanModel>& fallback = std::nullopt) {
+  ApplyDetectorOptions(&a.options, a.method, a.insertion_direction);
+  Detected d;
+  d.dataset = ReadDataset(a.dataset);
+  ApplyDatasetHints(d.dataset, a.diameter && a.diameter->count() > 0, &a.options);
+  d.distortion = !a.distortion.empty() ? std::optional<FanModel>(ReadFanModel(a.distortion))
+                 : fallback            ? fallback
+                                       : d.dataset.oct.distortion;
+  const auto [first, last] = ParseFrameRange(a.frames, static_cast<int>(d.dataset.frames.size()));
+  Progress progress(label, last - first + 1);
+  d.frames = DetectFrames(d.dataset, first, last, a.options, d.distortion, a.threads,
+                          [&](int done, int) { progress.Update(done); });
+  for (const FrameDetection& f : d.frames) d.detect_seconds += f.detection.timings.total_s;
+  return d;
+}
+
+struct CalibrateArgs : DetectionArgs {
+  std::string registration = "robust";
+  std::string scale = "rigid";
+  std::string tfm;
+  std::string out;
+  RegistrationOptions registration_options;
+};
+
+int RunCalibrate(CalibrateArgs& a) {
+  a.registration_options.method = *ParseRegistrationMethod(a.registration);
+  a.registration_options.scale = *ParseScaleModel(a.scale);
+  const Detected d = DetectAll(a, "detecting");
+  std::vector<PointPair> pairs;
+  std::vector<int> frame_of_pair;
+  nlohmann::json rejected = nlohmann::json::array();
+  for (const FrameDetection& f : d.frames) {
+    if (f.detection.ok()) {
+      pairs.push_back(f.pair);
+      frame_of_pair.push_back(f.frame);
+    } else {
+      rejected.push_back({{"frame", f.frame}, {"reason", f.detection.status}});
+    }
+  }
+  const RegistrationSummary s = Register(pairs, a.registration_options);
+  nlohmann::json j{{"method", ToString(s.method)},
+                   {"scale_model", ToString(s.scale_model)},
+                   {"target", a.options.ball ? "ball" : "needle tip"},
+                   {"detector", ToString(a.options.method)},
+                   {"dataset", a.dataset},
+                   {"distortion", d.distortion ? ToJson(*d.distortion) : nlohmann::json(nullptr)},
+                   {"frames_detected", pairs.size()},
+                   {"rejected_frames", rejected}};
+  if (!s.ok) return Fail("calibration failed: " + s.message, a.json, j);
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    if (!s.inlier[k]) j["rejected_frames"].push_back({{"frame", frame_of_pair[k]}, {"reason", "outlier"}});
+  }
+  std::vector<int> used_frames;
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    if (s.inlier[k]) used_frames.push_back(frame_of_pair[k]);
+  }
+  const Eigen::Quaterniond q(s.R);
+  j["status"] = "ok";
+  j["matrix"] = MatrixJson(s.Matrix());
+  j["rotation"] = MatrixJson(s.R);
+  j["scale"] = Array(s.scale);
+  j["quaternion_wxyz"] = {q.w(), q.x(), q.y(), q.z()};
+  j["translation_mm"] = Array(s.T);
+  if (s.tool_offset_mm) j["tool_offset_mm"] = Array(*s.tool_offset_mm);
+  j["residuals_mm"] = s.residuals_mm;
+  j["frames_used"] = used_frames.size();
+  j["used_frames"] = used_frames;
+  j["residual_stats_mm"] = StatsJson(Summarise(s.residuals_mm));
+  j["leave_one_out_mm"] = s.loo_errors_mm;
+  j["leave_one_out_stats_mm"] = StatsJson(Summarise(s.loo_errors_mm));
+  j["fle_rms_mm"] = s.fle_rms_mm;
+  j["predicted_tre_mm"] = s.predicted_tre_mm;
+  j["tre_distance_mm"] = a.registration_options.tre_distance_mm;
+  j["rotation_stderr_deg"] = s.rotation_stderr_deg;
+  j["rotation_bound90_deg"] = s.rotation_bound90_deg;
+  j["detection_seconds_per_frame"] = d.detect_seconds / std::max<std::size_t>(1, d.frames.size());
+  if (!a.out.empty()) WriteJsonFile(j, a.out);
+  if (!a.tfm.empty()) WriteTfm(s.Matrix(), a.tfm);
+
+  const Stats e = Summarise(s.residuals_mm), loo = Summarise(s.loo_errors_mm);
+  std::ostringstream h;
+  h << std::fixed << std::setprecision(6) << "hand-eye calibration (" << ToString(s.method) << ", "
+    << ToString(s.scale_model) << ") from " << used_frames.size() << " of " << d.frames.size() << " frames\n"
+    << "  R =\n" << s.R << "\n  T = " << s.T.transpose() << " mm\n  q (w x y z) = " << q.w() << ' ' << q.x()
+    << ' ' << q.y() << ' ' << q.z() << "\n";
+  if (s.scale_model != ScaleModel::kRigid) h << "  scale = " << s.scale.transpose() << "\n";
+  if (s.tool_offset_mm) h << "  tool offset = " << s.tool_offset_mm->transpose() << " mm\n";
+  h << std::setprecision(2) << "  e_i: mean " << 1000 * e.mean << " µm, median " << 1000 * e.median << " µm, max "
+    << 1000 * e.max << " µm\n  leave-one-out: mean " << 1000 * loo.mean << " µm, max " << 1000 * loo.max
+    << " µm\n  predicted TRE " << 1000 * s.predicted_tre_mm << " µm at " << a.registration_options.tre_distance_mm
+    << " mm from the points; rotation ±" << std::setprecision(3) << s.rotation_bound90_deg << "° (90 %)\n";
+  h << "  frames rejected: " << j["rejected_frames"].size();
+  for (const auto& r : j["rejected_frames"]) h << "\n    frame " << r["frame"] << ": " << r["reason"].get<std::string>();
+  h << "\n";
+  if (!a.out.empty()) h << "  written to " << a.out << "\n";
+  Emit(j, h.str(), a.json);
+  return kExitOk;
+}
+
+struct EvaluateArgs : DetectionArgs {
+  std::string calibration;
+};
+
+int RunEvaluate(EvaluateArgs& a) {
+  const nlohmann::json c = ReadJsonFile(a.calibration);
+  if (!c.contains("matrix") || !c["matrix"].is_array() || c["matrix"].size() != 4) {
+    throw InputError(a.calibration + ": no 4×4 \"matrix\" (is this an octcal calibrate result?)");
+  }
+  Eigen::Matrix4d M;
+  for (int r = 0; r < 4; ++r)
+    for (int col = 0; col < 4; ++col) M(r, col) = c["matrix"].at(r).at(col).get<double>();
+  std::optional<Eigen::Vector3d> offset;
+  if (c.contains("tool_offset_mm")) {
+    const auto& o = c["tool_offset_mm"];
+    offset = Eigen::Vector3d(o.at(0).get<double>(), o.at(1).get<double>(), o.at(2).get<double>());
+  }
+  // Detect as the calibration did, unless told otherwise.
+  if (c.value("target", "") == "ball") a.options.ball = true;
+  if (a.detector_flag->count() == 0 && c.contains("detector")) a.method = c["detector"].get<std::string>();
+  std::optional<FanModel> calibration_distortion;
+  if (a.distortion.empty() && c.contains("distortion") && c["distortion"].is_object()) {
+    calibration_distortion = FanModelFromJson(c["distortion"], a.calibration + ": distortion");
+  }
+  const Detected d = DetectAll(a, "detecting", calibration_distortion);
+  if (d.dataset.HasPoses() != offset.has_value()) {
+    throw InputError(a.calibration + ": its frames " + (offset ? "had" : "had no") +
+                     " full poses, but this dataset's " + (offset ? "have none" : "have them"));
+  }
+  std::vector<double> errors;
+  nlohmann::json frames = nlohmann::json::array(), failed = nlohmann::json::array();
+  for (const FrameDetection& f : d.frames) {
+    if (!f.detection.ok()) {
+      failed.push_back({{"frame", f.frame}, {"reason", f.detection.status}});
+      continue;
+    }
+    const Eigen::Vector3d tip_R = f.pair.R_flange ? Eigen::Vector3d(*f.pair.R_flange * *offset + f.pair.p_R) : f.pair.p_R;
+    const Eigen::Vector3d predicted = M.topLeftCorner<3, 3>() * f.pair.p_O + M.topRightCorner<3, 1>();
+    errors.push_back((tip_R - predicted).norm());
+    frames.push_back(f.frame);
+  }
+  if (errors.empty()) return Fail("no frame of " + a.dataset + " gave a tip", a.json, {{"failed_frames", failed}});
+  const Stats s = Summarise(errors);
+  nlohmann::json j{{"status", "ok"},         {"calibration", a.calibration}, {"dataset", a.dataset},
+                   {"errors_mm", errors},    {"frames", frames},             {"failed_frames", failed},
+                   {"error_stats_mm", StatsJson(s)}};
+  std::ostringstream h;
+  h << std::fixed << std::setprecision(2) << "held-out error of " << a.calibration << " on " << errors.size()
+    << " frames (" << failed.size() << " without a tip): mean " << 1000 * s.mean << " µm, median "
+    << 1000 * s.median << " µm, max " << 1000 * s.max << " µm\n";
+  Emit(j, h.str(), a.json);
+  return kExitOk;
+}
+
+}  // namespace
+
+void AddCalibrateCommand(CLI::App& app, int* exit_code) {
+  auto args = std::make_shared<CalibrateArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "calibrate", "Detect the tip in every frame of a dataset, pair it with the robot's position and estimate "
+                   "the robot←OCT transform with its uncertainty.");
+  cmd->add_option("DATASET_DIR", args->dataset, "Dataset folder (DESIGN §3)")->required()->check(CLI::ExistingDirectory);
+  cmd->add_option("--method", args->registration, "svdt, qt, qkt (the paper's) or robust (RANSAC + IRLS)")
+      ->check(CLI::IsMember({"svdt", "qt", "qkt", "robust"}))->capture_default_str();
+  cmd->add_option("--scale", args->scale, "rigid, similarity or per-axis (OCT spacings not exactly known)")
+      ->check(CLI::IsMember({"rigid", "similarity", "per-axis"}))->capture_default_str();
+  AddDetectionArgs(cmd, args.get());
+  cmd->add_option("--tre-distance", args->registration_options.tre_distance_mm,
+                  "Distance from the points' centroid at which TRE is predicted (mm)")->capture_default_str();
+  cmd->add_option("--out", args->out, "Write the result JSON here");
+  cmd->add_option("--tfm", args->tfm, "Write an ITK/3D Slicer transform file (OCT mm → robot mm)");
+  cmd->callback([args, exit_code] { *exit_code = Guarded(args->json, [&] { return RunCalibrate(*args); }); });
+}
+
+void AddEvaluateCommand(CLI::App& app, int* exit_code) {
+  auto args = std::make_shared<EvaluateArgs>();
+  CLI::App* cmd = app.add_subcommand("evaluate", "The error of an existing calibration on a dataset's frames.");
+  cmd->add_option("CALIBRATION", args->calibration, "A calibrate result (JSON)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("DATASET_DIR", args->dataset, "Dataset folder")->required()->check(CLI::ExistingDirectory);
+  AddDetectionArgs(cmd, args.get());
+  cmd->callback([args, exit_code] { *exit_code = Guarded(args->json, [&] { return RunEvaluate(*args); }); });
+}
+
+}  // namespace octcal::cli

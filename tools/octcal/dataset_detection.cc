@@ -1,0 +1,84 @@
+#include "tools/octcal/dataset_detection.h"
+
+#include <atomic>
+#include <mutex>
+#include <thread>
+
+#include "common/io/input_error.h"
+#include "common/io/nrrd.h"
+
+namespace octcal::cli {
+
+std::vector<FrameDetection> DetectFrames(const Dataset& dataset, int first, int last,
+                                         const NeedleDetectorOptions& options,
+                                         const std::optional<FanModel>& distortion, int threads,
+                                         const std::function<void(int, int)>& progress) {
+  const int count = last - first + 1;
+  std::vector<FrameDetection> out(static_cast<std::size_t>(std::max(0, count)));
+  std::atomic<int> next{0}, done{0};
+  std::mutex mutex;
+  std::string error;
+  auto worker = [&] {
+    for (int n = next++; n < count; n = next++) {
+      const int f = first + n;
+      FrameDetection& fd = out[static_cast<std::size_t>(n)];
+      fd.frame = f;
+      try {
+        const Volume volume = ReadNrrd(dataset.VolumePath(static_cast<std::size_t>(f)));
+        if (volume.type() != VoxelType::kUint8) {
+          throw InputError(dataset.VolumePath(static_cast<std::size_t>(f)).string() +
+                           ": the detector needs uint8 volumes, this one is " + ToString(volume.type()));
+        }
+        fd.detection = DetectNeedle(volume, distortion, options);
+      } catch (const std::exception& e) {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (error.empty()) error = e.what();
+        next = count;  // stop the others
+      }
+      const DatasetFrame& df = dataset.frames[static_cast<std::size_t>(f)];
+      fd.pair.p_O = fd.detection.tip_mm;
+      if (df.robot_pose) {
+        fd.pair.p_R = df.robot_pose->position_mm;
+        fd.pair.R_flange = df.robot_pose->rotation.toRotationMatrix();
+      } else {
+        fd.pair.p_R = *df.robot_position_mm;
+      }
+      const int d = ++done;
+      if (progress) {
+        std::lock_guard<std::mutex> lock(mutex);
+        progress(d, count);
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 0; t < std::max(1, threads); ++t) pool.emplace_back(worker);
+  for (std::thread& t : pool) t.join();
+  if (!error.empty()) throw InputError(error);
+  return out;
+}
+
+std::pair<int, int> ParseFrameRange(const std::string& range, int frame_count) {
+  if (range.empty()) return {0, frame_count - 1};
+  const std::size_t colon = range.find(':');
+  if (colon == std::string::npos) throw InputError("--frames \"" + range + "\": expected A:B (e.g. 0:199)");
+  try {
+    const std::string a = range.substr(0, colon), b = range.substr(colon + 1);
+    const int first = a.empty() ? 0 : std::stoi(a);
+    const int last = b.empty() ? frame_count - 1 : std::stoi(b);
+    if (first < 0 || last < first || first >= frame_count) {
+      throw InputError("--frames " + range + ": outside the dataset's " + std::to_string(frame_count) + " frames");
+    }
+    return {first, std::min(last, frame_count - 1)};
+  } catch (const std::logic_error&) {
+    throw InputError("--frames \"" + range + "\": A and B must be frame numbers");
+  }
+}
+
+void ApplyDatasetHints(const Dataset& dataset, bool diameter_given, NeedleDetectorOptions* options) {
+  if (!options->insertion_direction && dataset.oct.insertion_direction) {
+    options->insertion_direction = ParseInsertionDirection(*dataset.oct.insertion_direction);
+  }
+  if (!diameter_given) options->needle_diameter_mm = dataset.oct.needle_diameter_mm;
+}
+
+}  // namespace octcal::cli
