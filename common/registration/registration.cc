@@ -11,6 +11,8 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 
+#include "common/random/splitmix64.h"
+
 namespace octcal {
 namespace {
 
@@ -26,22 +28,6 @@ Eigen::Vector3d Mean(const std::vector<Eigen::Vector3d>& v, const std::vector<do
   }
   return m / total;
 }
-
-// Small deterministic generator for RANSAC samples and Monte-Carlo bounds.
-struct Rng {
-  std::uint64_t state;
-  std::uint64_t Next() {
-    std::uint64_t z = (state += 0x9E3779B97F4A7C15ULL);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-    return z ^ (z >> 31);
-  }
-  double Uniform() { return static_cast<double>(Next() >> 11) * 0x1.0p-53; }
-  double Gaussian() {  // Box–Muller
-    const double u = std::max(Uniform(), 1e-300), v = Uniform();
-    return std::sqrt(-2.0 * std::log(u)) * std::cos(2.0 * 3.14159265358979323846 * v);
-  }
-};
 
 // p_R ≈ R·diag(s)·p_O + T with R as an angle-axis vector and s as log-scales.
 // S = diag(exp(log_scale)); with `shared` (similarity) all axes use log_scale[0].
@@ -415,7 +401,7 @@ RegistrationSummary Register(const std::vector<PointPair>& pairs, const Registra
     std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(n / 2), sorted.end());
     const double scale0 = 1.4826 * sorted[n / 2];
     const double threshold = options.ransac_threshold_mm > 0.0 ? options.ransac_threshold_mm : std::max(0.005, 4.0 * scale0);
-    Rng rng{options.seed};
+    SplitMix64 rng(options.seed);
     std::vector<int> best;
     const std::size_t sample_size = poses ? 6 : 3;
     for (int it = 0; it < options.ransac_iterations; ++it) {
@@ -514,7 +500,7 @@ RegistrationSummary Register(const std::vector<PointPair>& pairs, const Registra
   // predictive distribution); otherwise few points would give too tight a bound.
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> cov_eig(rotation_cov);
   const Eigen::Vector3d sd = cov_eig.eigenvalues().cwiseMax(0.0).cwiseSqrt();
-  Rng rng{options.seed ^ 0xB0B0ULL};
+  SplitMix64 rng(options.seed ^ 0xB0B0ULL);
   std::vector<double> angles(4000);
   const int chi_dof = static_cast<int>(std::min(dof, 2000.0));
   for (double& a : angles) {
