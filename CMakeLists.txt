@@ -38,6 +38,8 @@ add_library(Teem::teem UNKNOWN IMPORTED)
 set_target_properties(Teem::teem PROPERTIES IMPORTED_LOCATION "${TEEM_LIBRARY}"
                       INTERFACE_INCLUDE_DIRECTORIES "${TEEM_INCLUDE_DIR}")
 find_package(Threads REQUIRED)
+find_package(fastcdr REQUIRED)
+find_package(fastrtps 2.9 REQUIRED)
 # Debian's PCL config loads VTK, whose exported targets need MPI::MPI_C to exist.
 find_package(MPI REQUIRED COMPONENTS C)
 find_package(PCL 1.13 REQUIRED COMPONENTS common io filters search kdtree segmentation
@@ -55,6 +57,7 @@ endif()
 set(OCTCAL_SHARED_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH
     "Folder with the real OCT datasets (shared/data)")
 
+add_subdirectory(idl)
 add_subdirectory(common)
 add_subdirectory(tools)
 if(OCTCAL_BUILD_TESTS)

@@ -1,0 +1,19 @@
+# octcal's DDS types: fastddsgen generates C++ from octcal.idl into the build tree at build
+# time (DESIGN §4); nothing generated is committed.
+find_program(FASTDDSGEN fastddsgen REQUIRED)
+set(generated_dir ${CMAKE_CURRENT_BINARY_DIR}/generated)
+set(generated ${generated_dir}/octcal.h ${generated_dir}/octcal.cxx
+              ${generated_dir}/octcalPubSubTypes.h ${generated_dir}/octcalPubSubTypes.cxx)
+add_custom_command(
+  OUTPUT ${generated}
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${generated_dir}
+  COMMAND ${FASTDDSGEN} -replace -d ${generated_dir} ${CMAKE_CURRENT_SOURCE_DIR}/octcal.idl
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/octcal.idl
+  COMMENT "fastddsgen: octcal.idl"
+  VERBATIM)
+add_library(octcal_idl ${generated})
+add_library(octcal::idl ALIAS octcal_idl)
+# Generated code: no project warnings on it.
+target_include_directories(octcal_idl SYSTEM PUBLIC ${generated_dir})
+target_link_libraries(octcal_idl PUBLIC fastcdr fastrtps)
+octcal_test(idl_test SOURCES idl_test.cc DEPS octcal::idl)
