@@ -1,0 +1,117 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!--
+  octcal's Fast DDS 2.9 profiles (DESIGN §4): QoS and transports live here, not in code.
+  Select with FASTRTPS_DEFAULT_PROFILES_FILE=deploy/fastdds_profiles.xml (or a service's
+  profile option).
+
+  Volumes are 16-64 MiB (512 x 128 x 1024 uint8 = 64 MiB). Fast DDS 2.9 has no LARGE_DATA
+  builtin, and data-sharing needs bounded types (OctVolume.data is unbounded), so:
+  - on one host they go through the SHM transport with a segment that holds three full-size
+    volumes in flight (a sample larger than the segment would be dropped);
+  - across hosts through UDPv4, fragmented by Fast DDS, with large socket buffers and an
+    asynchronous writer (Fast DDS 2.9's XML cannot declare flow controllers; pacing for 1 GbE
+    links is therefore set in code by the volume publisher);
+  - writers keep the last 2 volumes and preallocate nothing per sample beyond what is reused
+    (PREALLOCATED_WITH_REALLOC_MEMORY_MODE), so memory stays flat.
+  The calibration and the distortion model are reliable and transient-local with depth 1: a
+  late joiner gets the latest at once.
+-->
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>octcal_shm</transport_id>
+        <type>SHM</type>
+        <segment_size>201326592</segment_size>
+        <port_queue_capacity>64</port_queue_capacity>
+      </transport_descriptor>
+      <transport_descriptor>
+        <transport_id>octcal_udp</transport_id>
+        <type>UDPv4</type>
+        <sendBufferSize>8388608</sendBufferSize>
+        <receiveBufferSize>8388608</receiveBufferSize>
+      </transport_descriptor>
+    </transport_descriptors>
+
+    <participant profile_name="octcal_participant" is_default_profile="true">
+      <rtps>
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <userTransports>
+          <transport_id>octcal_shm</transport_id>
+          <transport_id>octcal_udp</transport_id>
+        </userTransports>
+      </rtps>
+    </participant>
+
+    <!-- Calibration result and distortion model: durable, the latest for late joiners. -->
+    <data_writer profile_name="octcal_durable">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos>
+      </topic>
+    </data_writer>
+    <data_reader profile_name="octcal_durable">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos>
+      </topic>
+    </data_reader>
+
+    <!-- OCT volumes: reliable, the last two kept, paced across hosts. -->
+    <data_writer profile_name="octcal_volumes">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>VOLATILE</kind></durability>
+        <publishMode><kind>ASYNCHRONOUS</kind></publishMode>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>2</depth></historyQos>
+        <resourceLimitsQos>
+          <max_samples>4</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>4</max_samples_per_instance>
+        </resourceLimitsQos>
+      </topic>
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+    </data_writer>
+    <data_reader profile_name="octcal_volumes">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>VOLATILE</kind></durability>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>2</depth></historyQos>
+        <resourceLimitsQos>
+          <max_samples>4</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>4</max_samples_per_instance>
+        </resourceLimitsQos>
+      </topic>
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+    </data_reader>
+
+    <!-- Small, frequent samples (robot state, tips, progress, health, control). -->
+    <data_writer profile_name="octcal_stream">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos>
+      </topic>
+    </data_writer>
+    <data_reader profile_name="octcal_stream">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos>
+      </topic>
+    </data_reader>
+  </profiles>
+</dds>

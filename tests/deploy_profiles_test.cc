@@ -1,0 +1,63 @@
+// deploy/fastdds_profiles.xml parses with Fast DDS and gives the QoS that DESIGN §4 asks for.
+
+#include <filesystem>
+
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
+#include <gtest/gtest.h>
+
+namespace octcal {
+namespace {
+
+using eprosima::fastdds::dds::DomainParticipant;
+using eprosima::fastdds::dds::DomainParticipantFactory;
+using eprosima::fastrtps::types::ReturnCode_t;
+
+class DeployProfilesTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    auto* factory = DomainParticipantFactory::get_instance();
+    ASSERT_EQ(factory->load_XML_profiles_file(OCTCAL_PROFILES_FILE), ReturnCode_t::RETCODE_OK);
+    participant_ = factory->create_participant_with_profile(93, "octcal_participant");
+    ASSERT_NE(participant_, nullptr);
+    publisher_ = participant_->create_publisher(eprosima::fastdds::dds::PUBLISHER_QOS_DEFAULT);
+    subscriber_ = participant_->create_subscriber(eprosima::fastdds::dds::SUBSCRIBER_QOS_DEFAULT);
+    ASSERT_NE(publisher_, nullptr);
+    ASSERT_NE(subscriber_, nullptr);
+  }
+  void TearDown() override {
+    if (participant_) {
+      participant_->delete_contained_entities();
+      DomainParticipantFactory::get_instance()->delete_participant(participant_);
+    }
+  }
+  DomainParticipant* participant_ = nullptr;
+  eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
+  eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
+};
+
+TEST_F(DeployProfilesTest, CalibrationIsReliableAndDurableForLateJoiners) {
+  eprosima::fastdds::dds::DataWriterQos w;
+  eprosima::fastdds::dds::DataReaderQos r;
+  ASSERT_EQ(publisher_->get_datawriter_qos_from_profile("octcal_durable", w), ReturnCode_t::RETCODE_OK);
+  ASSERT_EQ(subscriber_->get_datareader_qos_from_profile("octcal_durable", r), ReturnCode_t::RETCODE_OK);
+  EXPECT_EQ(w.durability().kind, eprosima::fastdds::dds::TRANSIENT_LOCAL_DURABILITY_QOS);
+  EXPECT_EQ(w.reliability().kind, eprosima::fastdds::dds::RELIABLE_RELIABILITY_QOS);
+  EXPECT_EQ(w.history().depth, 1);
+  EXPECT_EQ(r.durability().kind, eprosima::fastdds::dds::TRANSIENT_LOCAL_DURABILITY_QOS);
+}
+
+TEST_F(DeployProfilesTest, VolumesAreAsynchronousAndBounded) {
+  eprosima::fastdds::dds::DataWriterQos w;
+  ASSERT_EQ(publisher_->get_datawriter_qos_from_profile("octcal_volumes", w), ReturnCode_t::RETCODE_OK);
+  EXPECT_EQ(w.publish_mode().kind, eprosima::fastdds::dds::ASYNCHRONOUS_PUBLISH_MODE);
+  EXPECT_EQ(w.history().depth, 2);
+  EXPECT_EQ(w.resource_limits().max_samples, 4);
+}
+
+}  // namespace
+}  // namespace octcal
