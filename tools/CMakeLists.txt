@@ -1,1 +1,2 @@
 add_subdirectory(octcal)
+add_subdirectory(bench)

@@ -1,0 +1,4 @@
+find_package(benchmark REQUIRED)
+add_executable(octcal_bench octcal_bench.cc)
+target_link_libraries(octcal_bench PRIVATE octcal::detection octcal::registration octcal::simulation
+                      benchmark::benchmark octcal_warnings)

@@ -1,0 +1,134 @@
+// octcal's benchmarks (issue #4): times in one process, reported as ratios to a streaming pass
+// over the same full-size volume, so that they mean the same on any machine. Speed lives here,
+// never in tests.
+//
+//   build/tools/bench/octcal_bench            (all; a few minutes on 2 cores)
+//   build/tools/bench/octcal_bench --benchmark_filter=Registration
+
+#include <benchmark/benchmark.h>
+
+#include <cstdio>
+#include <map>
+#include <numeric>
+#include <string>
+
+#include "common/detection/needle_detector.h"
+#include "common/registration/registration.h"
+#include "common/simulation/simulated_world.h"
+
+namespace octcal {
+namespace {
+
+const SimulatedFrame& FullSizeFrame(bool ball) {
+  static const auto make = [](bool with_ball) {
+    SimulatedWorldOptions o;
+    o.ball = with_ball;
+    o.realism.threads = 2;
+    return SimulatedWorld(o).Acquire(Eigen::Vector3d::Zero(), 0);
+  };
+  static const SimulatedFrame needle = make(false), with_ball = make(true);
+  return ball ? with_ball : needle;
+}
+
+// The floor: one streaming pass over the volume's bytes.
+void BM_StreamingPass(benchmark::State& state) {
+  const Volume& v = FullSizeFrame(false).volume;
+  for (auto _ : state) {
+    std::uint64_t sum = std::accumulate(v.bytes(), v.bytes() + v.byte_size(), std::uint64_t{0});
+    benchmark::DoNotOptimize(sum);
+  }
+  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) * static_cast<std::int64_t>(v.byte_size()));
+}
+BENCHMARK(BM_StreamingPass)->Unit(benchmark::kMillisecond)->MinTime(1.0);
+
+void BM_RenderFullSize(benchmark::State& state) {
+  SimulatedWorldOptions o;
+  const SimulatedWorld world(o);
+  for (auto _ : state) benchmark::DoNotOptimize(world.Acquire(Eigen::Vector3d::Zero(), 0).volume.byte_size());
+}
+BENCHMARK(BM_RenderFullSize)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+void Detect(benchmark::State& state, TipMethod method, bool ball) {
+  const SimulatedFrame& f = FullSizeFrame(ball);
+  NeedleDetectorOptions o;
+  o.method = method;
+  o.ball = ball;
+  o.insertion_direction = InsertionDirection::kPlusY;
+  NeedleDetection d;
+  for (auto _ : state) d = DetectNeedle(f.volume, FanModel::Paper(), o);
+  if (!d.ok()) state.SkipWithError(d.status.c_str());
+  state.counters["threshold_filter_s"] = d.timings.threshold_filter_s;
+  state.counters["contours_ellipses_s"] = d.timings.contours_ellipses_s;
+  state.counters["cloud_voxel_grid_s"] = d.timings.cloud_voxel_grid_s;
+  state.counters["clustering_s"] = d.timings.clustering_s;
+  state.counters["tip_s"] = d.timings.tip_s;
+}
+void BM_DetectTipPaperPipeline(benchmark::State& s) { Detect(s, TipMethod::kPaper, false); }
+void BM_DetectTipAxis(benchmark::State& s) { Detect(s, TipMethod::kAxis, false); }
+void BM_DetectBall(benchmark::State& s) { Detect(s, TipMethod::kAxis, true); }
+BENCHMARK(BM_DetectTipPaperPipeline)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_DetectTipAxis)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_DetectBall)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+void Registration(benchmark::State& state, RegistrationMethod method) {
+  std::vector<PointPair> pairs;
+  const auto t = PaperTrajectory1();
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  for (std::size_t k = 0; k < t.size(); ++k) {
+    const Eigen::Vector3d jitter(0.001 * std::sin(7.0 * k), 0.001 * std::cos(5.0 * k), 0.001 * std::sin(3.0 * k));
+    pairs.push_back({t[k] + jitter, R * t[k] + Eigen::Vector3d(1, 2, 3), std::nullopt});
+  }
+  RegistrationOptions o;
+  o.method = method;
+  for (auto _ : state) benchmark::DoNotOptimize(Register(pairs, o).ok);
+}
+void BM_RegistrationSvdt(benchmark::State& s) { Registration(s, RegistrationMethod::kSvdt); }
+void BM_RegistrationQt(benchmark::State& s) { Registration(s, RegistrationMethod::kQt); }
+void BM_RegistrationQkt(benchmark::State& s) { Registration(s, RegistrationMethod::kQkt); }
+void BM_RegistrationRobust(benchmark::State& s) { Registration(s, RegistrationMethod::kRobust); }
+BENCHMARK(BM_RegistrationSvdt)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RegistrationQt)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RegistrationQkt)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RegistrationRobust)->Unit(benchmark::kMillisecond);
+
+// Collects real times so that main can print the ratios of this one run.
+class RatioReporter : public benchmark::ConsoleReporter {
+ public:
+  void ReportRuns(const std::vector<Run>& runs) override {
+    for (const Run& r : runs) {
+      if (!r.error_occurred) seconds_[r.run_name.function_name] = r.GetAdjustedRealTime() / 1e3;  // ms → s
+    }
+    ConsoleReporter::ReportRuns(runs);
+  }
+  void PrintRatios() const {
+    const auto get = [&](const char* n) { auto it = seconds_.find(n); return it == seconds_.end() ? 0.0 : it->second; };
+    const double pass = get("BM_StreamingPass");
+    std::printf("\nRatios measured in this run (issue #4's targets in parentheses):\n");
+    if (pass > 0.0) {
+      for (const char* n : {"BM_DetectTipAxis", "BM_DetectTipPaperPipeline", "BM_DetectBall", "BM_RenderFullSize"}) {
+        if (get(n) > 0.0) std::printf("  %-28s ÷ streaming pass = %8.1f\n", n, get(n) / pass);
+      }
+      std::printf("  (tip detection ÷ streaming pass: target ≤ 3)\n");
+    }
+    if (get("BM_DetectTipAxis") > 0.0 && get("BM_DetectTipPaperPipeline") > 0.0) {
+      std::printf("  paper pipeline ÷ axis method   = %8.2f  (the fast pipeline of issue #4 must reach ≥ 30)\n",
+                  get("BM_DetectTipPaperPipeline") / get("BM_DetectTipAxis"));
+    }
+  }
+
+ private:
+  std::map<std::string, double> seconds_;
+};
+
+}  // namespace
+}  // namespace octcal
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  octcal::RatioReporter reporter;
+  benchmark::RunSpecifiedBenchmarks(&reporter);
+  reporter.PrintRatios();
+  benchmark::Shutdown();
+  return 0;
+}
