@@ -23,7 +23,7 @@
 #include <pcl/segmentation/extract_clusters.h>
 #include <pcl/segmentation/sac_segmentation.h>
 
-#include "common/detection/surface_peak.h"
+#include "common/volume/surface_peak.h"
 
 namespace octcal {
 namespace {

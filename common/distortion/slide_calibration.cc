@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include <ceres/ceres.h>
+#include "common/volume/surface_peak.h"
 #include <Eigen/QR>
 
 namespace octcal {
@@ -119,9 +120,11 @@ std::vector<SurfacePoint> FindSlideSurface(const Volume& volume, int volume_inde
                                            const SlideCalibrationOptions& options) {
   const VolumeGeometry& g = volume.geometry();
   const double threshold = options.threshold_grey > 0.0 ? options.threshold_grey : AutoThreshold(volume);
-  const double saturated = volume.type() == VoxelType::kUint8 ? 255.0
-                           : volume.type() == VoxelType::kUint16 ? 65535.0
-                                                                 : std::numeric_limits<double>::infinity();
+  if (volume.type() != VoxelType::kUint8) {
+    throw std::invalid_argument("slide calibration needs uint8 (log-compressed) volumes, not " +
+                                ToString(volume.type()));
+  }
+  const auto a_scan = [&](int i, int j) { return volume.data<std::uint8_t>() + volume.Offset(i, j, 0); };
   std::vector<SurfacePoint> points;
   points.reserve(static_cast<std::size_t>(g.nx) * static_cast<std::size_t>(g.ny));
   for (int j = 0; j < g.ny; ++j) {
@@ -129,18 +132,9 @@ std::vector<SurfacePoint> FindSlideSurface(const Volume& volume, int volume_inde
       int k = options.skip_top_samples;
       while (k < g.nz && volume.ValueAt(i, j, k) < threshold) ++k;
       if (k >= g.nz) continue;
-      // Climb to the local maximum of the surface peak.
-      while (k + 1 < g.nz && volume.ValueAt(i, j, k + 1) > volume.ValueAt(i, j, k)) ++k;
-      if (k < 1 || k + 1 >= g.nz) continue;
-      const double a = volume.ValueAt(i, j, k - 1);
-      const double b = volume.ValueAt(i, j, k);
-      const double c = volume.ValueAt(i, j, k + 1);
-      if (b >= saturated) continue;
-      const double curvature = a - 2.0 * b + c;
-      if (!(curvature < 0.0)) continue;
-      const double offset = 0.5 * (a - c) / curvature;  // vertex of the parabola, in samples
-      if (std::abs(offset) > 1.0) continue;
-      points.push_back({volume_index, i, j, g.RawPoint_mm(i, j, k + offset)});
+      const std::optional<double> depth = SurfacePeakDepth(a_scan(i, j), g.nz, k);
+      if (!depth) continue;
+      points.push_back({volume_index, i, j, g.RawPoint_mm(i, j, *depth)});
     }
   }
   return points;
@@ -159,6 +153,10 @@ SlideCalibrationSummary CalibrateFromSlides(const std::vector<const Volume*>& vo
   for (const Volume* v : volumes) {
     if (!(v->geometry() == g)) {
       summary.message = "slide volumes differ in sizes or spacings";
+      return summary;
+    }
+    if (v->type() != VoxelType::kUint8) {
+      summary.message = "slide volumes must be uint8 (log-compressed), not " + ToString(v->type());
       return summary;
     }
   }

@@ -4,9 +4,9 @@
 /// OCT calibration from volumes of a flat glass slide (paper §III-A).
 ///
 /// 1. Surface: in every A-scan the slide's top surface is the first sample above a threshold;
-///    its depth is refined to a fraction of a sample by a parabola through the grey levels
-///    around the peak. Grey levels are log intensity, and a Gaussian PSF is a parabola in log
-///    intensity, so the vertex is the reflector's depth. Saturated peaks are skipped.
+///    its depth is refined to a fraction of a sample around the peak (surface_peak.h: the
+///    vertex of the parabola through the grey levels, which are log intensity, or the midpoint
+///    of a saturated plateau).
 /// 2. Joint fit (octcal's method): find the fan model F and one plane per volume v,
 ///    z' = a_v x' + b_v y' + c_v, minimising over all A-scans of all volumes at once
 ///
@@ -76,8 +76,9 @@ struct SlideCalibrationSummary {
   int iterations = 0;
 };
 
-/// Finds the slide's top surface in every A-scan of `volume` (index `volume_index` in the
-/// result). A-scans without a surface, or with a saturated one, are skipped.
+/// Finds the slide's top surface in every A-scan of a uint8 `volume` (index `volume_index` in
+/// the result). A-scans without a surface are skipped. Throws std::invalid_argument for other
+/// voxel types.
 std::vector<SurfacePoint> FindSlideSurface(const Volume& volume, int volume_index,
                                            const SlideCalibrationOptions& options);
 

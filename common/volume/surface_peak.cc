@@ -1,4 +1,4 @@
-#include "common/detection/surface_peak.h"
+#include "common/volume/surface_peak.h"
 
 namespace octcal {
 
