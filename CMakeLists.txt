@@ -42,7 +42,7 @@ find_package(fastcdr REQUIRED)
 find_package(fastrtps 2.9 REQUIRED)
 # Debian's PCL config loads VTK, whose exported targets need MPI::MPI_C to exist.
 find_package(MPI REQUIRED COMPONENTS C)
-find_package(PCL 1.13 REQUIRED COMPONENTS common io filters search kdtree segmentation
+find_package(PCL 1.13 REQUIRED COMPONENTS common io filters search kdtree segmentation registration
              sample_consensus)
 
 include(cmake/OctcalHelpers.cmake)
