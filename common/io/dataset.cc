@@ -116,6 +116,8 @@ FanModel FanModelFromJson(const json& j, const std::string& where) {
   return m;
 }
 
+json ToJson(const Eigen::Vector3d& v) { return json{v.x(), v.y(), v.z()}; }
+
 json ToJson(const FanModel& m) {
   return json{{"x_c", m.x_c}, {"z_xc", m.z_xc}, {"y_c", m.y_c}, {"z_yc", m.z_yc}};
 }
@@ -184,12 +186,11 @@ void WriteDataset(const Dataset& dataset, const std::filesystem::path& folder) {
     json jf = f.extra;
     jf["volume"] = f.volume;
     if (f.robot_position_mm) {
-      const Eigen::Vector3d& p = *f.robot_position_mm;
-      jf["robot_position_mm"] = {p.x(), p.y(), p.z()};
+      jf["robot_position_mm"] = ToJson(*f.robot_position_mm);
     } else if (f.robot_pose) {
       const RobotPose& p = *f.robot_pose;
       jf["robot_pose"] = {
-          {"position_mm", {p.position_mm.x(), p.position_mm.y(), p.position_mm.z()}},
+          {"position_mm", ToJson(p.position_mm)},
           {"quaternion_wxyz", {p.rotation.w(), p.rotation.x(), p.rotation.y(), p.rotation.z()}}};
     }
     frames.push_back(jf);

@@ -69,6 +69,8 @@ void WriteDataset(const Dataset& dataset, const std::filesystem::path& folder);
 /// names the input in error messages. Throws InputError.
 FanModel FanModelFromJson(const nlohmann::json& json, const std::string& where);
 nlohmann::json ToJson(const FanModel& model);
+/// [x, y, z].
+nlohmann::json ToJson(const Eigen::Vector3d& v);
 
 /// Reads a distortion FILE (DESIGN §3): JSON with at least x_c, z_xc, y_c, z_yc, either at the
 /// top level or under "oct.distortion" (a dataset.json). Throws InputError.

@@ -10,8 +10,6 @@
 namespace octcal {
 namespace {
 
-nlohmann::json Array(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
-
 }  // namespace
 
 std::filesystem::path TruthFileFor(const std::filesystem::path& dataset_folder) {
@@ -31,8 +29,8 @@ nlohmann::json TruthJson(const SimulatedWorld& world, const std::vector<FrameTru
   j["comment"] = "Ground truth of a simulated octcal run. Estimators must not read this.";
   j["X_RO"] = {{"matrix", matrix},
                {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}},
-               {"translation_mm", Array(X.translation())}};
-  j["tool_offset_mm"] = Array(world.tool_offset_mm());
+               {"translation_mm", ToJson(X.translation())}};
+  j["tool_offset_mm"] = ToJson(world.tool_offset_mm());
   j["full_poses"] = world.options().full_poses;
   j["distortion"] = ToJson(world.options().distortion);
   j["encoder_noise_mm"] = world.options().encoder_noise_mm;
@@ -40,11 +38,11 @@ nlohmann::json TruthJson(const SimulatedWorld& world, const std::vector<FrameTru
   j["seed"] = world.options().seed;
   nlohmann::json jf = nlohmann::json::array();
   for (const FrameTruth& t : frames) {
-    nlohmann::json f{{"p_Tip_O_mm", Array(t.p_Tip_O)},
-                     {"p_Tip_raw_mm", Array(t.p_Tip_raw)},
-                     {"p_Tip_R_mm", Array(t.p_Tip_R)},
-                     {"axis_O", Array(t.axis_O)}};
-    if (t.p_Ball_O) f["p_Ball_O_mm"] = Array(*t.p_Ball_O);
+    nlohmann::json f{{"p_Tip_O_mm", ToJson(t.p_Tip_O)},
+                     {"p_Tip_raw_mm", ToJson(t.p_Tip_raw)},
+                     {"p_Tip_R_mm", ToJson(t.p_Tip_R)},
+                     {"axis_O", ToJson(t.axis_O)}};
+    if (t.p_Ball_O) f["p_Ball_O_mm"] = ToJson(*t.p_Ball_O);
     jf.push_back(f);
   }
   j["frames"] = jf;

@@ -16,8 +16,6 @@
 namespace octcal::cli {
 namespace {
 
-nlohmann::json Array(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
-
 nlohmann::json MatrixJson(const Eigen::MatrixXd& m) {
   nlohmann::json rows = nlohmann::json::array();
   for (Eigen::Index r = 0; r < m.rows(); ++r) {
@@ -76,7 +74,6 @@ void AddDetectionArgs(CLI::App* cmd, DetectionArgs* a) {
   AddDetectorOptions(cmd, "--detector", &a->options, &a->method, &a->insertion_direction);
   a->diameter = cmd->get_option("--needle-diameter");
   a->detector_flag = cmd->get_option("--detector");
-  cmd->add_flag("--json", a->json, "Print one JSON object on stdout");
 }
 
 struct Detected {
@@ -148,10 +145,10 @@ int RunCalibrate(CalibrateArgs& a) {
   j["status"] = "ok";
   j["matrix"] = MatrixJson(s.Matrix());
   j["rotation"] = MatrixJson(s.R);
-  j["scale"] = Array(s.scale);
+  j["scale"] = ToJson(s.scale);
   j["quaternion_wxyz"] = {q.w(), q.x(), q.y(), q.z()};
-  j["translation_mm"] = Array(s.T);
-  if (s.tool_offset_mm) j["tool_offset_mm"] = Array(*s.tool_offset_mm);
+  j["translation_mm"] = ToJson(s.T);
+  if (s.tool_offset_mm) j["tool_offset_mm"] = ToJson(*s.tool_offset_mm);
   j["residuals_mm"] = s.residuals_mm;
   j["frames_used"] = used_frames.size();
   j["used_frames"] = used_frames;
@@ -258,7 +255,7 @@ void AddCalibrateCommand(CLI::App& app, int* exit_code) {
                   "Distance from the points' centroid at which TRE is predicted (mm)")->capture_default_str();
   cmd->add_option("--out", args->out, "Write the result JSON here");
   cmd->add_option("--tfm", args->tfm, "Write an ITK/3D Slicer transform file (OCT mm → robot mm)");
-  cmd->callback([args, exit_code] { *exit_code = Guarded(args->json, [&] { return RunCalibrate(*args); }); });
+  OnRun(cmd, &args->json, exit_code, [args] { return RunCalibrate(*args); });
 }
 
 void AddEvaluateCommand(CLI::App& app, int* exit_code) {
@@ -267,7 +264,7 @@ void AddEvaluateCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("CALIBRATION", args->calibration, "A calibrate result (JSON)")->required()->check(CLI::ExistingFile);
   cmd->add_option("DATASET_DIR", args->dataset, "Dataset folder")->required()->check(CLI::ExistingDirectory);
   AddDetectionArgs(cmd, args.get());
-  cmd->callback([args, exit_code] { *exit_code = Guarded(args->json, [&] { return RunEvaluate(*args); }); });
+  OnRun(cmd, &args->json, exit_code, [args] { return RunEvaluate(*args); });
 }
 
 }  // namespace octcal::cli

@@ -38,6 +38,11 @@ int Guarded(bool json, const std::function<int()>& body) {
   }
 }
 
+void OnRun(CLI::App* cmd, bool* json, int* exit_code, std::function<int()> run) {
+  cmd->add_flag("--json", *json, "Print one JSON object on stdout");
+  cmd->callback([json, exit_code, run = std::move(run)] { *exit_code = Guarded(*json, run); });
+}
+
 Progress::Progress(std::string label, int total)
     : label_(std::move(label)), total_(total), enabled_(isatty(STDERR_FILENO) != 0) {}
 

@@ -29,6 +29,10 @@ int Fail(const std::string& reason, bool json, nlohmann::json partial = nlohmann
 /// Runs `body`, turning any exception into Fail(what()).
 int Guarded(bool json, const std::function<int()>& body);
 
+/// Adds `--json` (into *json) to `cmd` and runs `run` under Guarded when `cmd` is chosen,
+/// storing its exit code in *exit_code.
+void OnRun(CLI::App* cmd, bool* json, int* exit_code, std::function<int()> run);
+
 /// A one-line progress bar on stderr, drawn only when stderr is a terminal.
 class Progress {
  public:

@@ -29,8 +29,6 @@ struct DetectArgs {
   bool json = false;
 };
 
-nlohmann::json Array(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
-
 // The B-scan nearest the tip with the needle ellipses of that B-scan and the tip marked.
 void WriteOverlay(const Volume& volume, const NeedleDetection& d, const std::string& file) {
   const VolumeGeometry& g = volume.geometry();
@@ -83,9 +81,9 @@ nlohmann::json DetectionJson(const NeedleDetection& d, const NeedleDetectorOptio
                    {"target", o.ball ? "ball" : "needle tip"}};
   if (!d.message.empty()) j["message"] = d.message;
   if (d.ok()) {
-    j["tip_mm"] = Array(d.tip_mm);
-    j["tip_raw_mm"] = Array(d.tip_raw_mm);
-    if (!o.ball && o.method == TipMethod::kAxis) j["axis"] = Array(d.axis);
+    j["tip_mm"] = ToJson(d.tip_mm);
+    j["tip_raw_mm"] = ToJson(d.tip_raw_mm);
+    if (!o.ball && o.method == TipMethod::kAxis) j["axis"] = ToJson(d.axis);
   }
   if (d.insertion_direction) j["insertion_direction"] = ToString(*d.insertion_direction);
   j["quality"] = {{"needle_votes", d.needle_votes},
@@ -174,10 +172,7 @@ void AddDetectCommand(CLI::App& app, int* exit_code) {
   AddDetectorOptions(cmd, "--method", &args->options, &args->method, &args->insertion_direction);
   cmd->add_option("--overlay", args->overlay, "Write the B-scan at the tip with the needle ellipses (PNG)");
   cmd->add_option("--ply", args->ply, "Write the clusters coloured by votes (PLY)");
-  cmd->add_flag("--json", args->json, "Print one JSON object on stdout");
-  cmd->callback([args, exit_code] {
-    *exit_code = Guarded(args->json, [&] { return Run(*args); });
-  });
+  OnRun(cmd, &args->json, exit_code, [args] { return Run(*args); });
 }
 
 }  // namespace octcal::cli

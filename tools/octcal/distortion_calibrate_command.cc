@@ -85,10 +85,7 @@ void AddDistortionCalibrateCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--y-c", args->y_c, "Gauge value of y_c, mm (default: field centre)");
   cmd->add_option("--skip-top", args->options.skip_top_samples,
                   "Depth samples to ignore at the top of each A-scan (artefacts)")->capture_default_str();
-  cmd->add_flag("--json", args->json, "Print one JSON object on stdout");
-  cmd->callback([args, exit_code] {
-    *exit_code = Guarded(args->json, [&] { return Run(*args); });
-  });
+  OnRun(cmd, &args->json, exit_code, [args] { return Run(*args); });
 }
 
 }  // namespace octcal::cli

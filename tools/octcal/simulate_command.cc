@@ -175,10 +175,7 @@ void AddSimulateCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--tilt-deg", args->tilt_deg, "Largest slide tilt about each lateral axis (degrees)")
       ->check(CLI::Range(0.0, 10.0))->capture_default_str();
   cmd->add_option("--threads", args->threads, "Rendering threads")->check(CLI::Range(1, 64))->capture_default_str();
-  cmd->add_flag("--json", args->json, "Print one JSON object on stdout");
-  cmd->callback([args, exit_code] {
-    *exit_code = Guarded(args->json, [&] { return Run(*args); });
-  });
+  OnRun(cmd, &args->json, exit_code, [args] { return Run(*args); });
 }
 
 }  // namespace octcal::cli
