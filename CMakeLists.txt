@@ -59,6 +59,7 @@ set(OCTCAL_SHARED_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH
 
 add_subdirectory(idl)
 add_subdirectory(common)
+add_subdirectory(services)
 add_subdirectory(tools)
 if(OCTCAL_BUILD_TESTS)
   add_subdirectory(tests)

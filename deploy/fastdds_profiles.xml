@@ -11,8 +11,9 @@
   - across hosts through UDPv4, fragmented by Fast DDS, with large socket buffers and an
     asynchronous writer (Fast DDS 2.9's XML cannot declare flow controllers; pacing for 1 GbE
     links is therefore set in code by the volume publisher);
-  - writers keep the last 2 volumes and preallocate nothing per sample beyond what is reused
-    (PREALLOCATED_WITH_REALLOC_MEMORY_MODE), so memory stays flat.
+  - writer and reader histories hold at most 4 volumes each (KEEP_ALL, bounded), reused from
+    sample to sample (PREALLOCATED_WITH_REALLOC), so memory stays flat; a slow detector holds
+    the acquisition back instead of losing volumes (see the volume profiles).
   The calibration and the distortion model are reliable and transient-local with depth 1: a
   late joiner gets the latest at once.
 -->
@@ -63,15 +64,22 @@
       </topic>
     </data_reader>
 
-    <!-- OCT volumes: reliable, the last two kept, paced across hosts. -->
+    <!-- OCT volumes: reliable and KEEP_ALL with at most 4 in each history. The tip detection
+         takes a volume only when it is ready for it, so a full reader history withholds its
+         acknowledgements, the writer's history fills, and write() blocks (up to
+         max_blocking_time) until a slot frees: the acquisition is paced by the detection
+         through the protocol itself, nothing is dropped and memory stays at 4 + 4 volumes. -->
     <data_writer profile_name="octcal_volumes">
       <qos>
-        <reliability><kind>RELIABLE</kind></reliability>
+        <reliability>
+          <kind>RELIABLE</kind>
+          <max_blocking_time><sec>60</sec></max_blocking_time>
+        </reliability>
         <durability><kind>VOLATILE</kind></durability>
         <publishMode><kind>ASYNCHRONOUS</kind></publishMode>
       </qos>
       <topic>
-        <historyQos><kind>KEEP_LAST</kind><depth>2</depth></historyQos>
+        <historyQos><kind>KEEP_ALL</kind></historyQos>
         <resourceLimitsQos>
           <max_samples>4</max_samples>
           <max_instances>1</max_instances>
@@ -86,7 +94,7 @@
         <durability><kind>VOLATILE</kind></durability>
       </qos>
       <topic>
-        <historyQos><kind>KEEP_LAST</kind><depth>2</depth></historyQos>
+        <historyQos><kind>KEEP_ALL</kind></historyQos>
         <resourceLimitsQos>
           <max_samples>4</max_samples>
           <max_instances>1</max_instances>
@@ -96,10 +104,12 @@
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
     </data_reader>
 
-    <!-- Small, frequent samples (robot state, tips, progress, health, control). -->
+    <!-- Small, frequent samples (robot state, tips, progress, requests): reliable, and the last
+         100 kept for late joiners, so services started in any order still see a whole run. -->
     <data_writer profile_name="octcal_stream">
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
       <topic>
         <historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos>
@@ -108,6 +118,27 @@
     <data_reader profile_name="octcal_stream">
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos>
+      </topic>
+    </data_reader>
+    <!-- Requests and their answers: reliable but volatile (a late joiner must not act on old
+         requests; the robot controller re-sends after a timeout instead). -->
+    <data_writer profile_name="octcal_events">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>VOLATILE</kind></durability>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos>
+      </topic>
+    </data_writer>
+    <data_reader profile_name="octcal_events">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>VOLATILE</kind></durability>
       </qos>
       <topic>
         <historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos>

@@ -17,3 +17,11 @@ add_library(octcal::idl ALIAS octcal_idl)
 target_include_directories(octcal_idl SYSTEM PUBLIC ${generated_dir})
 target_link_libraries(octcal_idl PUBLIC fastcdr fastrtps)
 octcal_test(idl_test SOURCES idl_test.cc DEPS octcal::idl)
+
+# The session recording container (Protobuf), also generated at build time.
+find_package(Protobuf REQUIRED)
+protobuf_generate_cpp(session_sources session_headers session.proto)
+add_library(octcal_session_proto ${session_sources} ${session_headers})
+add_library(octcal::session_proto ALIAS octcal_session_proto)
+target_include_directories(octcal_session_proto SYSTEM PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
+target_link_libraries(octcal_session_proto PUBLIC protobuf::libprotobuf)

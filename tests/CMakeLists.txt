@@ -4,3 +4,9 @@ add_dependencies(cli_test octcal)
 octcal_test(deploy_profiles_test SOURCES deploy_profiles_test.cc DEPS fastrtps)
 target_compile_definitions(deploy_profiles_test PRIVATE
   OCTCAL_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/fastdds_profiles.xml")
+octcal_test(pipeline_test SOURCES pipeline_test.cc process.cc DEPS Eigen3::Eigen nlohmann_json::nlohmann_json)
+target_include_directories(pipeline_test PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(pipeline_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>"
+  OCTCAL_SERVICES_DIR="$<TARGET_FILE_DIR:octcal-robot>")
+add_dependencies(pipeline_test octcal octcal-recorder octcal-robot octcal-acquisition octcal-tip-detection octcal-distortion
+  octcal-estimation)

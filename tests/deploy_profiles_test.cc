@@ -51,12 +51,27 @@ TEST_F(DeployProfilesTest, CalibrationIsReliableAndDurableForLateJoiners) {
   EXPECT_EQ(r.durability().kind, eprosima::fastdds::dds::TRANSIENT_LOCAL_DURABILITY_QOS);
 }
 
-TEST_F(DeployProfilesTest, VolumesAreAsynchronousAndBounded) {
+// Volumes are never dropped (KEEP_ALL, reliable) and never pile up (4 per history): a slow
+// reader blocks the writer instead.
+TEST_F(DeployProfilesTest, VolumesAreLosslessAndBounded) {
   eprosima::fastdds::dds::DataWriterQos w;
+  eprosima::fastdds::dds::DataReaderQos r;
   ASSERT_EQ(publisher_->get_datawriter_qos_from_profile("octcal_volumes", w), ReturnCode_t::RETCODE_OK);
+  ASSERT_EQ(subscriber_->get_datareader_qos_from_profile("octcal_volumes", r), ReturnCode_t::RETCODE_OK);
   EXPECT_EQ(w.publish_mode().kind, eprosima::fastdds::dds::ASYNCHRONOUS_PUBLISH_MODE);
-  EXPECT_EQ(w.history().depth, 2);
+  EXPECT_EQ(w.reliability().kind, eprosima::fastdds::dds::RELIABLE_RELIABILITY_QOS);
+  EXPECT_EQ(w.history().kind, eprosima::fastdds::dds::KEEP_ALL_HISTORY_QOS);
+  EXPECT_EQ(r.history().kind, eprosima::fastdds::dds::KEEP_ALL_HISTORY_QOS);
   EXPECT_EQ(w.resource_limits().max_samples, 4);
+  EXPECT_EQ(r.resource_limits().max_samples, 4);
+  EXPECT_EQ(w.reliability().max_blocking_time.seconds, 60);
+}
+
+TEST_F(DeployProfilesTest, StreamsKeepARunForLateJoiners) {
+  eprosima::fastdds::dds::DataWriterQos w;
+  ASSERT_EQ(publisher_->get_datawriter_qos_from_profile("octcal_stream", w), ReturnCode_t::RETCODE_OK);
+  EXPECT_EQ(w.durability().kind, eprosima::fastdds::dds::TRANSIENT_LOCAL_DURABILITY_QOS);
+  EXPECT_GE(w.history().depth, 31);  // a paper trajectory
 }
 
 }  // namespace

@@ -44,6 +44,13 @@ std::vector<Eigen::Vector3d> PaperTrajectory2(double step_mm) {
   return out;
 }
 
+std::optional<VolumeSize> ParseVolumeSize(const std::string& name) {
+  if (name == "full") return VolumeSize::kFull;
+  if (name == "small") return VolumeSize::kSmall;
+  if (name == "tiny") return VolumeSize::kTiny;
+  return std::nullopt;
+}
+
 VolumeGeometry PaperGeometry(VolumeSize size) {
   const int scale = size == VolumeSize::kFull ? 1 : size == VolumeSize::kSmall ? 2 : 4;
   const int nx = 512 / scale, ny = 128 / scale, nz = 1024 / scale;
@@ -141,6 +148,13 @@ Scene SimulatedWorld::SceneFor(const FrameTruth& truth) const {
 }
 
 SimulatedFrame SimulatedWorld::Acquire(const Eigen::Vector3d& offset_mm, int index) const {
+  SimulatedFrame frame = Move(offset_mm, index);
+  frame.volume = RenderOctVolume(SceneFor(frame.truth), options_.geometry, options_.distortion,
+                                 options_.realism, MixSeed(options_.seed, 1000 + index));
+  return frame;
+}
+
+SimulatedFrame SimulatedWorld::Move(const Eigen::Vector3d& offset_mm, int index) const {
   SplitMix64 rng(MixSeed(options_.seed, 0x656e63ULL + static_cast<std::uint64_t>(index) * 7919));
   const Eigen::Vector3d encoder_error(Gaussian(&rng), Gaussian(&rng), Gaussian(&rng));
   const Eigen::Matrix3d R_flange = RotationForFrame(index);
@@ -148,9 +162,23 @@ SimulatedFrame SimulatedWorld::Acquire(const Eigen::Vector3d& offset_mm, int ind
   frame.reported_position_mm = start_R_ + offset_mm;
   if (options_.full_poses) frame.reported_rotation = Eigen::Quaterniond(R_flange);
   frame.truth = TruthAt(offset_mm + options_.encoder_noise_mm * encoder_error, R_flange);
-  frame.volume = RenderOctVolume(SceneFor(frame.truth), options_.geometry, options_.distortion,
-                                 options_.realism, MixSeed(options_.seed, 1000 + index));
   return frame;
+}
+
+SlidePlacement RandomSlide(const VolumeGeometry& geometry, std::uint64_t seed, int index, double tilt_deg) {
+  // One generator per seed, drawn in order, so that slide `index` is the same however it is asked for.
+  SplitMix64 rng(MixSeed(seed, 0x736c696465));  // "slide"
+  SlidePlacement p;
+  for (int n = 0; n <= index; ++n) {
+    p.tilt_about_y_deg = tilt_deg * (2.0 * rng.Uniform() - 1.0);
+    p.tilt_about_x_deg = tilt_deg * (2.0 * rng.Uniform() - 1.0);
+    p.depth_mm = 0.9 + 0.6 * rng.Uniform();
+  }
+  p.slide.p_Point_O = Eigen::Vector3d(0.5 * geometry.Extent_mm().x(), 0.5 * geometry.Extent_mm().y(), p.depth_mm);
+  p.slide.normal_O = Eigen::AngleAxisd(p.tilt_about_y_deg * kDegToRad, Eigen::Vector3d::UnitY()) *
+                     Eigen::AngleAxisd(p.tilt_about_x_deg * kDegToRad, Eigen::Vector3d::UnitX()) *
+                     Eigen::Vector3d::UnitZ();
+  return p;
 }
 
 std::vector<Eigen::Vector3d> SimulatedWorld::RandomTrajectory(int count, double cube_mm) const {

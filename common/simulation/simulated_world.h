@@ -34,6 +34,8 @@ std::vector<Eigen::Vector3d> PaperTrajectory1(double step_mm = 0.02);
 std::vector<Eigen::Vector3d> PaperTrajectory2(double step_mm = 0.02);
 
 enum class VolumeSize { kFull, kSmall, kTiny };
+/// "full", "small", "tiny".
+std::optional<VolumeSize> ParseVolumeSize(const std::string& name);
 /// The paper's field of view 3.01 × 3.10 × 2.60 mm sampled at 512 × 128 × 1024 (full),
 /// 256 × 64 × 512 (small) or 128 × 32 × 256 (tiny, unit tests).
 VolumeGeometry PaperGeometry(VolumeSize size);
@@ -54,6 +56,16 @@ struct SimulatedWorldOptions {
 
   bool IsValid(std::string* error) const;
 };
+
+/// A flat glass slide for the distortion calibration, tilted by up to ±`tilt_deg` about both
+/// lateral axes and placed 0.9–1.5 mm deep at the field's centre; draw `index` of `seed`.
+struct SlidePlacement {
+  double tilt_about_y_deg = 0.0;
+  double tilt_about_x_deg = 0.0;
+  double depth_mm = 0.0;
+  SlideModel slide;
+};
+SlidePlacement RandomSlide(const VolumeGeometry& geometry, std::uint64_t seed, int index, double tilt_deg);
 
 /// What the world hides: the truth for one acquisition.
 struct FrameTruth {
@@ -81,6 +93,8 @@ class SimulatedWorld {
   /// Moves the robot to `offset_mm` from its start (robot frame; with full poses also to a
   /// random tool rotation) and acquires a volume. Frame `index` seeds the noise.
   SimulatedFrame Acquire(const Eigen::Vector3d& offset_mm, int index) const;
+  /// Acquire without the volume: the robot's report and the truth (a robot that has moved).
+  SimulatedFrame Move(const Eigen::Vector3d& offset_mm, int index) const;
 
   /// The truth at `offset_mm` without rendering (for choosing feasible targets).
   FrameTruth TruthAt(const Eigen::Vector3d& offset_mm, const Eigen::Matrix3d& R_flange) const;

@@ -9,7 +9,13 @@
 #include <sstream>
 #include <thread>
 
+#include <condition_variable>
+#include <mutex>
+
 #include "common/io/input_error.h"
+#include "octcalPubSubTypes.h"
+#include "services/support/conversions.h"
+#include "services/support/service_main.h"
 #include "tools/octcal/cli_common.h"
 #include "tools/octcal/dataset_detection.h"
 
@@ -107,9 +113,140 @@ struct CalibrateArgs : DetectionArgs {
   std::string tfm;
   std::string out;
   RegistrationOptions registration_options;
+  // --live
+  bool live = false;
+  dds::NodeOptions node;
+  std::string trajectory = "1";
+  bool watch = false;
+  double timeout_s = 1800.0;
+  double discovery_timeout_s = 30.0;
 };
 
+// octcal calibrate --live: starts a calibration run of the running services, shows its
+// progress and prints the complete calibration.
+int RunLive(const CalibrateArgs& a) {
+  dds::BlockStopSignals();  // before the node's threads start; the wait below handles them
+  dds::NodeOptions node_options = a.node;
+  node_options.name = "octcal calibrate --live";
+  dds::Node node(node_options);
+  const auto run_id = static_cast<std::uint32_t>((dds::NowNs() / 1'000'000) % 4'000'000'000ULL + 1);
+  std::mutex mutex;
+  std::condition_variable cv;
+  std::optional<msg::HandEyeCalibration> result;
+  std::optional<msg::CalibrationProgress> progress;
+  dds::Reader<msg::HandEyeCalibrationPubSubType> calibration_reader(
+      node, dds::kCalibration, [&](std::shared_ptr<const msg::HandEyeCalibration> c) {
+        if (c->header().run_id() != run_id || !c->complete()) return;
+        std::lock_guard<std::mutex> lock(mutex);
+        result = *c;
+        cv.notify_all();
+      });
+  dds::Reader<msg::CalibrationProgressPubSubType> progress_reader(
+      node, dds::kProgress, [&](std::shared_ptr<const msg::CalibrationProgress> p) {
+        if (p->header().run_id() != run_id) return;
+        std::lock_guard<std::mutex> lock(mutex);
+        progress = *p;
+        cv.notify_all();
+      });
+  std::optional<msg::CalibrationHealth> health;
+  std::size_t health_samples = 0;
+  dds::Reader<msg::CalibrationHealthPubSubType> health_reader(
+      node, dds::kHealth, [&](std::shared_ptr<const msg::CalibrationHealth> h) {
+        if (h->header().run_id() != run_id) return;
+        std::lock_guard<std::mutex> lock(mutex);
+        health = *h;
+        ++health_samples;
+        cv.notify_all();
+      });
+  auto watch_done = [&] {
+    return a.watch && progress && progress->pairs_expected() > 0 && progress->observations() >= progress->pairs_expected();
+  };
+  dds::Writer<msg::CalibrationControlPubSubType> control_writer(node, dds::kControl);
+  // The robot controller and the transform estimation read the control.
+  if (!control_writer.WaitForReaders(2, std::chrono::milliseconds(static_cast<long>(1000 * a.discovery_timeout_s)))) {
+    return Fail("no robot controller and transform estimation on DDS domain " + std::to_string(a.node.domain_id) +
+                    " within " + std::to_string(static_cast<int>(a.discovery_timeout_s)) + " s (are the services running?)",
+                a.json);
+  }
+  msg::CalibrationControl control;
+  control.header(dds::MakeHeader(run_id, 0));
+  control.command(a.watch ? "watch" : "start");
+  control.method(a.registration);
+  control.scale_model(a.scale);
+  control.trajectory(a.trajectory);
+  control_writer.Write(control);
+
+  bool stopped = false;
+  dds::RunUntilSignal(
+      [&] {
+        std::optional<Progress> bar;  // once the run's length is known
+        const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(a.timeout_s);
+        std::unique_lock<std::mutex> lock(mutex);
+        while (!result && !watch_done() && !stopped) {
+          if (std::chrono::steady_clock::now() > deadline) return kExitFailure;
+          cv.wait_for(lock, std::chrono::milliseconds(100));
+          if (progress && progress->pairs_expected() > 0) {
+            if (!bar) bar.emplace("calibrating (run " + std::to_string(run_id) + ")", static_cast<int>(progress->pairs_expected()));
+            bar->Update(static_cast<int>(progress->observations()));
+          }
+        }
+        return kExitOk;
+      },
+      [&] {
+        std::lock_guard<std::mutex> lock(mutex);
+        stopped = true;
+        cv.notify_all();
+      });
+  if (a.watch && watch_done()) {
+    if (!health) return Fail("watch run " + std::to_string(run_id) + ": no pair could be checked (" + progress->message() + ")", a.json);
+    nlohmann::json j = dds::ToJson(*health);
+    j["status"] = "ok";
+    j["run_id"] = run_id;
+    j["pairs_checked"] = health_samples;
+    std::ostringstream h;
+    h << std::fixed << std::setprecision(2) << "calibration health after " << health_samples << " checked pairs: running error "
+      << 1000 * health->running_error_mm() << " µm (threshold " << 1000 * health->threshold_mm() << " µm)"
+      << (health->alarm() ? " — ALARM: recalibrate\n" : " — ok\n");
+    Emit(j, h.str(), a.json);
+    return kExitOk;
+  }
+  if (!result) {
+    // Tell the robot to stop the run we started.
+    control.header(dds::MakeHeader(run_id, 0));
+    control.command("stop");
+    control_writer.Write(control);
+    control_writer.WaitForAcknowledgments(std::chrono::milliseconds(1000));
+    const std::string why = stopped ? "interrupted"
+                                    : std::string(a.watch ? "the watch run did not finish" : "no complete calibration") +
+                                          " within " + std::to_string(static_cast<int>(a.timeout_s)) + " s";
+    return Fail(why + (progress ? " (" + std::to_string(progress->observations()) + " of " +
+                                     std::to_string(progress->pairs_expected()) + " moves observed: " + progress->message() + ")"
+                                : std::string(" (no progress from the transform estimation)")),
+                a.json);
+  }
+  nlohmann::json j = dds::ToJson(*result);
+  j["status"] = "ok";
+  j["run_id"] = run_id;
+  const Eigen::Matrix4d M = dds::MatrixOf(*result);
+  if (!a.out.empty()) WriteJsonFile(j, a.out);
+  if (!a.tfm.empty()) WriteTfm(M, a.tfm);
+  std::ostringstream h;
+  h << std::fixed << std::setprecision(6) << "hand-eye calibration (" << result->method() << ", live run " << run_id
+    << ") from " << result->frames_used() << " pairs\n  matrix (OCT mm → robot mm) =\n" << M << "\n"
+    << std::setprecision(2) << "  e_i mean " << 1000 * result->mean_residual_mm() << " µm, leave-one-out mean "
+    << 1000 * result->leave_one_out_mean_mm() << " µm, predicted TRE " << 1000 * result->predicted_tre_mm()
+    << " µm; rotation ±" << std::setprecision(3) << result->rotation_bound90_deg() << "° (90 %)\n";
+  if (!a.out.empty()) h << "  written to " << a.out << "\n";
+  Emit(j, h.str(), a.json);
+  return kExitOk;
+}
+
 int RunCalibrate(CalibrateArgs& a) {
+  if (a.live != a.dataset.empty()) {
+    throw InputError(a.live ? "--live calibrates the running services: give no DATASET_DIR"
+                            : "give a DATASET_DIR, or --live to calibrate the running services");
+  }
+  if (a.live) return RunLive(a);
   a.registration_options.method = *ParseRegistrationMethod(a.registration);
   a.registration_options.scale = *ParseScaleModel(a.scale);
   const Detected d = DetectAll(a, "detecting");
@@ -245,7 +382,7 @@ void AddCalibrateCommand(CLI::App& app, int* exit_code) {
   CLI::App* cmd = app.add_subcommand(
       "calibrate", "Detect the tip in every frame of a dataset, pair it with the robot's position and estimate "
                    "the robot←OCT transform with its uncertainty.");
-  cmd->add_option("DATASET_DIR", args->dataset, "Dataset folder (DESIGN §3)")->required()->check(CLI::ExistingDirectory);
+  cmd->add_option("DATASET_DIR", args->dataset, "Dataset folder (DESIGN §3)")->check(CLI::ExistingDirectory);
   cmd->add_option("--method", args->registration, "svdt, qt, qkt (the paper's) or robust (RANSAC + IRLS)")
       ->check(CLI::IsMember({"svdt", "qt", "qkt", "robust"}))->capture_default_str();
   cmd->add_option("--scale", args->scale, "rigid, similarity or per-axis (OCT spacings not exactly known)")
@@ -255,6 +392,14 @@ void AddCalibrateCommand(CLI::App& app, int* exit_code) {
                   "Distance from the points' centroid at which TRE is predicted (mm)")->capture_default_str();
   cmd->add_option("--out", args->out, "Write the result JSON here");
   cmd->add_option("--tfm", args->tfm, "Write an ITK/3D Slicer transform file (OCT mm → robot mm)");
+  cmd->add_flag("--live", args->live, "Calibrate the running services over DDS (start a run, show progress, print the result)");
+  dds::AddNodeOptions(*cmd, &args->node);
+  cmd->add_option("--trajectory", args->trajectory, "--live: the robot's trajectory (1, 2, random, dataset)")
+      ->check(CLI::IsMember({"1", "2", "random", "dataset"}))->capture_default_str();
+  cmd->add_flag("--watch", args->watch, "--live: move again and check the calibration (prints its health)");
+  cmd->add_option("--timeout", args->timeout_s, "--live: seconds to wait for the complete calibration")->capture_default_str();
+  cmd->add_option("--discovery-timeout", args->discovery_timeout_s, "--live: seconds to wait for the services")
+      ->capture_default_str();
   OnRun(cmd, &args->json, exit_code, [args] { return RunCalibrate(*args); });
 }
 

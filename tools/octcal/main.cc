@@ -19,6 +19,9 @@ int main(int argc, char** argv) {
   octcal::cli::AddDetectCommand(app, &exit_code);
   octcal::cli::AddCalibrateCommand(app, &exit_code);
   octcal::cli::AddEvaluateCommand(app, &exit_code);
+  octcal::cli::AddTopicsCommand(app, &exit_code);
+  octcal::cli::AddEchoCommand(app, &exit_code);
+  octcal::cli::AddReplayCommand(app, &exit_code);
   CLI11_PARSE(app, argc, argv);
   return exit_code;
 }

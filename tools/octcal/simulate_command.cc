@@ -37,41 +37,27 @@ struct SimulateArgs {
   bool json = false;
 };
 
-VolumeSize ParseSize(const std::string& s) {
-  if (s == "full") return VolumeSize::kFull;
-  if (s == "small") return VolumeSize::kSmall;
-  return VolumeSize::kTiny;
-}
-
 int RunSlides(const SimulateArgs& a, const SimulatedWorldOptions& o) {
   // Slide volumes at random tilts up to ±tilt_deg about both lateral axes, for
   // `octcal distortion-calibrate`.
   std::filesystem::create_directories(a.out_dir);
-  SplitMix64 rng(MixSeed(a.seed, 0x736c696465));  // "slide"
   nlohmann::json truth{{"comment", "Ground truth of simulated slide volumes."},
                        {"distortion", ToJson(o.distortion)},
                        {"slides", nlohmann::json::array()}};
   nlohmann::json files = nlohmann::json::array();
   Progress progress("rendering slides", a.frames);
   for (int f = 0; f < a.frames; ++f) {
-    const double deg = 3.14159265358979323846 / 180.0;
-    const double tx = a.tilt_deg * (2.0 * rng.Uniform() - 1.0);
-    const double ty = a.tilt_deg * (2.0 * rng.Uniform() - 1.0);
-    const double depth = 0.9 + 0.6 * rng.Uniform();
+    const SlidePlacement placement = RandomSlide(o.geometry, a.seed, f, a.tilt_deg);
     Scene scene;
-    SlideModel slide;
-    slide.p_Point_O = Eigen::Vector3d(0.5 * o.geometry.Extent_mm().x(), 0.5 * o.geometry.Extent_mm().y(), depth);
-    slide.normal_O = Eigen::AngleAxisd(tx * deg, Eigen::Vector3d::UnitY()) *
-                     Eigen::AngleAxisd(ty * deg, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitZ();
-    scene.slide = slide;
+    scene.slide = placement.slide;
     const Volume v = RenderOctVolume(scene, o.geometry, o.distortion, o.realism, MixSeed(a.seed, 5000 + f));
     char name[32];
     std::snprintf(name, sizeof(name), "slide_%03d.nrrd", f);
     WriteNrrd(v, std::filesystem::path(a.out_dir) / name);
     if (f == 0 && a.preview) WritePreview(v, (std::filesystem::path(a.out_dir) / "preview").string());
     files.push_back((std::filesystem::path(a.out_dir) / name).string());
-    truth["slides"].push_back({{"volume", name}, {"tilt_about_y_deg", tx}, {"tilt_about_x_deg", ty},
-                               {"depth_mm", depth}});
+    truth["slides"].push_back({{"volume", name}, {"tilt_about_y_deg", placement.tilt_about_y_deg},
+                               {"tilt_about_x_deg", placement.tilt_about_x_deg}, {"depth_mm", placement.depth_mm}});
     progress.Update(f + 1);
   }
   const std::filesystem::path truth_file = TruthFileFor(a.out_dir);
@@ -87,7 +73,7 @@ int RunSlides(const SimulateArgs& a, const SimulatedWorldOptions& o) {
 
 int Run(const SimulateArgs& a) {
   SimulatedWorldOptions o;
-  o.geometry = PaperGeometry(ParseSize(a.size));
+  o.geometry = PaperGeometry(*ParseVolumeSize(a.size));
   if (!a.scanner_distortion.empty()) o.distortion = ReadFanModel(a.scanner_distortion);
   o.realism.added_noise_sigma = a.noise_sigma;
   o.realism.threads = a.threads;

@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# The distributed pipeline end to end (DESIGN §4), on loopback DDS with the simulated world:
+# starts every service, calibrates the OCT's distortion from slide volumes, runs paper
+# trajectory #1, prints the calibration and its error against the simulator's hidden truth,
+# then stops every service with SIGINT and checks that nothing is left behind (processes,
+# shared-memory files).
+#
+# Environment: OCTCAL_SIZE (full | small | tiny; default full), OCTCAL_DOMAIN (default 42),
+# OCTCAL_OUT (default out/pipeline), OCTCAL_BUILD_DIR.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+build="${OCTCAL_BUILD_DIR:-$root/build}"
+out="${OCTCAL_OUT:-$root/out/pipeline}"
+size="${OCTCAL_SIZE:-full}"
+export OCTCAL_DOMAIN="${OCTCAL_DOMAIN:-42}"
+export FASTRTPS_DEFAULT_PROFILES_FILE="$root/deploy/fastdds_profiles.xml"
+"$root/tools/build.sh" >/dev/null
+bin="$build/services"
+octcal="$build/tools/octcal/octcal"
+rm -rf "$out"
+mkdir -p "$out/logs"
+
+shm_before="$(ls /dev/shm | grep -c '^fast' || true)"
+pids=()
+start() {  # NAME ARGS...: a service in the background, its log in $out/logs/NAME.log
+  local name="$1"; shift
+  "$bin/$name" "$@" >"$out/logs/$name.log" 2>&1 &
+  pids+=("$!")
+}
+stop_all() {
+  local stray=0
+  for pid in "${pids[@]}"; do kill -INT "$pid" 2>/dev/null || true; done
+  for pid in "${pids[@]}"; do
+    for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
+    if kill -0 "$pid" 2>/dev/null; then stray=1; echo "process $pid did not stop; killing it"; kill -KILL "$pid"; fi
+    wait "$pid" 2>/dev/null || true
+  done
+  local shm_after
+  shm_after="$(ls /dev/shm | grep -c '^fast' || true)"
+  echo "== stopped ${#pids[@]} services: $([ "$stray" = 0 ] && echo "all within 5 s" || echo "some had to be killed"), " \
+       "shared-memory files $shm_before before, $shm_after after"
+}
+trap stop_all EXIT
+
+echo "== services on DDS domain $OCTCAL_DOMAIN ($size volumes; logs in $out/logs)"
+start octcal-estimation --state "$out/estimation_state.json"
+start octcal-distortion --calibrate-slides 3 --model-out "$out/distortion.json"
+start octcal-tip-detection --model-wait 3600
+start octcal-acquisition --size "$size" --render-threads 2
+start octcal-robot --size "$size" --slides 3 --truth-out "$out/truth.json"
+"$octcal" topics --wait 2
+
+echo "== calibration run: 3 slide volumes for the fan model, then trajectory #1 (31 moves)"
+"$octcal" calibrate --live --trajectory 1 --out "$out/calibration.json" --tfm "$out/calibration.tfm"
+grep -h "distortion model" "$out/logs/octcal-distortion.log" | tail -1 | sed 's/^.*\] /  /'
+
+echo "== against the simulator's hidden ground truth"
+python3 "$root/tools/compare_truth.py" "$out/calibration.json" "$out/truth.json"
+echo "results in $out"

@@ -1,0 +1,138 @@
+#include "services/acquisition/acquisition.h"
+
+#include <sstream>
+
+#include <spdlog/spdlog.h>
+
+#include "common/io/nrrd.h"
+#include "common/random/splitmix64.h"
+#include "common/simulation/oct_renderer.h"
+#include "services/support/conversions.h"
+
+namespace octcal {
+
+bool AcquisitionOptions::IsValid(std::string* error) const {
+  std::ostringstream why;
+  std::string sub;
+  if (!node.IsValid(&sub)) {
+    why << sub;
+  } else if (!(slide_tilt_deg >= 0.0 && slide_tilt_deg <= 10.0)) {
+    why << "slide tilt " << slide_tilt_deg << "° is outside [0, 10]";
+  } else if (!(motion_wait_s > 0.0) || !(subscriber_wait_s > 0.0)) {
+    why << "wait times must be positive";
+  } else {
+    return true;
+  }
+  if (error) *error = why.str();
+  return false;
+}
+
+namespace {
+AcquisitionOptions Checked(const AcquisitionOptions& o) {
+  std::string error;
+  if (!o.IsValid(&error)) throw std::invalid_argument("acquisition: " + error);
+  return o;
+}
+dds::NodeOptions Named(dds::NodeOptions n) {
+  n.name = "octcal volume acquisition";
+  return n;
+}
+}  // namespace
+
+Acquisition::Acquisition(const AcquisitionOptions& options)
+    : options_(Checked(options)),
+      node_(Named(options.node)),
+      volume_writer_(node_, dds::kVolume),
+      status_writer_(node_, dds::kAcquisitionStatus),
+      motion_reader_(node_, dds::kSimRobotMotion,
+                     [this](std::shared_ptr<const msg::SimRobotMotion> m) {
+                       queue_.Post([this, m] { motions_[{m->header().run_id(), m->header().move_id()}] = *m; });
+                     }),
+      request_reader_(node_, dds::kAcquisitionRequest, [this](std::shared_ptr<const msg::AcquisitionRequest> r) {
+        const auto received = std::chrono::steady_clock::now();
+        queue_.Post([this, r, received] { Serve(*r, received); });
+      }) {
+  if (!options_.dataset.empty()) {
+    dataset_ = ReadDataset(options_.dataset);
+  } else {
+    world_.emplace(options_.world.ToOptions());
+  }
+}
+
+std::optional<Volume> Acquisition::Take(const msg::AcquisitionRequest& request, std::string* status) {
+  const std::uint32_t move = request.header().move_id();
+  if (dataset_) {
+    if (request.flat_slide()) {
+      *status = "a dataset has no flat-slide volumes";
+      return std::nullopt;
+    }
+    if (move >= dataset_->frames.size()) {
+      *status = "move " + std::to_string(move) + " is past the dataset's " + std::to_string(dataset_->frames.size()) +
+                " frames";
+      return std::nullopt;
+    }
+    return ReadNrrd(dataset_->VolumePath(move));
+  }
+  const SimulatedWorldOptions& o = world_->options();
+  if (request.flat_slide()) {
+    Scene scene;
+    scene.slide = RandomSlide(o.geometry, o.seed, static_cast<int>(move), options_.slide_tilt_deg).slide;
+    return RenderOctVolume(scene, o.geometry, o.distortion, o.realism, MixSeed(o.seed, 5000 + move));
+  }
+  const auto it = motions_.find({request.header().run_id(), move});
+  if (it == motions_.end()) return std::nullopt;  // not yet: the caller waits
+  const msg::SimRobotMotion& m = it->second;
+  Volume v = world_->Acquire(dds::ToEigen(m.offset_mm()), m.frame_index()).volume;
+  motions_.erase(it);
+  return v;
+}
+
+void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::steady_clock::time_point received) {
+  msg::AcquisitionStatus status;
+  status.header(request.header());
+  std::string reason;
+  std::optional<Volume> volume;
+  try {
+    volume = Take(request, &reason);
+  } catch (const std::exception& e) {
+    reason = e.what();
+  }
+  if (!volume && reason.empty()) {
+    // The simulated robot's motion has not arrived yet: try again shortly, up to the limit.
+    if (std::chrono::steady_clock::now() - received < std::chrono::duration<double>(options_.motion_wait_s)) {
+      queue_.Post([this, request, received] {
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        Serve(request, received);
+      });
+      return;
+    }
+    reason = "no robot motion for this move";
+  }
+  if (volume && !volume_writer_.WaitForReaders(
+                    1, std::chrono::milliseconds(static_cast<long>(1000 * options_.subscriber_wait_s)),
+                    queue_.stop_flag())) {
+    reason = "no subscriber for volumes";
+    volume.reset();
+  }
+  if (volume) {
+    msg::OctVolume sample = dds::ToMsg(*volume, dds::MakeHeader(request.header().run_id(), request.header().move_id(),
+                                                               request.header().acquisition_id()),
+                                       request.flat_slide());
+    volume_writer_.Write(sample);
+    status.status("ok");
+  } else {
+    spdlog::warn("run {} move {}: {}", request.header().run_id(), request.header().move_id(), reason);
+    status.status(reason);
+  }
+  status.header().source_time_ns(dds::NowNs());
+  status_writer_.Write(status);
+}
+
+int Acquisition::Run() {
+  queue_.Run();
+  return 0;
+}
+
+void Acquisition::Stop() { queue_.Stop(); }
+
+}  // namespace octcal

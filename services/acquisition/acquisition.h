@@ -1,0 +1,63 @@
+#pragma once
+
+/// @file
+/// The volume acquisition service: answers every acquisition request with a raw OCT volume and
+/// a status. The OCT: the simulated one (renders the simulated world where the simulated robot
+/// says it physically is), or a recorded dataset's volumes (move k = frame k).
+///
+/// Subscribes: octcal/acquisition/request, octcal/sim/robot_motion (simulated OCT only).
+/// Publishes: octcal/oct/volume, octcal/acquisition/status.
+
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <utility>
+
+#include "common/io/dataset.h"
+#include "octcalPubSubTypes.h"
+#include "services/support/node.h"
+#include "services/support/service_main.h"
+#include "services/support/world_options.h"
+
+namespace octcal {
+
+struct AcquisitionOptions {
+  dds::NodeOptions node;
+  std::string dataset;  ///< Replay this dataset's volumes; empty = the simulated OCT.
+  dds::WorldArgs world;
+  double slide_tilt_deg = 1.0;  ///< Simulated flat slides: tilt bound about both lateral axes.
+  /// How long a request waits for the simulated robot's motion, and a volume for its first
+  /// subscriber, before the request fails with a status.
+  double motion_wait_s = 10.0;
+  double subscriber_wait_s = 30.0;
+
+  bool IsValid(std::string* error) const;
+};
+
+class Acquisition {
+ public:
+  /// Throws std::invalid_argument (options) or std::runtime_error (DDS, dataset).
+  explicit Acquisition(const AcquisitionOptions& options);
+  int Run();
+  void Stop();
+
+ private:
+  void Serve(const msg::AcquisitionRequest& request, std::chrono::steady_clock::time_point received);
+  /// The volume for a request, or the reason there is none.
+  std::optional<Volume> Take(const msg::AcquisitionRequest& request, std::string* status);
+
+  AcquisitionOptions options_;
+  std::optional<Dataset> dataset_;
+  std::optional<SimulatedWorld> world_;
+  dds::WorkQueue queue_;
+  std::map<std::pair<std::uint32_t, std::uint32_t>, msg::SimRobotMotion> motions_;  ///< (run, move) →
+
+  dds::Node node_;
+  dds::Writer<msg::OctVolumePubSubType> volume_writer_;
+  dds::Writer<msg::AcquisitionStatusPubSubType> status_writer_;
+  dds::Reader<msg::SimRobotMotionPubSubType> motion_reader_;
+  dds::Reader<msg::AcquisitionRequestPubSubType> request_reader_;
+};
+
+}  // namespace octcal

@@ -1,0 +1,119 @@
+#include "services/distortion_correction/distortion_correction.h"
+
+#include <spdlog/spdlog.h>
+
+#include "common/io/dataset.h"
+#include "services/support/conversions.h"
+
+namespace octcal {
+
+bool DistortionCorrectionOptions::IsValid(std::string* error) const {
+  std::string sub;
+  const int sources = (model ? 1 : 0) + (identity ? 1 : 0) + (calibrate_slides > 0 ? 1 : 0);
+  if (!node.IsValid(&sub)) {
+  } else if (sources != 1) {
+    sub = "give exactly one of a model, identity, or calibration from slides";
+  } else if (model && !model->IsValid(&sub)) {
+    sub = "model: " + sub;
+  } else if (calibrate_slides < 0 || calibrate_slides > 100) {
+    sub = "slides " + std::to_string(calibrate_slides) + " is outside [1, 100]";
+  } else if (!slide.IsValid(&sub)) {
+    sub = "slide calibration: " + sub;
+  } else if (!model_out.empty() && calibrate_slides == 0) {
+    sub = "a model file is written only in calibration mode";
+  } else {
+    return true;
+  }
+  if (error) *error = sub;
+  return false;
+}
+
+namespace {
+DistortionCorrectionOptions Checked(const DistortionCorrectionOptions& o) {
+  std::string error;
+  if (!o.IsValid(&error)) throw std::invalid_argument("distortion correction: " + error);
+  return o;
+}
+dds::NodeOptions Named(dds::NodeOptions n) {
+  n.name = "octcal distortion correction";
+  return n;
+}
+}  // namespace
+
+DistortionCorrection::DistortionCorrection(const DistortionCorrectionOptions& options)
+    : options_(Checked(options)),
+      node_(Named(options.node)),
+      model_writer_(node_, dds::kDistortion),
+      corrected_writer_(node_, dds::kTipCorrected),
+      raw_reader_(node_, dds::kTipRaw, [this](std::shared_ptr<const msg::TipObservation> t) {
+        queue_.Post([this, t] { Correct(*t); });
+      }) {
+  if (options_.model) {
+    Publish(*options_.model, 0.0);
+  } else if (options_.calibrate_slides > 0) {
+    volume_reader_ = std::make_unique<dds::Reader<msg::OctVolumePubSubType>>(node_, dds::kVolume);
+  }
+}
+
+void DistortionCorrection::Publish(const FanModel& model, double flatness_rms_mm) {
+  model_ = model;
+  msg::DistortionModel sample = dds::ToMsg(model, flatness_rms_mm, dds::MakeHeader(0, 0));
+  model_writer_.Write(sample);
+  spdlog::info("distortion model: x_c {} z_xc {} y_c {} z_yc {} mm", model.x_c, model.z_xc, model.y_c, model.z_yc);
+  while (!pending_.empty()) {
+    Correct(pending_.front());
+    pending_.pop_front();
+  }
+}
+
+void DistortionCorrection::Correct(msg::TipObservation tip) {
+  if (!model_ && !options_.identity) {
+    pending_.push_back(std::move(tip));
+    return;
+  }
+  if (model_) {
+    tip.tip_mm(dds::ToArray(model_->Correct(dds::ToEigen(tip.tip_raw_mm()))));
+    tip.corrected(true);
+  }
+  corrected_writer_.Write(tip);
+}
+
+void DistortionCorrection::CollectSlides() {
+  if (!volume_reader_ || model_) return;
+  auto sample = volume_reader_->TakeNext(std::chrono::milliseconds(0));
+  if (!sample || !sample->flat_slide()) return;
+  try {
+    slides_.push_back(dds::FromMsg(*sample));
+  } catch (const std::invalid_argument& e) {
+    spdlog::error("slide volume refused: {}", e.what());
+    return;
+  }
+  spdlog::info("slide {} of {}", slides_.size(), options_.calibrate_slides);
+  if (static_cast<int>(slides_.size()) < options_.calibrate_slides) return;
+  std::vector<const Volume*> volumes;
+  for (const Volume& v : slides_) volumes.push_back(&v);
+  const SlideCalibrationSummary s = CalibrateFromSlides(volumes, options_.slide);
+  slides_.clear();
+  if (!s.ok) {
+    spdlog::error("distortion calibration failed: {}; waiting for {} more slides", s.message,
+                  options_.calibrate_slides);
+    return;
+  }
+  if (!options_.model_out.empty()) {
+    nlohmann::json j = ToJson(s.model);
+    j["flatness_rms_mm"] = s.flatness_rms_after_mm;
+    j["flatness_rms_before_mm"] = s.flatness_rms_before_mm;
+    WriteJsonFile(j, options_.model_out);
+  }
+  Publish(s.model, s.flatness_rms_after_mm);
+  volume_reader_.reset();  // done: stop holding volumes back
+}
+
+int DistortionCorrection::Run() {
+  queue_.Run(std::chrono::milliseconds(volume_reader_ ? 20 : 100), [this] { CollectSlides(); });
+  return 0;
+}
+
+void DistortionCorrection::Stop() { queue_.Stop(); }
+
+}  // namespace octcal

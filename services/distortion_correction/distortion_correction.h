@@ -1,0 +1,65 @@
+#pragma once
+
+/// @file
+/// The distortion correction service. Correction works on points (DESIGN §4): every raw tip
+/// observation is mapped through the fan model, exactly and cheaply, and republished as
+/// corrected; volumes travel raw. The model comes from a file, or — in calibration mode — is
+/// estimated from flat-slide volumes (paper §III-A); either way it is published reliable and
+/// transient-local, so a late joiner gets it at once.
+///
+/// Observations that arrive before any model are held (nothing is lost) and corrected when it
+/// comes; with `identity` they pass through uncorrected (a scanner without a model).
+///
+/// Subscribes: octcal/tip/raw; octcal/oct/volume (calibration mode only).
+/// Publishes: octcal/tip/corrected, octcal/oct/distortion.
+
+#include <deque>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "common/distortion/fan_model.h"
+#include "common/distortion/slide_calibration.h"
+#include "octcalPubSubTypes.h"
+#include "services/support/node.h"
+#include "services/support/service_main.h"
+
+namespace octcal {
+
+struct DistortionCorrectionOptions {
+  dds::NodeOptions node;
+  std::optional<FanModel> model;  ///< Publish and use this model.
+  bool identity = false;          ///< No model: pass observations through uncorrected.
+  int calibrate_slides = 0;       ///< Calibration mode: estimate the model from this many slides.
+  SlideCalibrationOptions slide;
+  std::string model_out;          ///< Calibration mode: also write the model JSON here.
+
+  bool IsValid(std::string* error) const;
+};
+
+class DistortionCorrection {
+ public:
+  explicit DistortionCorrection(const DistortionCorrectionOptions& options);
+  int Run();
+  void Stop();
+
+ private:
+  void Publish(const FanModel& model, double flatness_rms_mm);
+  void Correct(msg::TipObservation tip);
+  void CollectSlides();
+
+  DistortionCorrectionOptions options_;
+  dds::WorkQueue queue_;
+  std::optional<FanModel> model_;
+  std::deque<msg::TipObservation> pending_;
+  std::vector<Volume> slides_;
+
+  dds::Node node_;
+  dds::Writer<msg::DistortionModelPubSubType> model_writer_;
+  dds::Writer<msg::TipObservationPubSubType> corrected_writer_;
+  dds::Reader<msg::TipObservationPubSubType> raw_reader_;
+  std::unique_ptr<dds::Reader<msg::OctVolumePubSubType>> volume_reader_;  ///< Calibration mode.
+};
+
+}  // namespace octcal

@@ -1,0 +1,59 @@
+#pragma once
+
+/// @file
+/// The navigation bridge: an OpenIGTLink server (the protocol of 3D Slicer and most navigation
+/// software) that sends
+/// - TRANSFORM "OctToRobot": the complete hand-eye calibration (OCT mm → robot mm), to every
+///   client at once when it connects and again whenever the calibration changes;
+/// - TRANSFORM "NeedleTip": the live tip (identity rotation; translation = the corrected OCT
+///   tip mapped into the robot frame by the calibration), after every detection with a tip.
+/// OpenIGTLink carries float32: the matrix arrives to ~1e-7 relative (sub-nm over the field).
+///
+/// Subscribes: octcal/calibration/result, octcal/tip/corrected.
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <igtlServerSocket.h>
+
+#include "octcalPubSubTypes.h"
+#include "services/support/node.h"
+#include "services/support/service_main.h"
+
+namespace octcal {
+
+struct NavigationBridgeOptions {
+  dds::NodeOptions node;
+  int port = 18944;  ///< OpenIGTLink's registered port.
+  bool include_online_estimates = false;  ///< Also send calibrations that are not complete.
+
+  bool IsValid(std::string* error) const;
+};
+
+class NavigationBridge {
+ public:
+  /// Throws std::runtime_error when the port cannot be opened.
+  explicit NavigationBridge(const NavigationBridgeOptions& options);
+  ~NavigationBridge();
+  int Run();
+  void Stop();
+
+ private:
+  void Accept();
+  void SendToAll(const std::string& device, const Eigen::Matrix4d& M);
+  static bool Send(igtl::ClientSocket* client, const std::string& device, const Eigen::Matrix4d& M);
+
+  NavigationBridgeOptions options_;
+  dds::WorkQueue queue_;
+  igtl::ServerSocket::Pointer server_;
+  std::vector<igtl::ClientSocket::Pointer> clients_;
+  std::optional<Eigen::Matrix4d> calibration_;
+
+  dds::Node node_;
+  dds::Reader<msg::HandEyeCalibrationPubSubType> calibration_reader_;
+  dds::Reader<msg::TipObservationPubSubType> tip_reader_;
+};
+
+}  // namespace octcal

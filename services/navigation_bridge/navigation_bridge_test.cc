@@ -1,0 +1,105 @@
+// The navigation bridge seen from an OpenIGTLink client written on the OpenIGTLink library, as
+// 3D Slicer would connect: the calibration arrives at once, the live tip follows detections.
+
+#include "services/navigation_bridge/navigation_bridge.h"
+
+#include <cstring>
+#include <thread>
+
+#include <gtest/gtest.h>
+#include <igtlClientSocket.h>
+#include <igtlMessageHeader.h>
+#include <igtlTransformMessage.h>
+
+#include "services/support/conversions.h"
+
+namespace octcal {
+namespace {
+
+// Receives the next TRANSFORM message; false on timeout or another message type.
+bool ReceiveTransform(igtl::ClientSocket* socket, std::string* device, Eigen::Matrix4d* M) {
+  igtl::MessageHeader::Pointer header = igtl::MessageHeader::New();
+  header->InitPack();
+  if (socket->Receive(header->GetPackPointer(), header->GetPackSize()) != header->GetPackSize()) return false;
+  header->Unpack();
+  if (std::strcmp(header->GetDeviceType(), "TRANSFORM") != 0) return false;
+  igtl::TransformMessage::Pointer t = igtl::TransformMessage::New();
+  t->SetMessageHeader(header);
+  t->AllocatePack();
+  if (socket->Receive(t->GetPackBodyPointer(), t->GetPackBodySize()) != t->GetPackBodySize()) return false;
+  if (!(t->Unpack(1) & igtl::MessageHeader::UNPACK_BODY)) return false;
+  igtl::Matrix4x4 m;
+  t->GetMatrix(m);
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) (*M)(r, c) = m[r][c];
+  *device = t->GetDeviceName();
+  return true;
+}
+
+TEST(NavigationBridgeTest, SendsTheCalibrationAtOnceAndThenTheLiveTip) {
+  dds::NodeOptions node_options;
+  node_options.domain_id = 64;
+  dds::Node node(node_options);
+  dds::Writer<msg::HandEyeCalibrationPubSubType> calibration_writer(node, dds::kCalibration);
+  dds::Writer<msg::TipObservationPubSubType> tip_writer(node, dds::kTipCorrected);
+
+  RegistrationSummary r;
+  r.R = Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  r.T = Eigen::Vector3d(-23.5, 10.25, 31.0);
+  r.ok = true;
+  msg::HandEyeCalibration calibration = dds::ToMsg(r, true, dds::MakeHeader(1, 0));
+  calibration_writer.Write(calibration);
+
+  NavigationBridgeOptions options;
+  options.node = node_options;
+  options.port = 18990;
+  NavigationBridge bridge(options);
+  std::thread service([&] { bridge.Run(); });
+
+  igtl::ClientSocket::Pointer client = igtl::ClientSocket::New();
+  ASSERT_EQ(client->ConnectToServer("127.0.0.1", options.port), 0);
+  client->SetReceiveTimeout(10000);
+  std::string device;
+  Eigen::Matrix4d M;
+  ASSERT_TRUE(ReceiveTransform(client, &device, &M));
+  EXPECT_EQ(device, "OctToRobot");
+  // float32 on the wire: 3e-6 mm at 30 mm, 1e-7 in the rotation.
+  EXPECT_LT((M - r.Matrix()).cwiseAbs().maxCoeff(), 1e-5);
+
+  msg::TipObservation tip;
+  tip.header(dds::MakeHeader(1, 3));
+  tip.status("ok");
+  tip.corrected(true);
+  const Eigen::Vector3d p_Tip_O(1.5, 1.2, 0.8);
+  tip.tip_mm(dds::ToArray(p_Tip_O));
+  // Until the bridge has matched this writer, a tip could be missed: publish until one arrives.
+  bool got_tip = false;
+  for (int attempt = 0; attempt < 50 && !got_tip; ++attempt) {
+    tip_writer.Write(tip);
+    client->SetReceiveTimeout(200);
+    while (ReceiveTransform(client, &device, &M)) {
+      if (device == "NeedleTip") {
+        got_tip = true;
+        break;
+      }
+    }
+  }
+  ASSERT_TRUE(got_tip);
+  EXPECT_LT((M.topRightCorner<3, 1>() - r.Apply(p_Tip_O)).norm(), 1e-5);
+  EXPECT_TRUE((M.topLeftCorner<3, 3>().isIdentity(1e-7)));
+
+  bridge.Stop();
+  service.join();
+  client->CloseSocket();
+}
+
+TEST(NavigationBridgeTest, RefusesAPortOutOfRange) {
+  NavigationBridgeOptions options;
+  options.port = 70000;
+  std::string error;
+  EXPECT_FALSE(options.IsValid(&error));
+  EXPECT_NE(error.find("70000"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace octcal

@@ -1,0 +1,81 @@
+#include "services/recorder/recorder.h"
+
+#include <algorithm>
+
+#include <spdlog/spdlog.h>
+
+#include "services/support/conversions.h"
+#include "services/support/topic_types.h"
+
+namespace octcal {
+
+bool RecorderOptions::IsValid(std::string* error) const {
+  std::string sub;
+  if (!node.IsValid(&sub)) {
+  } else if (out.empty()) {
+    sub = "no session file to write";
+  } else {
+    for (const std::string& t : topics) {
+      if (!dds::VisitTopic(t, [](auto, const dds::TopicSpec&) {})) {
+        sub = "topic \"" + t + "\" is not one of octcal's: " + dds::TopicNames();
+        break;
+      }
+    }
+    if (sub.empty()) return true;
+  }
+  if (error) *error = sub;
+  return false;
+}
+
+namespace {
+RecorderOptions Checked(const RecorderOptions& o) {
+  std::string error;
+  if (!o.IsValid(&error)) throw std::invalid_argument("recorder: " + error);
+  return o;
+}
+dds::NodeOptions Named(dds::NodeOptions n) {
+  n.name = "octcal recorder";
+  return n;
+}
+}  // namespace
+
+Recorder::Recorder(const RecorderOptions& options)
+    : options_(Checked(options)), writer_(options.out, options.node.domain_id), node_(Named(options.node)) {
+  for (const dds::TopicSpec& spec : dds::kAllTopics) {
+    const std::string name(spec.name);
+    if (!options_.topics.empty() && std::find(options_.topics.begin(), options_.topics.end(), name) == options_.topics.end()) {
+      continue;
+    }
+    if (!options_.volumes && spec.name == dds::kVolume.name) continue;
+    dds::VisitTopic(name, [&](auto tag, const dds::TopicSpec& s) {
+      using PubSub = typename decltype(tag)::type;
+      readers_.push_back(std::make_shared<dds::Reader<PubSub>>(
+          node_, s, [this, s](std::shared_ptr<const typename PubSub::type> sample) {
+            try {
+              writer_.Append(std::string(s.name), std::string(s.type), dds::NowNs(),
+                             sample->header().source_time_ns(), dds::Serialize<PubSub>(*sample));
+            } catch (const std::exception& e) {
+              spdlog::error("{}", e.what());
+              queue_.Stop();  // a recording with holes is worse than a stopped one
+            }
+          }));
+    });
+  }
+  spdlog::info("recording {} topics to {}", readers_.size(), options_.out);
+}
+
+Recorder::~Recorder() {
+  readers_.clear();  // no callback may outlive the writer
+}
+
+int Recorder::Run() {
+  queue_.Run(std::chrono::milliseconds(500), [this] { writer_.Flush(); });
+  readers_.clear();
+  writer_.Flush();
+  spdlog::info("recorded {} samples to {}", writer_.samples(), options_.out);
+  return 0;
+}
+
+void Recorder::Stop() { queue_.Stop(); }
+
+}  // namespace octcal

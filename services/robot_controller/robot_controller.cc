@@ -1,0 +1,245 @@
+#include "services/robot_controller/robot_controller.h"
+
+#include <chrono>
+#include <sstream>
+#include <thread>
+
+#include <spdlog/spdlog.h>
+
+#include "common/simulation/simulate_dataset.h"
+#include "services/support/conversions.h"
+
+namespace octcal {
+
+bool RobotControllerOptions::IsValid(std::string* error) const {
+  std::ostringstream why;
+  std::string sub;
+  if (!node.IsValid(&sub)) {
+    why << sub;
+  } else if (!(step_mm > 0.0 && step_mm < 1.0)) {
+    why << "step " << step_mm << " mm is outside (0, 1)";
+  } else if (random_moves < 4 || random_moves > 100000) {
+    why << "random moves " << random_moves << " is outside [4, 100000]";
+  } else if (!(cube_mm > 0.0 && cube_mm < 3.0)) {
+    why << "cube " << cube_mm << " mm is outside (0, 3)";
+  } else if (slides < 0 || slides > 100) {
+    why << "slides " << slides << " is outside [0, 100]";
+  } else if (!(acquisition_timeout_s > 0.0)) {
+    why << "acquisition timeout " << acquisition_timeout_s << " s must be positive";
+  } else if (retries < 0 || retries > 100) {
+    why << "retries " << retries << " is outside [0, 100]";
+  } else if (!(settle_s >= 0.0 && settle_s < 60.0)) {
+    why << "settle time " << settle_s << " s is outside [0, 60)";
+  } else if (!autostart.empty() && autostart != "1" && autostart != "2" && autostart != "random" &&
+             autostart != "dataset") {
+    why << "autostart trajectory \"" << autostart << "\" is not 1, 2, random or dataset";
+  } else if (autostart == "dataset" && dataset.empty()) {
+    why << "autostart trajectory \"dataset\" needs a dataset";
+  } else if (!truth_out.empty() && !dataset.empty()) {
+    why << "a dataset's robot has no hidden truth to write";
+  } else {
+    return true;
+  }
+  if (error) *error = why.str();
+  return false;
+}
+
+namespace {
+RobotControllerOptions Checked(const RobotControllerOptions& o) {
+  std::string error;
+  if (!o.IsValid(&error)) throw std::invalid_argument("robot controller: " + error);
+  return o;
+}
+}  // namespace
+
+RobotController::RobotController(const RobotControllerOptions& options)
+    : options_(Checked(options)),
+      node_([&] {
+        dds::NodeOptions n = options.node;
+        n.name = "octcal robot controller";
+        return n;
+      }()),
+      state_writer_(node_, dds::kRobotState),
+      request_writer_(node_, dds::kAcquisitionRequest),
+      motion_writer_(node_, dds::kSimRobotMotion),
+      status_reader_(node_, dds::kAcquisitionStatus,
+                     [this](std::shared_ptr<const msg::AcquisitionStatus> s) { OnStatus(*s); }),
+      control_reader_(node_, dds::kControl, [this](std::shared_ptr<const msg::CalibrationControl> c) {
+        OnControl(*c);
+      }) {
+  if (!options_.dataset.empty()) {
+    dataset_ = ReadDataset(options_.dataset);
+  } else {
+    world_.emplace(options_.world.ToOptions());
+  }
+}
+
+void RobotController::OnStatus(const msg::AcquisitionStatus& status) {
+  {
+    std::lock_guard<std::mutex> lock(status_mutex_);
+    last_status_ = status;
+  }
+  status_cv_.notify_all();
+}
+
+void RobotController::OnControl(const msg::CalibrationControl& control) {
+  if (control.command() == "stop") {
+    abort_run_ = true;
+    return;
+  }
+  queue_.Post([this, control] {
+    const std::uint32_t run = control.header().run_id();
+    if (control.command() != "start" && control.command() != "watch") {
+      spdlog::warn("control: unknown command \"{}\" ignored", control.command());
+      return;
+    }
+    if (runs_done_.count(run)) return;  // a durable control seen again (late join, restart of a peer)
+    runs_done_.insert(run);
+    RunTrajectory(run, control.trajectory().empty() ? (dataset_ ? "dataset" : "1") : control.trajectory(),
+                  control.command() == "watch");
+  });
+}
+
+std::vector<RobotController::Move> RobotController::Trajectory(const std::string& name) const {
+  std::vector<Move> moves;
+  if (name == "dataset") {
+    if (!dataset_) throw std::invalid_argument("trajectory \"dataset\": this robot replays no dataset");
+    for (std::size_t f = 0; f < dataset_->frames.size(); ++f) moves.push_back({Eigen::Vector3d::Zero(), f});
+    return moves;
+  }
+  if (dataset_) throw std::invalid_argument("trajectory \"" + name + "\": a dataset robot can only replay it");
+  std::vector<Eigen::Vector3d> offsets;
+  if (name == "1") offsets = PaperTrajectory1(options_.step_mm);
+  else if (name == "2") offsets = PaperTrajectory2(options_.step_mm);
+  else if (name == "random") offsets = world_->RandomTrajectory(options_.random_moves, options_.cube_mm);
+  else throw std::invalid_argument("trajectory \"" + name + "\" is not 1, 2, random or dataset");
+  for (std::size_t k = 0; k < offsets.size(); ++k) moves.push_back({offsets[k], k});
+  return moves;
+}
+
+bool RobotController::Acquire(std::uint32_t run_id, std::uint32_t move_id, bool flat_slide,
+                              msg::SimRobotMotion* motion) {
+  const auto timeout = std::chrono::duration<double>(options_.acquisition_timeout_s);
+  const auto timeout_ms = std::chrono::duration_cast<std::chrono::milliseconds>(timeout);
+  for (int attempt = 0; attempt <= options_.retries; ++attempt) {
+    if (queue_.stopped() || abort_run_) return false;
+    if (!request_writer_.WaitForReaders(1, timeout_ms, queue_.stop_flag())) {
+      spdlog::warn("run {} move {}: no volume acquisition running (try {} of {})", run_id, move_id, attempt + 1,
+                   options_.retries + 1);
+      continue;
+    }
+    std::unique_lock<std::mutex> lock(status_mutex_);
+    last_status_.reset();
+    lock.unlock();
+    if (motion) motion_writer_.Write(*motion);
+    msg::AcquisitionRequest request;
+    request.header(dds::MakeHeader(run_id, move_id, move_id + 1));
+    request.flat_slide(flat_slide);
+    request_writer_.Write(request);
+    lock.lock();
+    const bool answered = status_cv_.wait_for(lock, timeout, [&] {
+      return queue_.stopped() || abort_run_ ||
+             (last_status_ && last_status_->header().run_id() == run_id && last_status_->header().move_id() == move_id);
+    });
+    if (!answered) {
+      spdlog::warn("run {} move {}: no acquisition within {} s (try {} of {})", run_id, move_id,
+                   options_.acquisition_timeout_s, attempt + 1, options_.retries + 1);
+      continue;
+    }
+    if (!last_status_) return false;  // stopped
+    if (last_status_->status() == "ok") return true;
+    spdlog::warn("run {} move {}: acquisition failed: {} (try {} of {})", run_id, move_id, last_status_->status(),
+                 attempt + 1, options_.retries + 1);
+  }
+  return false;
+}
+
+bool RobotController::RunTrajectory(std::uint32_t run_id, const std::string& name, bool watch) {
+  abort_run_ = false;
+  std::vector<Move> moves;
+  try {
+    moves = Trajectory(name);
+  } catch (const std::invalid_argument& e) {
+    spdlog::error("run {}: {}", run_id, e.what());
+    return false;
+  }
+  spdlog::info("run {}: {} trajectory {} ({} moves)", run_id, watch ? "watching with" : "calibrating with", name,
+               moves.size());
+  // Flat-slide volumes first (distortion calibration); their move ids follow the trajectory's.
+  if (!watch && world_) {
+    for (int s = 0; s < options_.slides; ++s) {
+      if (!Acquire(run_id, static_cast<std::uint32_t>(moves.size() + s), true, nullptr)) {
+        spdlog::error("run {}: slide {} was not acquired; run aborted", run_id, s);
+        return false;
+      }
+    }
+  }
+  std::vector<FrameTruth> truths;
+  for (std::size_t k = 0; k < moves.size(); ++k) {
+    if (queue_.stopped() || abort_run_) {
+      spdlog::info("run {}: stopped after {} moves", run_id, k);
+      return false;
+    }
+    const auto move_id = static_cast<std::uint32_t>(k);
+    std::optional<msg::SimRobotMotion> motion;
+    msg::RobotState state;
+    state.header(dds::MakeHeader(run_id, move_id, move_id + 1));
+    state.settled(true);
+    state.watch_run(watch);
+    state.move_count(static_cast<std::uint32_t>(moves.size()));
+    if (world_) {
+      // Each run has its own noise draws: frame index = run-salted move number.
+      const int frame_index = static_cast<int>(k) + (watch ? 100000 : 0);
+      const SimulatedFrame f = world_->Move(moves[k].offset_mm, frame_index);
+      truths.push_back(f.truth);
+      state.position_mm(dds::ToArray(f.reported_position_mm));
+      if (f.reported_rotation) {
+        state.has_rotation(true);
+        state.quaternion_wxyz({f.reported_rotation->w(), f.reported_rotation->x(), f.reported_rotation->y(),
+                               f.reported_rotation->z()});
+      }
+      motion.emplace();
+      motion->header(state.header());
+      motion->offset_mm(dds::ToArray(moves[k].offset_mm));
+      motion->frame_index(frame_index);
+    } else {
+      const DatasetFrame& frame = dataset_->frames[moves[k].frame];
+      if (frame.robot_pose) {
+        state.position_mm(dds::ToArray(frame.robot_pose->position_mm));
+        state.has_rotation(true);
+        const Eigen::Quaterniond& q = frame.robot_pose->rotation;
+        state.quaternion_wxyz({q.w(), q.x(), q.y(), q.z()});
+      } else {
+        state.position_mm(dds::ToArray(*frame.robot_position_mm));
+      }
+    }
+    if (options_.settle_s > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(options_.settle_s));
+    state_writer_.Write(state);
+    if (!Acquire(run_id, move_id, false, motion ? &*motion : nullptr)) {
+      spdlog::error("run {}: move {} was not acquired after {} tries; run aborted", run_id, move_id,
+                    options_.retries + 1);
+      return false;
+    }
+  }
+  if (world_ && !options_.truth_out.empty()) WriteJsonFile(TruthJson(*world_, truths), options_.truth_out);
+  spdlog::info("run {}: trajectory done", run_id);
+  return true;
+}
+
+int RobotController::Run() {
+  int code = 0;
+  if (!options_.autostart.empty()) {
+    const auto run = static_cast<std::uint32_t>((dds::NowNs() / 1'000'000) % 4'000'000'000ULL + 1);
+    runs_done_.insert(run);
+    if (!RunTrajectory(run, options_.autostart, false)) code = 1;
+  }
+  queue_.Run();
+  return code;
+}
+
+void RobotController::Stop() {
+  queue_.Stop();
+  status_cv_.notify_all();
+}
+
+}  // namespace octcal

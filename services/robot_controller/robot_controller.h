@@ -1,0 +1,94 @@
+#pragma once
+
+/// @file
+/// The robot controller service: on a calibration control ("start" or "watch") it runs a
+/// trajectory; after each settled move it publishes the robot state, asks for an acquisition
+/// and waits for it (timeout, then retries), so that every volume is taken at rest.
+///
+/// The robot: the simulated one (the simulated world's robot, which also tells the simulated
+/// OCT where it physically is, on octcal/sim/robot_motion), or the positions of a recorded
+/// dataset (move k = frame k) for replaying it through the pipeline.
+///
+/// Subscribes: octcal/calibration/control, octcal/acquisition/status.
+/// Publishes: octcal/robot/state, octcal/acquisition/request, octcal/sim/robot_motion.
+
+#include <atomic>
+#include <condition_variable>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "common/io/dataset.h"
+#include "octcalPubSubTypes.h"
+#include "services/support/node.h"
+#include "services/support/service_main.h"
+#include "services/support/world_options.h"
+
+namespace octcal {
+
+struct RobotControllerOptions {
+  dds::NodeOptions node;
+  std::string dataset;  ///< Replay this dataset's robot positions; empty = the simulated robot.
+  dds::WorldArgs world;
+  double step_mm = 0.02;       ///< Paper trajectories' step.
+  int random_moves = 31;       ///< Trajectory "random": moves in a cube …
+  double cube_mm = 1.0;        ///< … of this side around the start.
+  int slides = 0;              ///< Flat-slide acquisitions before a calibration run (simulated OCT).
+  double acquisition_timeout_s = 60.0;
+  int retries = 2;             ///< Requests re-sent after a timeout before the run is aborted.
+  double settle_s = 0.0;       ///< Wait after each move before acquiring.
+  /// Run this trajectory ("1", "2", "random", "dataset") once at start, without a control.
+  std::string autostart;
+  /// Simulated robot only: write the hidden truth of each run here (demos compare against it;
+  /// nothing that estimates reads it).
+  std::string truth_out;
+
+  bool IsValid(std::string* error) const;
+};
+
+class RobotController {
+ public:
+  /// Throws std::invalid_argument (options) or std::runtime_error (DDS, dataset).
+  explicit RobotController(const RobotControllerOptions& options);
+  /// Runs trajectories as controls ask, until Stop(). Returns 0, or 1 when an autostart run
+  /// failed.
+  int Run();
+  void Stop();
+
+ private:
+  struct Move {
+    Eigen::Vector3d offset_mm = Eigen::Vector3d::Zero();  ///< Simulated robot: from the start.
+    std::size_t frame = 0;                                 ///< Dataset: frame number.
+  };
+  std::vector<Move> Trajectory(const std::string& name) const;
+  bool RunTrajectory(std::uint32_t run_id, const std::string& trajectory, bool watch);
+  /// Publishes the request (after the simulated motion, if any: both again on every try, so
+  /// that nothing depends on a late joiner receiving history) and waits for its status; false
+  /// when every try timed out or failed.
+  bool Acquire(std::uint32_t run_id, std::uint32_t move_id, bool flat_slide, msg::SimRobotMotion* motion);
+  void OnControl(const msg::CalibrationControl& control);
+  void OnStatus(const msg::AcquisitionStatus& status);
+
+  RobotControllerOptions options_;
+  std::optional<Dataset> dataset_;
+  std::optional<SimulatedWorld> world_;
+
+  dds::WorkQueue queue_;
+  std::atomic<bool> abort_run_{false};
+  std::mutex status_mutex_;
+  std::condition_variable status_cv_;
+  std::optional<msg::AcquisitionStatus> last_status_;
+  std::set<std::uint32_t> runs_done_;
+
+  dds::Node node_;
+  dds::Writer<msg::RobotStatePubSubType> state_writer_;
+  dds::Writer<msg::AcquisitionRequestPubSubType> request_writer_;
+  dds::Writer<msg::SimRobotMotionPubSubType> motion_writer_;
+  dds::Reader<msg::AcquisitionStatusPubSubType> status_reader_;
+  dds::Reader<msg::CalibrationControlPubSubType> control_reader_;
+};
+
+}  // namespace octcal

@@ -1,0 +1,68 @@
+#pragma once
+
+/// @file
+/// The one place where IDL samples (octcal::msg) and library types (Eigen, Volume, FanModel,
+/// detection and registration results) meet. Also each sample as JSON, for `octcal echo` and
+/// logs.
+
+#include <cstdint>
+#include <optional>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+
+#include "common/detection/needle_detector.h"
+#include "common/distortion/fan_model.h"
+#include "common/registration/registration.h"
+#include "common/volume/volume.h"
+#include "octcal.h"
+
+namespace octcal::dds {
+
+/// Nanoseconds since the Unix epoch.
+std::uint64_t NowNs();
+msg::SampleHeader MakeHeader(std::uint32_t run_id, std::uint32_t move_id, std::uint32_t acquisition_id = 0);
+
+Eigen::Vector3d ToEigen(const std::array<double, 3>& a);
+std::array<double, 3> ToArray(const Eigen::Vector3d& v);
+
+/// Throws std::invalid_argument naming the field when the sample's sizes, spacings or data
+/// length do not describe a volume.
+Volume FromMsg(const msg::OctVolume& sample);
+msg::OctVolume ToMsg(const Volume& volume, const msg::SampleHeader& header, bool flat_slide);
+
+FanModel FromMsg(const msg::DistortionModel& sample);
+msg::DistortionModel ToMsg(const FanModel& model, double flatness_rms_mm, const msg::SampleHeader& header);
+
+/// The raw observation of a detection (tip_mm = tip_raw_mm, not yet corrected).
+msg::TipObservation ToMsg(const NeedleDetection& detection, bool ball, bool fitted_with_model,
+                          const msg::SampleHeader& header);
+
+/// Robot state → the robot side of a pair (tool point, or flange position and rotation).
+void FillRobotSide(const msg::RobotState& state, PointPair* pair);
+
+msg::HandEyeCalibration ToMsg(const RegistrationSummary& summary, bool complete, const msg::SampleHeader& header);
+/// The 4×4 OCT → robot matrix of a calibration sample.
+Eigen::Matrix4d MatrixOf(const msg::HandEyeCalibration& calibration);
+
+nlohmann::json ToJson(const msg::SampleHeader& s);
+nlohmann::json ToJson(const msg::RobotState& s);
+nlohmann::json ToJson(const msg::AcquisitionRequest& s);
+nlohmann::json ToJson(const msg::AcquisitionStatus& s);
+nlohmann::json ToJson(const msg::SimRobotMotion& s);
+nlohmann::json ToJson(const msg::OctVolume& s);  ///< Header and geometry; not the voxels.
+nlohmann::json ToJson(const msg::TipObservation& s);
+nlohmann::json ToJson(const msg::DistortionModel& s);
+nlohmann::json ToJson(const msg::CalibrationControl& s);
+nlohmann::json ToJson(const msg::HandEyeCalibration& s);
+nlohmann::json ToJson(const msg::CalibrationProgress& s);
+nlohmann::json ToJson(const msg::CalibrationHealth& s);
+
+/// The inverses of ToJson for what the transform estimation persists. Throw
+/// nlohmann::json::exception when a field is missing or mistyped.
+msg::SampleHeader HeaderFromJson(const nlohmann::json& j);
+msg::RobotState RobotStateFromJson(const nlohmann::json& j);
+msg::TipObservation TipObservationFromJson(const nlohmann::json& j);
+
+}  // namespace octcal::dds

@@ -1,0 +1,95 @@
+#include "services/tip_detection/tip_detection.h"
+
+#include <thread>
+
+#include <spdlog/spdlog.h>
+
+#include "services/support/conversions.h"
+
+namespace octcal {
+
+bool TipDetectionOptions::IsValid(std::string* error) const {
+  std::string sub;
+  if (!node.IsValid(&sub)) {
+    if (error) *error = sub;
+    return false;
+  }
+  if (!detector.IsValid(&sub)) {
+    if (error) *error = "detector: " + sub;
+    return false;
+  }
+  if (!(model_wait_s >= 0.0 && model_wait_s <= 3600.0)) {
+    if (error) *error = "model wait " + std::to_string(model_wait_s) + " s is outside [0, 3600]";
+    return false;
+  }
+  return true;
+}
+
+namespace {
+TipDetectionOptions Checked(const TipDetectionOptions& o) {
+  std::string error;
+  if (!o.IsValid(&error)) throw std::invalid_argument("tip detection: " + error);
+  return o;
+}
+dds::NodeOptions Named(dds::NodeOptions n) {
+  n.name = "octcal tip detection";
+  return n;
+}
+}  // namespace
+
+TipDetection::TipDetection(const TipDetectionOptions& options)
+    : options_(Checked(options)),
+      node_(Named(options.node)),
+      tip_writer_(node_, dds::kTipRaw),
+      model_reader_(node_, dds::kDistortion,
+                    [this](std::shared_ptr<const msg::DistortionModel> m) {
+                      try {
+                        const FanModel model = dds::FromMsg(*m);
+                        std::lock_guard<std::mutex> lock(model_mutex_);
+                        model_ = model;
+                      } catch (const std::invalid_argument& e) {
+                        spdlog::error("ignoring a distortion model: {}", e.what());
+                      }
+                    }),
+      volume_reader_(node_, dds::kVolume) {}
+
+std::optional<FanModel> TipDetection::Model() const {
+  std::lock_guard<std::mutex> lock(model_mutex_);
+  return model_;
+}
+
+void TipDetection::Detect(const msg::OctVolume& sample) {
+  if (sample.flat_slide()) return;  // for the distortion calibration
+  const auto& h = sample.header();
+  std::optional<FanModel> model = Model();
+  while (!model && !stop_ &&
+         std::chrono::steady_clock::now() - started_ < std::chrono::duration<double>(options_.model_wait_s)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    model = Model();
+  }
+  NeedleDetection detection;
+  try {
+    Volume volume = dds::FromMsg(sample);
+    if (volume.type() != VoxelType::kUint8) {
+      throw std::invalid_argument("the detector needs uint8 volumes, this one is " + ToString(volume.type()));
+    }
+    detection = DetectNeedle(volume, model, options_.detector);
+  } catch (const std::invalid_argument& e) {
+    detection.status = std::string("bad volume: ") + e.what();
+  }
+  msg::TipObservation tip = dds::ToMsg(detection, options_.detector.ball, model.has_value(),
+                                      dds::MakeHeader(h.run_id(), h.move_id(), h.acquisition_id()));
+  tip_writer_.Write(tip);
+  spdlog::info("run {} move {}: {} ({:.2f} s)", h.run_id(), h.move_id(), detection.status, detection.timings.total_s);
+}
+
+int TipDetection::Run() {
+  while (!stop_) {
+    if (auto sample = volume_reader_.TakeNext(std::chrono::milliseconds(100))) Detect(*sample);
+  }
+  return 0;
+}
+
+void TipDetection::Stop() { stop_ = true; }
+
+}  // namespace octcal

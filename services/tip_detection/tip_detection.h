@@ -1,0 +1,59 @@
+#pragma once
+
+/// @file
+/// The tip detection service (the heavy one; it may run on another workstation): takes raw OCT
+/// volumes one at a time, as fast as it can detect (the volumes' KEEP_ALL profile of bounded
+/// depth makes the acquisition wait for it rather than anything piling up), and publishes the
+/// raw needle tip, or the ball centre, with its status and quality figures.
+///
+/// The axis method fits the bevel in the corrected frame (where the needle is straight), so
+/// when a distortion model has been published the detector uses it and reports the raw point
+/// of that fit (`fitted_with_model`); the distortion correction service then maps it back
+/// exactly. Without a model it fits in raw coordinates.
+///
+/// Subscribes: octcal/oct/volume, octcal/oct/distortion. Publishes: octcal/tip/raw.
+
+#include <mutex>
+#include <optional>
+#include <string>
+
+#include "common/detection/needle_detector.h"
+#include "octcalPubSubTypes.h"
+#include "services/support/node.h"
+#include "services/support/service_main.h"
+
+namespace octcal {
+
+struct TipDetectionOptions {
+  dds::NodeOptions node;
+  NeedleDetectorOptions detector;
+  /// A volume that arrives before any distortion model waits this long for one (the model is
+  /// durable: a running distortion service delivers it at once).
+  double model_wait_s = 5.0;
+
+  bool IsValid(std::string* error) const;
+};
+
+class TipDetection {
+ public:
+  explicit TipDetection(const TipDetectionOptions& options);
+  int Run();
+  void Stop();
+
+ private:
+  void Detect(const msg::OctVolume& sample);
+  std::optional<FanModel> Model() const;
+
+  TipDetectionOptions options_;
+  std::atomic<bool> stop_{false};
+  mutable std::mutex model_mutex_;
+  std::optional<FanModel> model_;
+  std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
+
+  dds::Node node_;
+  dds::Writer<msg::TipObservationPubSubType> tip_writer_;
+  dds::Reader<msg::DistortionModelPubSubType> model_reader_;
+  dds::Reader<msg::OctVolumePubSubType> volume_reader_;
+};
+
+}  // namespace octcal
