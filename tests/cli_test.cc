@@ -197,5 +197,32 @@ TEST_F(CliTest, CalibrateThenEvaluateOnHeldOutPositions) {
   EXPECT_NE(r.err.find("at least 3 pairs"), std::string::npos) << r.err;
 }
 
+// The experiment command end to end at tiny size: every table is there, and the two closed forms
+// the paper compares (SVDT and QT) give the same optimum, hence the same e_i.
+TEST_F(CliTest, ExperimentWritesItsTablesAndSvdtEqualsQt) {
+  const fs::path out = dir_ / "experiment";
+  const CommandResult r = Octcal("experiment --size tiny --out " + out.string() +
+                                 " --noise-max 8 --noise-step 4 --uncertainty-seeds 2 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(Slurp((out / "experiment.json").string()));
+  for (const char* traj : {"1", "2"}) {
+    for (const char* target : {"needle", "ball"}) {
+      const nlohmann::json& t = j.at("trajectories").at(traj).at(target);
+      EXPECT_EQ(t.at("frames"), 31);
+      const nlohmann::json& m = t.at("methods");
+      ASSERT_EQ(m.at("svdt").at("status"), "ok") << traj << " " << target;
+      ASSERT_EQ(m.at("qt").at("status"), "ok");
+      EXPECT_NEAR(m.at("svdt").at("mean_um").get<double>(), m.at("qt").at("mean_um").get<double>(), 1e-6);
+      EXPECT_GT(m.at("qkt").at("mean_um").get<double>(), 0.0);
+    }
+  }
+  EXPECT_EQ(j.at("noise").size(), 3u);  // σ = 0, 4, 8
+  EXPECT_EQ(j.at("uncertainty").size(), 2u);
+  const std::string report = Slurp((out / "report.md").string());
+  for (const char* section : {"Fig. 10", "Detection time", "Noise test", "honest"}) {
+    EXPECT_NE(report.find(section), std::string::npos) << section;
+  }
+}
+
 }  // namespace
 }  // namespace octcal

@@ -20,7 +20,9 @@
 ///      needle ellipse.
 /// Then over the volume: the point cloud of foreground pixels (x, y, z mm, vote), a voxel grid
 /// of leaf 0.02 mm, Euclidean clusters with tolerance t over a kd-tree, and the needle = the
-/// cluster with most votes (Algorithm 1).
+/// cluster with most votes (Algorithm 1). The voxel grid and the clusters are PCL's
+/// (`Clustering::kPcl`, the paper's) or the same ones as connected components on the voxel
+/// lattice (`kGrid`, the default: one array read per neighbour test instead of kd-tree searches).
 ///
 /// Tip, method `paper`: the centroid of the needle cluster in its first B-scan for the
 /// insertion direction (+y: the largest j), corrected by the distortion model.
@@ -61,12 +63,17 @@
 namespace octcal {
 
 enum class TipMethod { kPaper, kAxis };
+/// Volume-level clustering: PCL's VoxelGrid + EuclideanClusterExtraction (the paper's), or the
+/// same clusters by connected components on the voxel lattice (octcal's; much faster).
+enum class Clustering { kGrid, kPcl };
 /// "+x", "-x", "+y", "-y".
 enum class InsertionDirection { kPlusX, kMinusX, kPlusY, kMinusY };
 
 std::optional<TipMethod> ParseTipMethod(const std::string& name);
 std::optional<InsertionDirection> ParseInsertionDirection(const std::string& name);
 std::string ToString(TipMethod method);
+std::optional<Clustering> ParseClustering(const std::string& name);
+std::string ToString(Clustering clustering);
 std::string ToString(InsertionDirection direction);
 
 struct NeedleDetectorOptions {
@@ -99,6 +106,7 @@ struct NeedleDetectorOptions {
   /// (reflections inside the scanner) and ignored; 0 disables.
   double artifact_row_fraction = 0.9;
   // Volume-level clustering.
+  Clustering clustering = Clustering::kGrid;
   double voxel_leaf_mm = 0.02;
   /// Euclidean cluster tolerance t; 0 = max(0.05 mm, 1.6 × the coarser lateral spacing), so
   /// that neighbouring B-scans of one object always connect.

@@ -235,5 +235,48 @@ TEST(NeedleDetectorRealDataTest, HexapodVolumesGetATipOrARefusal) {
   EXPECT_GE(ok, static_cast<int>(0.92 * static_cast<double>(dataset.frames.size())));
 }
 
+// The lattice's connected components are PCL's Euclidean clusters (same connectivity graph):
+// same statuses, clusters, votes and tips — on simulated volumes with tissue, noise and a ball,
+// and on real ones. (Centroids are summed in double here, in float by PCL: 1e-6 mm apart at
+// most, far below any tolerance test's margin, so every decision and tip is the same.)
+void ExpectSameAsPcl(const Volume& volume, const std::optional<FanModel>& model, NeedleDetectorOptions o,
+                     const std::string& what) {
+  o.clustering = Clustering::kPcl;
+  const NeedleDetection pcl = DetectNeedle(volume, model, o);
+  o.clustering = Clustering::kGrid;
+  const NeedleDetection grid = DetectNeedle(volume, model, o);
+  EXPECT_EQ(grid.status, pcl.status) << what;
+  EXPECT_EQ(grid.clusters, pcl.clusters) << what;
+  EXPECT_EQ(grid.needle_votes, pcl.needle_votes) << what;
+  EXPECT_EQ(grid.needle_cluster_points, pcl.needle_cluster_points) << what;
+  EXPECT_EQ(grid.cloud.size(), pcl.cloud.size()) << what;
+  if (grid.ok() && pcl.ok()) EXPECT_LT((grid.tip_mm - pcl.tip_mm).norm(), 1e-6) << what;
+}
+
+TEST(NeedleDetectorClusteringTest, GridClustersArePclsOnSimulatedVolumes) {
+  SimulatedWorldOptions w;
+  w.geometry = PaperGeometry(VolumeSize::kSmall);
+  w.realism.added_noise_sigma = 20.0;
+  w.ball = true;
+  const SimulatedWorld world(w);
+  const std::vector<Eigen::Vector3d> trajectory = PaperTrajectory2();
+  for (int f : {0, 9, 17, 30}) {
+    const Volume v = world.Acquire(trajectory[static_cast<std::size_t>(f)], f).volume;
+    NeedleDetectorOptions o;
+    ExpectSameAsPcl(v, w.distortion, o, "tip, frame " + std::to_string(f));
+    o.ball = true;
+    ExpectSameAsPcl(v, w.distortion, o, "ball, frame " + std::to_string(f));
+  }
+}
+
+TEST(NeedleDetectorClusteringTest, GridClustersArePclsOnRealVolumes) {
+  const std::filesystem::path folder = std::filesystem::path(OCTCAL_SHARED_DATA_DIR) / "hexapod-needle-oct";
+  if (!std::filesystem::exists(folder)) GTEST_SKIP() << "real data not found at " << folder;
+  const Dataset dataset = ReadDataset(folder);
+  for (std::size_t f = 0; f < dataset.frames.size(); f += 20) {
+    ExpectSameAsPcl(ReadNrrd(dataset.VolumePath(f)), std::nullopt, NeedleDetectorOptions{}, "real frame " + std::to_string(f));
+  }
+}
+
 }  // namespace
 }  // namespace octcal

@@ -118,9 +118,22 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
     msg::OctVolume sample = dds::ToMsg(*volume, dds::MakeHeader(request.header().run_id(), request.header().move_id(),
                                                                request.header().acquisition_id()),
                                        request.flat_slide());
-    volume_writer_.Write(sample);
-    status.status("ok");
-  } else {
+    // A refused write means the readers' histories are full (the detection is behind): wait for
+    // it, which paces the robot, up to the subscriber wait.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(options_.subscriber_wait_s);
+    bool written = volume_writer_.TryWrite(sample);
+    while (!written && !queue_.stopped() && std::chrono::steady_clock::now() < deadline) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      written = volume_writer_.TryWrite(sample);
+    }
+    if (written) {
+      status.status("ok");
+    } else {
+      reason = "the volume subscribers did not keep up for " + std::to_string(options_.subscriber_wait_s) + " s";
+      volume.reset();
+    }
+  }
+  if (!volume) {
     spdlog::warn("run {} move {}: {}", request.header().run_id(), request.header().move_id(), reason);
     status.status(reason);
   }

@@ -14,6 +14,9 @@ int main(int argc, char** argv) {
   app.add_option("--step", o.step_mm, "Step of the paper's trajectories (mm)")->capture_default_str();
   app.add_option("--random-moves", o.random_moves, "Moves of the random trajectory")->capture_default_str();
   app.add_option("--cube", o.cube_mm, "Side of the random trajectory's cube (mm)")->capture_default_str();
+  app.add_option("--trajectory-file", o.custom_trajectory_file,
+                 "Trajectory \"custom\": JSON array of [x, y, z] offsets from the start (mm)")
+      ->check(CLI::ExistingFile);
   app.add_option("--slides", o.slides, "Flat-slide acquisitions before each calibration run (distortion calibration)")
       ->capture_default_str();
   app.add_option("--acquisition-timeout", o.acquisition_timeout_s, "Seconds to wait for each acquisition")
@@ -21,7 +24,7 @@ int main(int argc, char** argv) {
   app.add_option("--retries", o.retries, "Requests re-sent after a timeout before a run is aborted")
       ->capture_default_str();
   app.add_option("--settle", o.settle_s, "Seconds to wait after each move before acquiring")->capture_default_str();
-  app.add_option("--autostart", o.autostart, "Run this trajectory (1, 2, random, dataset) once without a control");
+  app.add_option("--autostart", o.autostart, "Run this trajectory (1, 2, random, custom, dataset) once without a control");
   app.add_option("--truth-out", o.truth_out, "Simulated robot: write the hidden truth of each run here (for demos)");
   return octcal::dds::ServiceMain<octcal::RobotController>(
       app, argc, argv, [&] { return std::make_unique<octcal::RobotController>(o); });

@@ -31,8 +31,10 @@ bool RobotControllerOptions::IsValid(std::string* error) const {
   } else if (!(settle_s >= 0.0 && settle_s < 60.0)) {
     why << "settle time " << settle_s << " s is outside [0, 60)";
   } else if (!autostart.empty() && autostart != "1" && autostart != "2" && autostart != "random" &&
-             autostart != "dataset") {
-    why << "autostart trajectory \"" << autostart << "\" is not 1, 2, random or dataset";
+             autostart != "custom" && autostart != "dataset") {
+    why << "autostart trajectory \"" << autostart << "\" is not 1, 2, random, custom or dataset";
+  } else if (autostart == "custom" && custom_trajectory_file.empty()) {
+    why << "autostart trajectory \"custom\" needs a trajectory file";
   } else if (autostart == "dataset" && dataset.empty()) {
     why << "autostart trajectory \"dataset\" needs a dataset";
   } else if (!truth_out.empty() && !dataset.empty()) {
@@ -71,6 +73,15 @@ RobotController::RobotController(const RobotControllerOptions& options)
     dataset_ = ReadDataset(options_.dataset);
   } else {
     world_.emplace(options_.world.ToOptions());
+  }
+  if (!options_.custom_trajectory_file.empty()) {
+    const nlohmann::json j = ReadJsonFile(options_.custom_trajectory_file);
+    try {
+      for (const auto& p : j) custom_.emplace_back(p.at(0).get<double>(), p.at(1).get<double>(), p.at(2).get<double>());
+    } catch (const nlohmann::json::exception&) {
+      throw std::invalid_argument(options_.custom_trajectory_file + ": expected a JSON array of [x, y, z] offsets (mm)");
+    }
+    if (custom_.empty()) throw std::invalid_argument(options_.custom_trajectory_file + ": no offsets");
   }
 }
 
@@ -112,7 +123,9 @@ std::vector<RobotController::Move> RobotController::Trajectory(const std::string
   if (name == "1") offsets = PaperTrajectory1(options_.step_mm);
   else if (name == "2") offsets = PaperTrajectory2(options_.step_mm);
   else if (name == "random") offsets = world_->RandomTrajectory(options_.random_moves, options_.cube_mm);
-  else throw std::invalid_argument("trajectory \"" + name + "\" is not 1, 2, random or dataset");
+  else if (name == "custom" && !custom_.empty()) offsets = custom_;
+  else if (name == "custom") throw std::invalid_argument("trajectory \"custom\": this robot has no trajectory file");
+  else throw std::invalid_argument("trajectory \"" + name + "\" is not 1, 2, random, custom or dataset");
   for (std::size_t k = 0; k < offsets.size(); ++k) moves.push_back({offsets[k], k});
   return moves;
 }

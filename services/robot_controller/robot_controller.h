@@ -36,11 +36,13 @@ struct RobotControllerOptions {
   double step_mm = 0.02;       ///< Paper trajectories' step.
   int random_moves = 31;       ///< Trajectory "random": moves in a cube …
   double cube_mm = 1.0;        ///< … of this side around the start.
+  /// Trajectory "custom": offsets from the start (robot frame, mm), a JSON array of [x, y, z].
+  std::string custom_trajectory_file;
   int slides = 0;              ///< Flat-slide acquisitions before a calibration run (simulated OCT).
   double acquisition_timeout_s = 60.0;
   int retries = 2;             ///< Requests re-sent after a timeout before the run is aborted.
   double settle_s = 0.0;       ///< Wait after each move before acquiring.
-  /// Run this trajectory ("1", "2", "random", "dataset") once at start, without a control.
+  /// Run this trajectory ("1", "2", "random", "custom", "dataset") once at start, without a control.
   std::string autostart;
   /// Simulated robot only: write the hidden truth of each run here (demos compare against it;
   /// nothing that estimates reads it).
@@ -75,6 +77,7 @@ class RobotController {
   RobotControllerOptions options_;
   std::optional<Dataset> dataset_;
   std::optional<SimulatedWorld> world_;
+  std::vector<Eigen::Vector3d> custom_;
 
   dds::WorkQueue queue_;
   std::atomic<bool> abort_run_{false};

@@ -51,11 +51,17 @@ Node::Node(const NodeOptions& options, eprosima::fastdds::dds::DomainParticipant
   std::string error;
   if (!options.IsValid(&error)) throw std::runtime_error("node options: " + error);
   const std::string file = ProfilesFileInUse(options);
-  // Fast DDS reads the environment's file by itself; load only what it would not.
-  const char* env = std::getenv("FASTRTPS_DEFAULT_PROFILES_FILE");
-  if (!(env && file == env)) LoadProfiles(file);
-
+  // Fast DDS reads the environment's file by itself (load_profiles); load only what it would not.
   auto* factory = DomainParticipantFactory::get_instance();
+  const char* env = std::getenv("FASTRTPS_DEFAULT_PROFILES_FILE");
+  if (env && file == env) {
+    if (factory->load_profiles() != ReturnCode_t::RETCODE_OK) {
+      throw std::runtime_error("profiles file " + file + " (FASTRTPS_DEFAULT_PROFILES_FILE): Fast DDS cannot load it");
+    }
+  } else {
+    LoadProfiles(file);
+  }
+
   eprosima::fastdds::dds::DomainParticipantQos qos;
   if (factory->get_participant_qos_from_profile(kParticipantProfile, qos) != ReturnCode_t::RETCODE_OK) {
     throw std::runtime_error("profiles file " + file + " has no participant profile \"" + kParticipantProfile + "\"");

@@ -88,8 +88,10 @@ class Writer {
 
   /// Throws std::runtime_error when Fast DDS refuses the sample.
   void Write(Sample& sample) {
-    if (!writer_->write(&sample)) throw std::runtime_error(std::string(spec_.name) + ": write failed");
+    if (!TryWrite(sample)) throw std::runtime_error(std::string(spec_.name) + ": write failed");
   }
+  /// False when Fast DDS refuses the sample (e.g. a full KEEP_ALL history: readers are behind).
+  bool TryWrite(Sample& sample) { return writer_->write(&sample); }
   int matched_readers() const {
     eprosima::fastdds::dds::PublicationMatchedStatus status;
     writer_->get_publication_matched_status(status);

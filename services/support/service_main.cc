@@ -89,8 +89,13 @@ void WorkQueue::Run(std::chrono::milliseconds period, const std::function<void()
         work_.pop_front();
       }
     }
-    if (work) work();
-    if (tick) tick();
+    // One failed sample must not take the service down: report it and go on.
+    try {
+      if (work) work();
+      if (tick) tick();
+    } catch (const std::exception& e) {
+      spdlog::error("{}", e.what());
+    }
   }
 }
 

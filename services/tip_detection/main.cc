@@ -16,6 +16,10 @@ int main(int argc, char** argv) {
   app.add_option("--insertion-direction", direction, "+x, -x, +y or -y (required by the paper method)")
       ->check(CLI::IsMember({"+x", "-x", "+y", "-y"}));
   app.add_option("--needle-diameter", o.detector.needle_diameter_mm, "Needle diameter (mm)")->capture_default_str();
+  app.add_option("--clustering", o.detector.clustering, "grid (connected components, fast) or pcl (the paper's PCL)")
+      ->transform(CLI::CheckedTransformer(std::map<std::string, octcal::Clustering>{
+          {"grid", octcal::Clustering::kGrid}, {"pcl", octcal::Clustering::kPcl}}))
+      ->default_str("grid");
   app.add_option("--model-wait", o.model_wait_s, "Seconds a first volume waits for a distortion model")
       ->capture_default_str();
   app.parse_complete_callback([&] {

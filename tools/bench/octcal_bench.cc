@@ -48,10 +48,11 @@ void BM_RenderFullSize(benchmark::State& state) {
 }
 BENCHMARK(BM_RenderFullSize)->Unit(benchmark::kMillisecond)->Iterations(3);
 
-void Detect(benchmark::State& state, TipMethod method, bool ball) {
+void Detect(benchmark::State& state, TipMethod method, Clustering clustering, bool ball) {
   const SimulatedFrame& f = FullSizeFrame(ball);
   NeedleDetectorOptions o;
   o.method = method;
+  o.clustering = clustering;
   o.ball = ball;
   o.insertion_direction = InsertionDirection::kPlusY;
   NeedleDetection d;
@@ -63,12 +64,19 @@ void Detect(benchmark::State& state, TipMethod method, bool ball) {
   state.counters["clustering_s"] = d.timings.clustering_s;
   state.counters["tip_s"] = d.timings.tip_s;
 }
-void BM_DetectTipPaperPipeline(benchmark::State& s) { Detect(s, TipMethod::kPaper, false); }
-void BM_DetectTipAxis(benchmark::State& s) { Detect(s, TipMethod::kAxis, false); }
-void BM_DetectBall(benchmark::State& s) { Detect(s, TipMethod::kAxis, true); }
+// The paper-faithful pipeline (first-slice tip, PCL voxel grid and clusters), octcal's default
+// (sub-slice tip, lattice clusters), and the default tip with PCL's clusters (the clustering's
+// share); the ball likewise.
+void BM_DetectTipPaperPipeline(benchmark::State& s) { Detect(s, TipMethod::kPaper, Clustering::kPcl, false); }
+void BM_DetectTipAxisPcl(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kPcl, false); }
+void BM_DetectTipFast(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kGrid, false); }
+void BM_DetectBallPcl(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kPcl, true); }
+void BM_DetectBallFast(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kGrid, true); }
 BENCHMARK(BM_DetectTipPaperPipeline)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_DetectTipAxis)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_DetectBall)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_DetectTipAxisPcl)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_DetectTipFast)->Unit(benchmark::kMillisecond)->Iterations(5);
+BENCHMARK(BM_DetectBallPcl)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_DetectBallFast)->Unit(benchmark::kMillisecond)->Iterations(5);
 
 void Registration(benchmark::State& state, RegistrationMethod method) {
   std::vector<PointPair> pairs;
@@ -105,15 +113,17 @@ class RatioReporter : public benchmark::ConsoleReporter {
     const double pass = get("BM_StreamingPass");
     std::printf("\nRatios measured in this run (issue #4's targets in parentheses):\n");
     if (pass > 0.0) {
-      for (const char* n : {"BM_DetectTipAxis", "BM_DetectTipPaperPipeline", "BM_DetectBall", "BM_RenderFullSize"}) {
+      for (const char* n : {"BM_DetectTipFast", "BM_DetectTipAxisPcl", "BM_DetectTipPaperPipeline", "BM_DetectBallFast",
+                            "BM_DetectBallPcl", "BM_RenderFullSize"}) {
         if (get(n) > 0.0) std::printf("  %-28s ÷ streaming pass = %8.1f\n", n, get(n) / pass);
       }
-      std::printf("  (tip detection ÷ streaming pass: target ≤ 3)\n");
+      std::printf("  (tip and ball detection ÷ streaming pass: target ≤ 3)\n");
     }
-    if (get("BM_DetectTipAxis") > 0.0 && get("BM_DetectTipPaperPipeline") > 0.0) {
-      std::printf("  paper pipeline ÷ axis method   = %8.2f  (the fast pipeline of issue #4 must reach ≥ 30)\n",
-                  get("BM_DetectTipPaperPipeline") / get("BM_DetectTipAxis"));
-    }
+    const auto ratio = [&](const char* label, const char* slow, const char* fast) {
+      if (get(slow) > 0.0 && get(fast) > 0.0) std::printf("  %-40s = %8.2f  (target ≥ 30)\n", label, get(slow) / get(fast));
+    };
+    ratio("paper pipeline ÷ fast pipeline (tip)", "BM_DetectTipPaperPipeline", "BM_DetectTipFast");
+    ratio("PCL clusters ÷ lattice clusters (ball)", "BM_DetectBallPcl", "BM_DetectBallFast");
   }
 
  private:

@@ -53,6 +53,8 @@ nlohmann::json DetectionJson(const NeedleDetection& d, const NeedleDetectorOptio
 /// "--method" is the registration method).
 void AddDetectorOptions(CLI::App* cmd, const std::string& method_flag, NeedleDetectorOptions* o, std::string* method,
                         std::string* direction);
+/// --clustering grid|pcl.
+void AddClusteringOption(CLI::App* cmd, NeedleDetectorOptions* o);
 void ApplyDetectorOptions(NeedleDetectorOptions* o, const std::string& method, const std::string& direction);
 
 /// Registers the subcommands (each in its own file); a command stores its exit code.
@@ -64,5 +66,6 @@ void AddEvaluateCommand(CLI::App& app, int* exit_code);
 void AddTopicsCommand(CLI::App& app, int* exit_code);
 void AddEchoCommand(CLI::App& app, int* exit_code);
 void AddReplayCommand(CLI::App& app, int* exit_code);
+void AddExperimentCommand(CLI::App& app, int* exit_code);
 
 }  // namespace octcal::cli

@@ -123,8 +123,17 @@ void AddDetectorOptions(CLI::App* cmd, const std::string& method_flag, NeedleDet
   cmd->add_option("--cluster-tolerance", o->cluster_tolerance_mm, "Euclidean cluster tolerance t, mm (0 = automatic)")
       ->capture_default_str();
   cmd->add_option("--voxel-leaf", o->voxel_leaf_mm, "Voxel grid leaf, mm")->capture_default_str();
+  AddClusteringOption(cmd, o);
   cmd->add_option("--ellipse-max-minor", o->ellipse_max_minor_mm, "m_e: largest needle-ellipse minor axis, mm (0 = 1.25 d)")
       ->capture_default_str();
+}
+
+void AddClusteringOption(CLI::App* cmd, NeedleDetectorOptions* o) {
+  cmd->add_option("--clustering", o->clustering,
+                  "Voxel grid + Euclidean clusters: grid (connected components, fast) or pcl (the paper's PCL)")
+      ->transform(CLI::CheckedTransformer(std::map<std::string, Clustering>{{"grid", Clustering::kGrid},
+                                                                            {"pcl", Clustering::kPcl}}))
+      ->default_str("grid");
 }
 
 void ApplyDetectorOptions(NeedleDetectorOptions* o, const std::string& method, const std::string& direction) {
