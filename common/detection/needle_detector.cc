@@ -14,6 +14,7 @@
 #include <ceres/ceres.h>
 #include <Eigen/Eigenvalues>
 #include <opencv2/imgproc.hpp>
+#include <pcl/console/print.h>
 #include <pcl/filters/voxel_grid.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
@@ -36,8 +37,9 @@ double Seconds(Clock::time_point a, Clock::time_point b) {
 // ---------------------------------------------------------------------------------------------
 // Segmentation (paper §III-B).
 
+// 8 bytes: a full-size volume has millions of foreground pixels (the tissue's speckle).
 struct ForegroundPixel {
-  int i, j, k;
+  std::uint16_t i, j, k;  // VolumeGeometry caps every axis at 16384
   bool voted;
 };
 
@@ -228,6 +230,9 @@ void SegmentVolume(const Volume& volume, const NeedleDetectorOptions& o, Segment
     return out;
   };
   const std::vector<std::vector<VoteEllipse>> votes_x = prepare(along_x), votes_y = prepare(along_y);
+  std::size_t foreground = 0;
+  for (const cv::Mat& b : binary) foreground += static_cast<std::size_t>(cv::countNonZero(b));
+  seg->pixels.reserve(foreground);
   for (int j = 0; j < g.ny; ++j) {
     const cv::Mat& b = binary[static_cast<std::size_t>(j)];
     for (int i = 0; i < g.nx; ++i) {
@@ -239,7 +244,8 @@ void SegmentVolume(const Volume& volume, const NeedleDetectorOptions& o, Segment
         bool voted = false;
         for (std::size_t n = 0; n < ex.size() && !voted; ++n) voted = ex[n].Votes(i * g.dx_mm, k * g.dz_mm);
         for (std::size_t n = 0; n < ey.size() && !voted; ++n) voted = ey[n].Votes(j * g.dy_mm, k * g.dz_mm);
-        seg->pixels.push_back({i, j, k, voted});
+        seg->pixels.push_back({static_cast<std::uint16_t>(i), static_cast<std::uint16_t>(j),
+                               static_cast<std::uint16_t>(k), voted});
       }
     }
   }
@@ -481,7 +487,7 @@ std::vector<SurfaceSample> NeedleSurface(const Volume& volume, const Segmentatio
     if (seg.pixel_cluster[n] != needle) continue;
     const ForegroundPixel& p = seg.pixels[n];
     auto [it, inserted] = top.emplace(std::make_pair(p.i, p.j), p.k);
-    if (!inserted) it->second = std::min(it->second, p.k);
+    if (!inserted) it->second = std::min<int>(it->second, p.k);
   }
   std::vector<SurfaceSample> out;
   out.reserve(top.size());
@@ -803,6 +809,8 @@ struct SphereResidual {
 // enough inliers or the sphere is not under its cap (the ball is seen from above).
 bool RansacSphere(const std::vector<Eigen::Vector3d>& points, const NeedleDetectorOptions& o,
                   Eigen::Vector3d* centre, double* radius, std::vector<int>* inliers) {
+  // No sphere is a status (reported by the caller), not a console message from PCL.
+  pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
   for (const auto& p : points) {
     cloud->push_back(pcl::PointXYZ(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z())));

@@ -27,21 +27,9 @@ bool AcquisitionOptions::IsValid(std::string* error) const {
   return false;
 }
 
-namespace {
-AcquisitionOptions Checked(const AcquisitionOptions& o) {
-  std::string error;
-  if (!o.IsValid(&error)) throw std::invalid_argument("acquisition: " + error);
-  return o;
-}
-dds::NodeOptions Named(dds::NodeOptions n) {
-  n.name = "octcal volume acquisition";
-  return n;
-}
-}  // namespace
-
 Acquisition::Acquisition(const AcquisitionOptions& options)
-    : options_(Checked(options)),
-      node_(Named(options.node)),
+    : options_(dds::Validated(options, "acquisition")),
+      node_(dds::NamedNode(options.node, "octcal volume acquisition")),
       volume_writer_(node_, dds::kVolume),
       status_writer_(node_, dds::kAcquisitionStatus),
       motion_reader_(node_, dds::kSimRobotMotion,

@@ -28,21 +28,9 @@ bool DistortionCorrectionOptions::IsValid(std::string* error) const {
   return false;
 }
 
-namespace {
-DistortionCorrectionOptions Checked(const DistortionCorrectionOptions& o) {
-  std::string error;
-  if (!o.IsValid(&error)) throw std::invalid_argument("distortion correction: " + error);
-  return o;
-}
-dds::NodeOptions Named(dds::NodeOptions n) {
-  n.name = "octcal distortion correction";
-  return n;
-}
-}  // namespace
-
 DistortionCorrection::DistortionCorrection(const DistortionCorrectionOptions& options)
-    : options_(Checked(options)),
-      node_(Named(options.node)),
+    : options_(dds::Validated(options, "distortion correction")),
+      node_(dds::NamedNode(options.node, "octcal distortion correction")),
       model_writer_(node_, dds::kDistortion),
       corrected_writer_(node_, dds::kTipCorrected),
       raw_reader_(node_, dds::kTipRaw, [this](std::shared_ptr<const msg::TipObservation> t) {

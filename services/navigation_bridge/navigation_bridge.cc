@@ -21,15 +21,6 @@ bool NavigationBridgeOptions::IsValid(std::string* error) const {
 }
 
 namespace {
-NavigationBridgeOptions Checked(const NavigationBridgeOptions& o) {
-  std::string error;
-  if (!o.IsValid(&error)) throw std::invalid_argument("navigation bridge: " + error);
-  return o;
-}
-dds::NodeOptions Named(dds::NodeOptions n) {
-  n.name = "octcal navigation bridge";
-  return n;
-}
 igtl::ServerSocket::Pointer Listen(int port) {
   igtl::ServerSocket::Pointer server = igtl::ServerSocket::New();
   if (server->CreateServer(port) < 0) {
@@ -40,9 +31,9 @@ igtl::ServerSocket::Pointer Listen(int port) {
 }  // namespace
 
 NavigationBridge::NavigationBridge(const NavigationBridgeOptions& options)
-    : options_(Checked(options)),
+    : options_(dds::Validated(options, "navigation bridge")),
       server_(Listen(options.port)),
-      node_(Named(options.node)),
+      node_(dds::NamedNode(options.node, "octcal navigation bridge")),
       calibration_reader_(node_, dds::kCalibration,
                           [this](std::shared_ptr<const msg::HandEyeCalibration> c) {
                             if (!c->complete() && !options_.include_online_estimates) return;

@@ -27,20 +27,8 @@ bool RecorderOptions::IsValid(std::string* error) const {
   return false;
 }
 
-namespace {
-RecorderOptions Checked(const RecorderOptions& o) {
-  std::string error;
-  if (!o.IsValid(&error)) throw std::invalid_argument("recorder: " + error);
-  return o;
-}
-dds::NodeOptions Named(dds::NodeOptions n) {
-  n.name = "octcal recorder";
-  return n;
-}
-}  // namespace
-
 Recorder::Recorder(const RecorderOptions& options)
-    : options_(Checked(options)), writer_(options.out, options.node.domain_id), node_(Named(options.node)) {
+    : options_(dds::Validated(options, "recorder")), writer_(options.out, options.node.domain_id), node_(dds::NamedNode(options.node, "octcal recorder")) {
   for (const dds::TopicSpec& spec : dds::kAllTopics) {
     const std::string name(spec.name);
     if (!options_.topics.empty() && std::find(options_.topics.begin(), options_.topics.end(), name) == options_.topics.end()) {

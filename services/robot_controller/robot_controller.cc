@@ -46,21 +46,9 @@ bool RobotControllerOptions::IsValid(std::string* error) const {
   return false;
 }
 
-namespace {
-RobotControllerOptions Checked(const RobotControllerOptions& o) {
-  std::string error;
-  if (!o.IsValid(&error)) throw std::invalid_argument("robot controller: " + error);
-  return o;
-}
-}  // namespace
-
 RobotController::RobotController(const RobotControllerOptions& options)
-    : options_(Checked(options)),
-      node_([&] {
-        dds::NodeOptions n = options.node;
-        n.name = "octcal robot controller";
-        return n;
-      }()),
+    : options_(dds::Validated(options, "robot controller")),
+      node_(dds::NamedNode(options.node, "octcal robot controller")),
       state_writer_(node_, dds::kRobotState),
       request_writer_(node_, dds::kAcquisitionRequest),
       motion_writer_(node_, dds::kSimRobotMotion),

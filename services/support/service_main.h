@@ -11,6 +11,7 @@
 #include <deque>
 #include <functional>
 #include <mutex>
+#include <stdexcept>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -18,6 +19,20 @@
 #include "services/support/node.h"
 
 namespace octcal::dds {
+
+/// `options` when options.IsValid(&why); else throws std::invalid_argument("SERVICE: why").
+template <typename Options>
+const Options& Validated(const Options& options, const std::string& service) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument(service + ": " + why);
+  return options;
+}
+
+/// `options` with the participant named `name` (what `octcal topics` and discovery tools show).
+inline NodeOptions NamedNode(NodeOptions options, const std::string& name) {
+  options.name = name;
+  return options;
+}
 
 /// Blocks SIGINT and SIGTERM in the calling thread; threads started later inherit the mask, so
 /// only RunUntilSignal's sigtimedwait receives them. Call first in main.

@@ -25,21 +25,9 @@ bool TipDetectionOptions::IsValid(std::string* error) const {
   return true;
 }
 
-namespace {
-TipDetectionOptions Checked(const TipDetectionOptions& o) {
-  std::string error;
-  if (!o.IsValid(&error)) throw std::invalid_argument("tip detection: " + error);
-  return o;
-}
-dds::NodeOptions Named(dds::NodeOptions n) {
-  n.name = "octcal tip detection";
-  return n;
-}
-}  // namespace
-
 TipDetection::TipDetection(const TipDetectionOptions& options)
-    : options_(Checked(options)),
-      node_(Named(options.node)),
+    : options_(dds::Validated(options, "tip detection")),
+      node_(dds::NamedNode(options.node, "octcal tip detection")),
       tip_writer_(node_, dds::kTipRaw),
       model_reader_(node_, dds::kDistortion,
                     [this](std::shared_ptr<const msg::DistortionModel> m) {

@@ -29,21 +29,9 @@ bool TransformEstimationOptions::IsValid(std::string* error) const {
   return false;
 }
 
-namespace {
-TransformEstimationOptions Checked(const TransformEstimationOptions& o) {
-  std::string error;
-  if (!o.IsValid(&error)) throw std::invalid_argument("transform estimation: " + error);
-  return o;
-}
-dds::NodeOptions Named(dds::NodeOptions n) {
-  n.name = "octcal transform estimation";
-  return n;
-}
-}  // namespace
-
 TransformEstimation::TransformEstimation(const TransformEstimationOptions& options)
-    : options_(Checked(options)),
-      node_(Named(options.node)),
+    : options_(dds::Validated(options, "transform estimation")),
+      node_(dds::NamedNode(options.node, "octcal transform estimation")),
       calibration_writer_(node_, dds::kCalibration),
       progress_writer_(node_, dds::kProgress),
       health_writer_(node_, dds::kHealth),

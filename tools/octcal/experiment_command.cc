@@ -55,6 +55,7 @@ DetectedRun Detect(const SimulatedWorldOptions& world_options, const std::vector
     bool ok = false;
     PointPair pair;
     Eigen::Vector3d truth_O;
+    Eigen::Vector3d target_from_tip_O = Eigen::Vector3d::Zero();
     double seconds = 0.0;
   };
   std::vector<Frame> frames(trajectory.size());
@@ -67,6 +68,7 @@ DetectedRun Detect(const SimulatedWorldOptions& world_options, const std::vector
       frames[f].seconds = d.timings.total_s;
       frames[f].pair = {d.tip_mm, s.reported_position_mm, std::nullopt};
       frames[f].truth_O = ball ? *s.truth.p_Ball_O : s.truth.p_Tip_O;
+      frames[f].target_from_tip_O = frames[f].truth_O - s.truth.p_Tip_O;
     }
   };
   std::vector<std::thread> pool;
@@ -82,9 +84,11 @@ DetectedRun Detect(const SimulatedWorldOptions& world_options, const std::vector
     run.pairs.push_back(f.pair);
     run.truth_O.push_back(f.truth_O);
   }
-  // The robot reports a point tool_offset from the tip: p_reported = X_RO · p_tip − o.
+  // The robot reports a point tool_offset from the tip: p_reported = X_RO · p_tip − o; the ball's
+  // centre sits a constant δ from the tip (pure translations), so p_reported = X_RO · (p_ball − δ) − o.
   run.M_true = world.X_RO().matrix();
-  run.M_true.topRightCorner<3, 1>() -= world.tool_offset_mm();
+  run.M_true.topRightCorner<3, 1>() -=
+      world.tool_offset_mm() + world.X_RO().linear() * frames.front().target_from_tip_O;
   return run;
 }
 
