@@ -24,7 +24,7 @@
         <transport_id>octcal_shm</transport_id>
         <type>SHM</type>
         <segment_size>201326592</segment_size>
-        <port_queue_capacity>64</port_queue_capacity>
+        <port_queue_capacity>4096</port_queue_capacity>
       </transport_descriptor>
       <transport_descriptor>
         <transport_id>octcal_udp</transport_id>

@@ -153,7 +153,7 @@ class Reader : public eprosima::fastdds::dds::DataReaderListener {
 
   /// Pull mode: the next valid sample, waiting up to `wait` for one; nullptr if none came.
   std::shared_ptr<Sample> TakeNext(std::chrono::milliseconds wait) {
-    auto sample = std::make_shared<Sample>();
+    auto sample = Recycled();
     eprosima::fastdds::dds::SampleInfo info;
     const auto deadline = std::chrono::steady_clock::now() + wait;
     for (;;) {
@@ -171,7 +171,7 @@ class Reader : public eprosima::fastdds::dds::DataReaderListener {
   void on_data_available(eprosima::fastdds::dds::DataReader* reader) override {
     eprosima::fastdds::dds::SampleInfo info;
     for (;;) {
-      auto sample = std::make_shared<Sample>();
+      auto sample = Recycled();
       if (reader->take_next_sample(sample.get(), &info) != eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK) {
         return;
       }
@@ -180,6 +180,15 @@ class Reader : public eprosima::fastdds::dds::DataReaderListener {
   }
 
  private:
+  // The last sample again once every consumer has let go of it: deserialising a 64 MiB volume
+  // into a vector of the right size costs one copy, into a new one also a 64 MiB zero-fill and
+  // its page faults (10× the copy). Called from one thread at a time (the listener or the puller).
+  std::shared_ptr<Sample> Recycled() {
+    if (!spare_ || spare_.use_count() > 1) spare_ = std::make_shared<Sample>();
+    return spare_;
+  }
+  std::shared_ptr<Sample> spare_;
+
   Node& node_;
   Callback on_sample_;
   eprosima::fastdds::dds::DataReader* reader_ = nullptr;

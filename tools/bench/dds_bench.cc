@@ -1,0 +1,171 @@
+// DDS volume transport (issue #4, benchmark 3): full-size volumes (512 × 128 × 1024 uint8,
+// 64 MiB) from a writer to a reader on one host, through deploy/fastdds_profiles.xml's volume
+// profile (reliable, KEEP_ALL of 4, shared memory). Reported as ratios to a 64 MiB memcpy
+// measured in the same run, with the reader's sustained rate and the process's RSS growth.
+//
+// Writer and reader live in one process, with Fast DDS's intra-process shortcut switched off
+// so that the samples really cross the shared-memory transport, as between two services.
+//
+//   build/tools/bench/octcal_dds_bench
+
+#include <benchmark/benchmark.h>
+
+#include <condition_variable>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <string>
+
+#include <fastrtps/xmlparser/XMLProfileManager.h>
+
+#include "octcalPubSubTypes.h"
+#include "services/support/node.h"
+
+namespace octcal {
+namespace {
+
+constexpr std::size_t kVolumeBytes = std::size_t{512} * 128 * 1024;
+
+double RssMiB() {
+  std::ifstream status("/proc/self/status");
+  std::string key;
+  while (status >> key) {
+    if (key == "VmRSS:") {
+      double kib = 0;
+      status >> kib;
+      return kib / 1024.0;
+    }
+    status.ignore(1 << 20, '\n');
+  }
+  return 0.0;
+}
+
+// A writer and a reader of octcal/oct/volume on their own domain, and a counter of what arrived.
+struct Link {
+  Link() : writer_node(Options("bench writer")), reader_node(Options("bench reader")),
+           writer(writer_node, dds::kVolume),
+           reader(reader_node, dds::kVolume, [this](std::shared_ptr<const msg::OctVolume> v) {
+             std::lock_guard<std::mutex> lock(mutex);
+             ++received;
+             bytes_ok = bytes_ok && v->data().size() == kVolumeBytes;
+             cv.notify_all();
+           }) {
+    writer.WaitForReaders(1, std::chrono::seconds(10));
+    sample.nx(512);
+    sample.ny(128);
+    sample.nz(1024);
+    sample.data().assign(kVolumeBytes, 7);
+  }
+  static dds::NodeOptions Options(const std::string& name) {
+    dds::NodeOptions o;
+    o.domain_id = 97;
+    o.name = name;
+    return o;
+  }
+  void WaitFor(long count) {
+    std::unique_lock<std::mutex> lock(mutex);
+    cv.wait(lock, [&] { return received >= count; });
+  }
+  dds::Node writer_node, reader_node;
+  dds::Writer<msg::OctVolumePubSubType> writer;
+  std::mutex mutex;
+  std::condition_variable cv;
+  long received = 0;
+  bool bytes_ok = true;
+  dds::Reader<msg::OctVolumePubSubType> reader;
+  msg::OctVolume sample;
+};
+
+Link& TheLink() {
+  static Link* link = [] {
+    eprosima::fastrtps::LibrarySettingsAttributes settings;
+    settings.intraprocess_delivery = eprosima::fastrtps::INTRAPROCESS_OFF;
+    eprosima::fastrtps::xmlparser::XMLProfileManager::library_settings(settings);
+    return new Link();
+  }();
+  return *link;
+}
+
+void BM_Memcpy64MiB(benchmark::State& state) {
+  std::vector<std::uint8_t> a(kVolumeBytes, 1), b(kVolumeBytes, 0);
+  for (auto _ : state) {
+    std::memcpy(b.data(), a.data(), a.size());
+    benchmark::DoNotOptimize(b.data());
+    benchmark::ClobberMemory();
+  }
+}
+BENCHMARK(BM_Memcpy64MiB)->Unit(benchmark::kMillisecond)->MinTime(1.0);
+
+// One volume at a time: write, then wait until the reader has it (latency).
+void BM_DdsVolumeLatency(benchmark::State& state) {
+  Link& link = TheLink();
+  for (auto _ : state) {
+    const long target = link.received + 1;
+    link.sample.header().move_id(static_cast<std::uint32_t>(target));
+    link.writer.Write(link.sample);
+    link.WaitFor(target);
+  }
+  if (!link.bytes_ok) state.SkipWithError("a volume arrived with the wrong size");
+}
+BENCHMARK(BM_DdsVolumeLatency)->Unit(benchmark::kMillisecond)->Iterations(20);
+
+// 40 volumes back to back (the history bounds what is in flight): sustained rate, no loss,
+// memory growth over the burst.
+void BM_DdsVolumeStream(benchmark::State& state) {
+  Link& link = TheLink();
+  const double rss_before = RssMiB();
+  long sent = 0;
+  for (auto _ : state) {
+    const long first = link.received;
+    for (int n = 0; n < 40; ++n) {
+      while (!link.writer.TryWrite(link.sample)) std::this_thread::sleep_for(std::chrono::microseconds(200));
+      ++sent;
+    }
+    link.WaitFor(first + 40);
+  }
+  state.counters["volumes_per_s"] = benchmark::Counter(static_cast<double>(sent), benchmark::Counter::kIsRate);
+  state.counters["rss_growth_MiB"] = RssMiB() - rss_before;
+  if (!link.bytes_ok) state.SkipWithError("a volume arrived with the wrong size");
+}
+BENCHMARK(BM_DdsVolumeStream)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
+
+class RatioReporter : public benchmark::ConsoleReporter {
+ public:
+  void ReportRuns(const std::vector<Run>& runs) override {
+    for (const Run& r : runs) {
+      if (r.error_occurred) continue;
+      seconds_[r.run_name.function_name] = r.GetAdjustedRealTime() / 1e3;
+      for (const auto& [name, counter] : r.counters) counters_[name] = counter.value;
+    }
+    ConsoleReporter::ReportRuns(runs);
+  }
+  void PrintRatios() const {
+    const auto get = [&](const char* n) { auto it = seconds_.find(n); return it == seconds_.end() ? 0.0 : it->second; };
+    std::printf("\nRatios measured in this run (issue #4's targets in parentheses):\n");
+    if (get("BM_Memcpy64MiB") > 0 && get("BM_DdsVolumeLatency") > 0) {
+      std::printf("  64 MiB volume latency ÷ 64 MiB memcpy = %6.1f  (≤ 2)\n", get("BM_DdsVolumeLatency") / get("BM_Memcpy64MiB"));
+    }
+    if (counters_.count("volumes_per_s")) {
+      std::printf("  sustained volumes per second          = %6.1f  (≥ 10, no loss)\n", counters_.at("volumes_per_s"));
+      std::printf("  RSS growth over 3 × 40 volumes        = %6.1f MiB (flat)\n", counters_.at("rss_growth_MiB"));
+    }
+  }
+
+ private:
+  std::map<std::string, double> seconds_, counters_;
+};
+
+}  // namespace
+}  // namespace octcal
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  octcal::RatioReporter reporter;
+  benchmark::RunSpecifiedBenchmarks(&reporter);
+  reporter.PrintRatios();
+  benchmark::Shutdown();
+  return 0;
+}
