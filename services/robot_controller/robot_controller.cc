@@ -230,7 +230,7 @@ bool RobotController::RunTrajectory(std::uint32_t run_id, const std::string& nam
 int RobotController::Run() {
   int code = 0;
   if (!options_.autostart.empty()) {
-    const auto run = static_cast<std::uint32_t>((dds::NowNs() / 1'000'000) % 4'000'000'000ULL + 1);
+    const std::uint32_t run = dds::NewRunId();
     runs_done_.insert(run);
     if (!RunTrajectory(run, options_.autostart, false)) code = 1;
   }

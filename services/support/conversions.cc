@@ -12,6 +12,8 @@ std::uint64_t NowNs() {
           .count());
 }
 
+std::uint32_t NewRunId() { return static_cast<std::uint32_t>((NowNs() / 1'000'000) % 4'000'000'000ULL + 1); }
+
 msg::SampleHeader MakeHeader(std::uint32_t run_id, std::uint32_t move_id, std::uint32_t acquisition_id) {
   msg::SampleHeader h;
   h.source_time_ns(NowNs());

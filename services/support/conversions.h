@@ -22,6 +22,8 @@ namespace octcal::dds {
 
 /// Nanoseconds since the Unix epoch.
 std::uint64_t NowNs();
+/// A fresh run id (ms since the epoch, folded into [1, 4e9]; 0 means "no run").
+std::uint32_t NewRunId();
 msg::SampleHeader MakeHeader(std::uint32_t run_id, std::uint32_t move_id, std::uint32_t acquisition_id = 0);
 
 Eigen::Vector3d ToEigen(const std::array<double, 3>& a);

@@ -8,8 +8,6 @@
 //
 //   build/tools/bench/octcal_dds_bench
 
-#include <benchmark/benchmark.h>
-
 #include <condition_variable>
 #include <cstdio>
 #include <cstring>
@@ -22,6 +20,7 @@
 
 #include "octcalPubSubTypes.h"
 #include "services/support/node.h"
+#include "tools/bench/ratio_reporter.h"
 
 namespace octcal {
 namespace {
@@ -131,41 +130,18 @@ void BM_DdsVolumeStream(benchmark::State& state) {
 }
 BENCHMARK(BM_DdsVolumeStream)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
 
-class RatioReporter : public benchmark::ConsoleReporter {
- public:
-  void ReportRuns(const std::vector<Run>& runs) override {
-    for (const Run& r : runs) {
-      if (r.error_occurred) continue;
-      seconds_[r.run_name.function_name] = r.GetAdjustedRealTime() / 1e3;
-      for (const auto& [name, counter] : r.counters) counters_[name] = counter.value;
-    }
-    ConsoleReporter::ReportRuns(runs);
-  }
-  void PrintRatios() const {
-    const auto get = [&](const char* n) { auto it = seconds_.find(n); return it == seconds_.end() ? 0.0 : it->second; };
-    std::printf("\nRatios measured in this run (issue #4's targets in parentheses):\n");
+void PrintRatios(const RatioReporter& r) {
+  const auto get = [&](const char* n) { return r.seconds(n); };
     if (get("BM_Memcpy64MiB") > 0 && get("BM_DdsVolumeLatency") > 0) {
       std::printf("  64 MiB volume latency ÷ 64 MiB memcpy = %6.1f  (≤ 2)\n", get("BM_DdsVolumeLatency") / get("BM_Memcpy64MiB"));
     }
-    if (counters_.count("volumes_per_s")) {
-      std::printf("  sustained volumes per second          = %6.1f  (≥ 10, no loss)\n", counters_.at("volumes_per_s"));
-      std::printf("  RSS growth over 3 × 40 volumes        = %6.1f MiB (flat)\n", counters_.at("rss_growth_MiB"));
+    if (r.has_counter("volumes_per_s")) {
+      std::printf("  sustained volumes per second          = %6.1f  (≥ 10, no loss)\n", r.counter("volumes_per_s"));
+      std::printf("  RSS growth over 3 × 40 volumes        = %6.1f MiB (flat)\n", r.counter("rss_growth_MiB"));
     }
-  }
-
- private:
-  std::map<std::string, double> seconds_, counters_;
-};
+}
 
 }  // namespace
 }  // namespace octcal
 
-int main(int argc, char** argv) {
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  octcal::RatioReporter reporter;
-  benchmark::RunSpecifiedBenchmarks(&reporter);
-  reporter.PrintRatios();
-  benchmark::Shutdown();
-  return 0;
-}
+int main(int argc, char** argv) { return octcal::RunBenchmarksWithRatios(argc, argv, octcal::PrintRatios); }

@@ -5,8 +5,6 @@
 //   build/tools/bench/octcal_bench            (all; a few minutes on 2 cores)
 //   build/tools/bench/octcal_bench --benchmark_filter=Registration
 
-#include <benchmark/benchmark.h>
-
 #include <cstdio>
 #include <map>
 #include <numeric>
@@ -15,6 +13,7 @@
 #include "common/detection/needle_detector.h"
 #include "common/registration/registration.h"
 #include "common/simulation/simulated_world.h"
+#include "tools/bench/ratio_reporter.h"
 
 namespace octcal {
 namespace {
@@ -99,19 +98,9 @@ BENCHMARK(BM_RegistrationQt)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RegistrationQkt)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RegistrationRobust)->Unit(benchmark::kMillisecond);
 
-// Collects real times so that main can print the ratios of this one run.
-class RatioReporter : public benchmark::ConsoleReporter {
- public:
-  void ReportRuns(const std::vector<Run>& runs) override {
-    for (const Run& r : runs) {
-      if (!r.error_occurred) seconds_[r.run_name.function_name] = r.GetAdjustedRealTime() / 1e3;  // ms → s
-    }
-    ConsoleReporter::ReportRuns(runs);
-  }
-  void PrintRatios() const {
-    const auto get = [&](const char* n) { auto it = seconds_.find(n); return it == seconds_.end() ? 0.0 : it->second; };
+void PrintRatios(const RatioReporter& r) {
+  const auto get = [&](const char* n) { return r.seconds(n); };
     const double pass = get("BM_StreamingPass");
-    std::printf("\nRatios measured in this run (issue #4's targets in parentheses):\n");
     if (pass > 0.0) {
       for (const char* n : {"BM_DetectTipFast", "BM_DetectTipAxisPcl", "BM_DetectTipPaperPipeline", "BM_DetectBallFast",
                             "BM_DetectBallPcl", "BM_RenderFullSize"}) {
@@ -124,21 +113,9 @@ class RatioReporter : public benchmark::ConsoleReporter {
     };
     ratio("paper pipeline ÷ fast pipeline (tip)", "BM_DetectTipPaperPipeline", "BM_DetectTipFast");
     ratio("PCL clusters ÷ lattice clusters (ball)", "BM_DetectBallPcl", "BM_DetectBallFast");
-  }
-
- private:
-  std::map<std::string, double> seconds_;
-};
+}
 
 }  // namespace
 }  // namespace octcal
 
-int main(int argc, char** argv) {
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  octcal::RatioReporter reporter;
-  benchmark::RunSpecifiedBenchmarks(&reporter);
-  reporter.PrintRatios();
-  benchmark::Shutdown();
-  return 0;
-}
+int main(int argc, char** argv) { return octcal::RunBenchmarksWithRatios(argc, argv, octcal::PrintRatios); }

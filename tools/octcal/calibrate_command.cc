@@ -32,19 +32,6 @@ nlohmann::json MatrixJson(const Eigen::MatrixXd& m) {
   return rows;
 }
 
-struct Stats {
-  double mean = 0.0, median = 0.0, max = 0.0;
-};
-Stats Summarise(std::vector<double> v) {
-  Stats s;
-  if (v.empty()) return s;
-  s.mean = std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
-  std::sort(v.begin(), v.end());
-  s.median = v[v.size() / 2];
-  s.max = v.back();
-  return s;
-}
-nlohmann::json StatsJson(const Stats& s) { return {{"mean", s.mean}, {"median", s.median}, {"max", s.max}}; }
 
 // ITK/3D Slicer transform file: an AffineTransform whose matrix maps OCT mm to robot mm.
 void WriteTfm(const Eigen::Matrix4d& M, const std::string& file) {
@@ -129,7 +116,7 @@ int RunLive(const CalibrateArgs& a) {
   dds::NodeOptions node_options = a.node;
   node_options.name = "octcal calibrate --live";
   dds::Node node(node_options);
-  const auto run_id = static_cast<std::uint32_t>((dds::NowNs() / 1'000'000) % 4'000'000'000ULL + 1);
+  const std::uint32_t run_id = dds::NewRunId();
   std::mutex mutex;
   std::condition_variable cv;
   std::optional<msg::HandEyeCalibration> result;

@@ -1,5 +1,8 @@
 #include "tools/octcal/cli_common.h"
 
+#include <algorithm>
+#include <numeric>
+
 #include <unistd.h>
 
 #include <cstdio>
@@ -58,5 +61,17 @@ void Progress::Update(int done) {
                std::string(static_cast<std::size_t>(width - filled), '.').c_str(), done, total_);
   std::fflush(stderr);
 }
+
+Stats Summarise(std::vector<double> v) {
+  Stats s;
+  if (v.empty()) return s;
+  s.mean = std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
+  std::sort(v.begin(), v.end());
+  s.median = v[v.size() / 2];
+  s.max = v.back();
+  return s;
+}
+
+nlohmann::json StatsJson(const Stats& s) { return {{"mean", s.mean}, {"median", s.median}, {"max", s.max}}; }
 
 }  // namespace octcal::cli

@@ -7,6 +7,7 @@
 
 #include <functional>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -45,6 +46,13 @@ class Progress {
   int total_;
   bool enabled_;
 };
+
+/// Mean, median (the upper middle) and max of a list; zeros for an empty one.
+struct Stats {
+  double mean = 0.0, median = 0.0, max = 0.0;
+};
+Stats Summarise(std::vector<double> values);
+nlohmann::json StatsJson(const Stats& s);
 
 /// The detection result as JSON (DESIGN §3: status, tip_mm, tip_raw_mm, quality, timings).
 nlohmann::json DetectionJson(const NeedleDetection& d, const NeedleDetectorOptions& o);

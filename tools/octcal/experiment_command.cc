@@ -105,11 +105,10 @@ Score Evaluate(const DetectedRun& run, RegistrationMethod method) {
   Score s;
   s.summary = Register(run.pairs, o);
   if (!s.summary.ok) return s;
-  std::vector<double> e = s.summary.residuals_mm;
-  std::sort(e.begin(), e.end());
-  s.mean_um = 1000 * std::accumulate(e.begin(), e.end(), 0.0) / static_cast<double>(e.size());
-  s.median_um = 1000 * e[e.size() / 2];
-  s.max_um = 1000 * e.back();
+  const Stats e = Summarise(s.summary.residuals_mm);
+  s.mean_um = 1000 * e.mean;
+  s.median_um = 1000 * e.median;
+  s.max_um = 1000 * e.max;
   const Eigen::AngleAxisd delta(s.summary.R * run.M_true.topLeftCorner<3, 3>().transpose());
   s.rotation_error_deg = delta.angle() * 180.0 / M_PI;
   const Eigen::Matrix4d M = s.summary.Matrix();
