@@ -197,6 +197,39 @@ TEST_F(CliTest, CalibrateThenEvaluateOnHeldOutPositions) {
   EXPECT_NE(r.err.find("at least 3 pairs"), std::string::npos) << r.err;
 }
 
+// Issue #5's real-data target: on the hexapod volumes (tool offset unknown, per-axis scale,
+// the OCT frame mirrored relative to the robot's), calibrate on frames 0–199 and evaluate on
+// frames 200–399: median held-out error ≤ 15 µm — a third of the 47 µm lateral voxel, so it
+// holds only with tips steady to a fraction of a voxel.
+TEST_F(CliTest, RealHexapodDataHeldOutMedianWithin15Micrometres) {
+  const fs::path data = fs::path(OCTCAL_SHARED_DATA_DIR) / "hexapod-needle-oct";
+  if (!fs::exists(data)) GTEST_SKIP() << "real data not found at " << data;
+  const fs::path cal = dir_ / "real.json";
+  CommandResult r = Octcal("calibrate " + data.string() + " --frames 0:199 --scale per-axis --detector end --json --out " +
+                           cal.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json c = nlohmann::json::parse(r.out);
+  EXPECT_EQ(c.at("detector"), "end");
+  ASSERT_TRUE(c.contains("tool_offset_mm"));
+  // The scanner's depth axis runs against the robot's handedness: one scale is negative.
+  const auto& s = c.at("scale");
+  EXPECT_LT(s[0].get<double>() * s[1].get<double>() * s[2].get<double>(), 0.0);
+  EXPECT_GE(c.at("frames_used").get<int>(), 170);  // of 200: the rest lose the tip or are outliers
+
+  r = Octcal("evaluate " + cal.string() + " " + data.string() + " --frames 200:399 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json ev = nlohmann::json::parse(r.out);
+  EXPECT_GE(ev.at("errors_mm").size(), 170u);
+  const double median_um = 1000.0 * ev.at("error_stats_mm").at("median").get<double>();
+  std::printf("real hexapod data: held-out median %.2f um over %zu frames\n", median_um, ev.at("errors_mm").size());
+  EXPECT_LE(median_um, 15.0);
+
+  // A rigid model cannot map a mirrored frame: refused with the reason, not a wrong transform.
+  r = Octcal("calibrate " + data.string() + " --frames 0:199 --detector end");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("mirrored"), std::string::npos) << r.err;
+}
+
 // The experiment command end to end at tiny size: every table is there, and the two closed forms
 // the paper compares (SVDT and QT) give the same optimum, hence the same e_i.
 TEST_F(CliTest, ExperimentWritesItsTablesAndSvdtEqualsQt) {

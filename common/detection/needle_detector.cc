@@ -657,31 +657,21 @@ void LocateTipPaper(const Volume& volume, const Segmentation& seg, int needle, c
   r->status = "ok";
 }
 
-void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, const NeedleDetectorOptions& o,
-                   const std::optional<FanModel>& fan, NeedleDetection* r) {
-  const VolumeGeometry& g = volume.geometry();
-  const std::vector<SurfaceSample> surface = NeedleSurface(volume, seg, needle, fan);
-  r->footprint_a_scans = static_cast<int>(surface.size());
-  if (surface.size() < 20) {
-    r->status = "no needle";
-    r->message = "the needle's surface was found in only " + std::to_string(surface.size()) + " A-scans";
-    return;
-  }
-  std::vector<Eigen::Vector3d> points;
-  for (const SurfaceSample& s : surface) points.push_back(s.p);
-  Eigen::Vector3d centroid, axis;
-  double rms = 0.0;
-  FitLine(points, &centroid, &axis, &rms);
-  r->axis_rms_residual_mm = rms;
-  Eigen::Vector2d axis_xy(axis.x(), axis.y());
+// Turns `axis` (a fitted needle direction, corrected mm) to point at the tip: the end of the
+// needle that does not reach the field's edge, or, when both ends are inside, the end the
+// insertion direction names. `points` are the needle's points the axis was fitted to. Returns
+// false with r's status set when the tip cannot be told (needle too steep, crossing the field,
+// ambiguous).
+bool OrientTowardsTip(const VolumeGeometry& g, const Segmentation& seg, int needle, const NeedleDetectorOptions& o,
+                      const std::optional<FanModel>& fan, const std::vector<Eigen::Vector3d>& points,
+                      Eigen::Vector3d* axis, NeedleDetection* r) {
+  Eigen::Vector2d axis_xy(axis->x(), axis->y());
   if (axis_xy.norm() < 0.5) {
     r->status = "needle too steep";
     r->message = "the needle points within 60° of the beam; its tip cannot be told from its footprint";
-    return;
+    return false;
   }
   axis_xy.normalize();
-
-  // Which end is the tip: the end that does not reach the field's edge.
   auto s_of = [&](const Eigen::Vector3d& p) { return Eigen::Vector2d(p.x(), p.y()).dot(axis_xy); };
   double s_min = std::numeric_limits<double>::infinity(), s_max = -s_min;
   for (const auto& p : points) {
@@ -702,25 +692,49 @@ void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, co
   if (min_end_at_edge && max_end_at_edge) {
     r->status = "tip out of view";
     r->message = "the needle crosses the field from edge to edge";
-    return;
+    return false;
   } else if (max_end_at_edge) {
     flip = true;
   } else if (!min_end_at_edge) {
     if (!o.insertion_direction) {
       r->status = "tip ambiguous";
       r->message = "both needle ends are inside the field; give the insertion direction";
-      return;
+      return false;
     }
     const Eigen::Vector3d d = DirectionVector(*o.insertion_direction);
     flip = Eigen::Vector2d(d.x(), d.y()).dot(axis_xy) < 0.0;
   }
-  if (flip) {
-    axis = -axis;
-    axis_xy = -axis_xy;
-    std::swap(s_min, s_max);
-    s_min = -s_min;
-    s_max = -s_max;
+  if (flip) *axis = -*axis;
+  return true;
+}
+
+// The lateral axis closest to the needle's en-face direction.
+InsertionDirection NearestInsertionDirection(const Eigen::Vector3d& axis) {
+  return std::abs(axis.x()) > std::abs(axis.y()) ? (axis.x() > 0 ? InsertionDirection::kPlusX : InsertionDirection::kMinusX)
+                                                 : (axis.y() > 0 ? InsertionDirection::kPlusY : InsertionDirection::kMinusY);
+}
+
+void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, const NeedleDetectorOptions& o,
+                   const std::optional<FanModel>& fan, NeedleDetection* r) {
+  const VolumeGeometry& g = volume.geometry();
+  const std::vector<SurfaceSample> surface = NeedleSurface(volume, seg, needle, fan);
+  r->footprint_a_scans = static_cast<int>(surface.size());
+  if (surface.size() < 20) {
+    r->status = "no needle";
+    r->message = "the needle's surface was found in only " + std::to_string(surface.size()) + " A-scans";
+    return;
   }
+  std::vector<Eigen::Vector3d> points;
+  for (const SurfaceSample& s : surface) points.push_back(s.p);
+  Eigen::Vector3d centroid, axis;
+  double rms = 0.0;
+  FitLine(points, &centroid, &axis, &rms);
+  r->axis_rms_residual_mm = rms;
+  if (!OrientTowardsTip(g, seg, needle, o, fan, points, &axis, r)) return;
+  const Eigen::Vector2d axis_xy = Eigen::Vector2d(axis.x(), axis.y()).normalized();
+  auto s_of = [&](const Eigen::Vector3d& p) { return Eigen::Vector2d(p.x(), p.y()).dot(axis_xy); };
+  double s_max = -std::numeric_limits<double>::infinity();
+  for (const auto& p : points) s_max = std::max(s_max, s_of(p));
   const Eigen::Vector2d across(-axis_xy.y(), axis_xy.x());
   auto v_of = [&](const Eigen::Vector3d& p) { return Eigen::Vector2d(p.x(), p.y()).dot(across); };
 
@@ -787,9 +801,99 @@ void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, co
     return;
   }
   // Report the insertion direction found: the lateral axis closest to the needle's.
-  r->insertion_direction = std::abs(axis_xy.x()) > std::abs(axis_xy.y())
-                               ? (axis_xy.x() > 0 ? InsertionDirection::kPlusX : InsertionDirection::kMinusX)
-                               : (axis_xy.y() > 0 ? InsertionDirection::kPlusY : InsertionDirection::kMinusY);
+  r->insertion_direction = NearestInsertionDirection(axis);
+  r->status = "ok";
+}
+
+// The needle's voxels for the end method: its cluster's pixels grown, 26-connected, over the raw
+// voxels above their B-scan's threshold (outside artefact rows). The median filter erodes
+// structures under its kernel's width, and at coarse lateral spacings (47 µm on the real data)
+// the tip's last A-scans are that thin. Empty if the growth runs into more than
+// `max_growth` × the cluster's pixels (the needle then touches something).
+std::vector<std::array<int, 3>> GrownNeedleVoxels(const Volume& volume, const Segmentation& seg, int needle,
+                                                  double max_growth) {
+  const VolumeGeometry& g = volume.geometry();
+  const std::uint8_t* data = volume.data<std::uint8_t>();
+  std::vector<bool> seen(static_cast<std::size_t>(g.nx) * static_cast<std::size_t>(g.ny) * static_cast<std::size_t>(g.nz));
+  std::vector<std::array<int, 3>> voxels;
+  for (std::size_t n = 0; n < seg.pixels.size(); ++n) {
+    if (seg.pixel_cluster[n] != needle) continue;
+    const ForegroundPixel& q = seg.pixels[n];
+    seen[volume.Offset(q.i, q.j, q.k)] = true;
+    voxels.push_back({q.i, q.j, q.k});
+  }
+  const std::size_t limit = static_cast<std::size_t>(max_growth * static_cast<double>(voxels.size()));
+  for (std::size_t head = 0; head < voxels.size(); ++head) {
+    const auto [i0, j0, k0] = voxels[head];
+    for (int dj = -1; dj <= 1; ++dj) {
+      for (int di = -1; di <= 1; ++di) {
+        for (int dk = -1; dk <= 1; ++dk) {
+          const int i = i0 + di, j = j0 + dj, k = k0 + dk;
+          if (i < 0 || j < 0 || k < 0 || i >= g.nx || j >= g.ny || k >= g.nz) continue;
+          const std::size_t offset = volume.Offset(i, j, k);
+          if (seen[offset]) continue;
+          seen[offset] = true;
+          if (seg.artifact_row[static_cast<std::size_t>(k)] ||
+              data[offset] <= seg.bscan_threshold[static_cast<std::size_t>(j)]) {
+            continue;
+          }
+          voxels.push_back({i, j, k});
+        }
+      }
+    }
+    if (voxels.size() > limit) return {};
+  }
+  return voxels;
+}
+
+// Tip, method `end`: no surface or footprint model, for scanners whose needle image is not the
+// simulator's clean top surface (the real hexapod data: a bright arc, a second band and 47 µm
+// lateral voxels). With the needle's voxels p (corrected mm) and their principal direction a
+// turned towards the tip, t = (p − p̄)·a; the reported point is the centroid of the voxels with
+// t ≥ max t − L (L = end_window_mm). It is fixed on the needle as long as the needle's image is,
+// so it serves the hand-eye calibration as the tip does (DESIGN §2); averaging a length L of
+// needle rather than its last slice makes it steady to a fraction of a lateral voxel.
+void LocateTipEnd(const Volume& volume, const Segmentation& seg, int needle, const NeedleDetectorOptions& o,
+                  const std::optional<FanModel>& fan, NeedleDetection* r) {
+  const VolumeGeometry& g = volume.geometry();
+  const std::vector<std::array<int, 3>> voxels = GrownNeedleVoxels(volume, seg, needle, o.end_max_growth);
+  if (voxels.empty()) {
+    r->status = "needle touches tissue";
+    r->message = "the needle's voxels connect to more than end_max_growth × their number of bright voxels";
+    return;
+  }
+  std::vector<Eigen::Vector3d> points, raw_points;
+  for (const auto& [i, j, k] : voxels) {
+    raw_points.push_back(g.RawPoint_mm(i, j, k));
+    points.push_back(fan ? fan->Correct(raw_points.back()) : raw_points.back());
+  }
+  Eigen::Vector3d centroid, axis;
+  double rms = 0.0;
+  FitLine(points, &centroid, &axis, &rms);
+  r->axis_rms_residual_mm = rms;
+  if (!OrientTowardsTip(g, seg, needle, o, fan, points, &axis, r)) return;
+  double t_max = -std::numeric_limits<double>::infinity();
+  for (const auto& p : points) t_max = std::max(t_max, (p - centroid).dot(axis));
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  int count = 0;
+  double edge = std::numeric_limits<double>::infinity();
+  for (std::size_t n = 0; n < points.size(); ++n) {
+    if ((points[n] - centroid).dot(axis) < t_max - o.end_window_mm) continue;
+    sum += points[n];
+    ++count;
+    edge = std::min(edge, EdgeDistance(g, raw_points[n]));
+  }
+  r->axis = axis;
+  r->footprint_a_scans = count;
+  r->tip_mm = sum / count;
+  r->tip_raw_mm = fan ? fan->Distort(r->tip_mm) : r->tip_mm;
+  r->edge_distance_mm = edge;
+  r->insertion_direction = NearestInsertionDirection(axis);
+  if (edge < o.edge_margin_mm) {
+    r->status = "tip out of view";
+    r->message = "the needle's last " + std::to_string(o.end_window_mm) + " mm reach the field's edge";
+    return;
+  }
   r->status = "ok";
 }
 
@@ -942,6 +1046,7 @@ void LocateBall(const Volume& volume, const Segmentation& seg, int needle, const
 std::optional<TipMethod> ParseTipMethod(const std::string& name) {
   if (name == "paper") return TipMethod::kPaper;
   if (name == "axis") return TipMethod::kAxis;
+  if (name == "end") return TipMethod::kEnd;
   return std::nullopt;
 }
 
@@ -953,7 +1058,14 @@ std::optional<InsertionDirection> ParseInsertionDirection(const std::string& nam
   return std::nullopt;
 }
 
-std::string ToString(TipMethod m) { return m == TipMethod::kPaper ? "paper" : "axis"; }
+std::string ToString(TipMethod m) {
+  switch (m) {
+    case TipMethod::kPaper: return "paper";
+    case TipMethod::kAxis: return "axis";
+    case TipMethod::kEnd: return "end";
+  }
+  return "?";
+}
 
 std::optional<Clustering> ParseClustering(const std::string& name) {
   if (name == "grid") return Clustering::kGrid;
@@ -988,8 +1100,12 @@ bool NeedleDetectorOptions::IsValid(std::string* error) const {
     why << "voxel_leaf_mm = " << voxel_leaf_mm << " is outside (0, 0.5)";
   } else if (!(cluster_tolerance_mm >= 0.0 && cluster_tolerance_mm < 1.0)) {
     why << "cluster_tolerance_mm = " << cluster_tolerance_mm << " is outside [0, 1) (0 = automatic)";
-  } else if (!(taper_fit_length_mm > 0.0) || !(axis_fit_length_mm > 0.0)) {
-    why << "taper and axis fit lengths must be positive";
+  } else if (!(taper_fit_length_mm > 0.0)) {
+    why << "taper_fit_length_mm must be positive";
+  } else if (!(end_window_mm > 0.0 && end_window_mm < 5.0)) {
+    why << "end_window_mm = " << end_window_mm << " is outside (0, 5)";
+  } else if (!(end_max_growth >= 1.0)) {
+    why << "end_max_growth = " << end_max_growth << " must be ≥ 1";
   } else if (!(artifact_row_fraction >= 0.0 && artifact_row_fraction <= 1.0)) {
     why << "artifact_row_fraction must be in [0, 1]";
   } else if (!(ball_radius_mm > 0.0 && ball_radius_tolerance_mm >= 0.0)) {
@@ -1068,6 +1184,8 @@ NeedleDetection DetectNeedle(const Volume& volume, const std::optional<FanModel>
     LocateBall(volume, seg, needle, options, distortion, &r);
   } else if (options.method == TipMethod::kPaper) {
     LocateTipPaper(volume, seg, needle, options, distortion, &r);
+  } else if (options.method == TipMethod::kEnd) {
+    LocateTipEnd(volume, seg, needle, options, distortion, &r);
   } else {
     LocateTipAxis(volume, seg, needle, options, distortion, &r);
   }

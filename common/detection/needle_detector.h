@@ -38,6 +38,9 @@
 ///      the footprint or not — which locates the tip between B-scans, since every A-scan
 ///      contributes, not only the last slice;
 ///   d. depth: a plane through the surface points of that window, evaluated at (s₀, v_c).
+/// Tip, method `end` (no image model; for scanners unlike the simulator, e.g. the real hexapod
+///   data): the centroid of the needle's voxels within `end_window_mm` of its distal end along
+///   their principal axis.
 /// Every step translates with the needle, so a constant offset between this "visible tip"
 /// and the physical point cancels in the hand-eye calibration (DESIGN §2).
 ///
@@ -62,7 +65,7 @@
 
 namespace octcal {
 
-enum class TipMethod { kPaper, kAxis };
+enum class TipMethod { kPaper, kAxis, kEnd };
 /// Volume-level clustering: PCL's VoxelGrid + EuclideanClusterExtraction (the paper's), or the
 /// same clusters by connected components on the voxel lattice (octcal's; much faster).
 enum class Clustering { kGrid, kPcl };
@@ -122,7 +125,12 @@ struct NeedleDetectorOptions {
   double max_width_diameters = 4.0;
   // Tip localisation (axis method).
   double taper_fit_length_mm = 0.3;
-  double axis_fit_length_mm = 1.0;
+  /// Tip method `end`: the length L of needle (mm) behind its distal end whose voxels'
+  /// centroid is reported.
+  double end_window_mm = 0.5;
+  /// Tip method `end`: the needle's voxels may grow over the raw volume to this many times its
+  /// cluster's pixels before it counts as touching something.
+  double end_max_growth = 10.0;
   /// The tip must be at least this far from the faces of the scanned box.
   double edge_margin_mm = 0.05;
   // Ball.

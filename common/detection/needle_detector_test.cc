@@ -109,6 +109,21 @@ TEST(NeedleDetectorAccuracyTest, PaperMethodIsQuantisedToTheSliceSpacing) {
   EXPECT_LT(axis.scatter_rms_um.y(), paper.scatter_rms_um.y());  // sub-slice beats first-slice
 }
 
+// The end method follows the needle on simulated volumes too: its point is fixed on the
+// needle, so frame-to-frame displacements match the robot's. It averages whole voxels (no
+// sub-sample surface, no sub-slice footprint), so its bounds are a quarter of the small size's
+// pitch: 12 µm in Y (B-scans 49 µm apart), 3 µm in X (11.8 µm) and in Z (5.1 µm samples).
+TEST(NeedleDetectorAccuracyTest, EndMethodFollowsTheNeedleOnTrajectory1) {
+  NeedleDetectorOptions options;
+  options.method = TipMethod::kEnd;
+  const TrackErrors e = Track(World(VolumeSize::kSmall, 0.0), PaperTrajectory1(), options);
+  Print("end, small size, sigma 0, trajectory 1", e);
+  EXPECT_EQ(e.failed, 0);
+  EXPECT_LE(e.displacement_median_um.x(), 3.0);
+  EXPECT_LE(e.displacement_median_um.y(), 0.25 * 1000.0 * PaperGeometry(VolumeSize::kSmall).dy_mm);
+  EXPECT_LE(e.displacement_median_um.z(), 3.0);
+}
+
 // Issue #3: success ≥ 99 % for σ up to 40, with the accuracy that calibration needs. Small
 // volumes keep CI short; the bound is that of full size with the small size's coarser pixels
 // (2 × the sampling).
@@ -250,7 +265,9 @@ void ExpectSameAsPcl(const Volume& volume, const std::optional<FanModel>& model,
   EXPECT_EQ(grid.needle_votes, pcl.needle_votes) << what;
   EXPECT_EQ(grid.needle_cluster_points, pcl.needle_cluster_points) << what;
   EXPECT_EQ(grid.cloud.size(), pcl.cloud.size()) << what;
-  if (grid.ok() && pcl.ok()) EXPECT_LT((grid.tip_mm - pcl.tip_mm).norm(), 1e-6) << what;
+  if (grid.ok() && pcl.ok()) {
+    EXPECT_LT((grid.tip_mm - pcl.tip_mm).norm(), 1e-6) << what;
+  }
 }
 
 TEST(NeedleDetectorClusteringTest, GridClustersArePclsOnSimulatedVolumes) {

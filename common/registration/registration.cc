@@ -29,38 +29,43 @@ Eigen::Vector3d Mean(const std::vector<Eigen::Vector3d>& v, const std::vector<do
   return m / total;
 }
 
-// p_R ≈ R·diag(s)·p_O + T with R as an angle-axis vector and s as log-scales.
-// S = diag(exp(log_scale)); with `shared` (similarity) all axes use log_scale[0].
-template <typename T>
-void Scale(const T* log_scale, bool shared, const Eigen::Vector3d& p, T* out) {
-  for (int a = 0; a < 3; ++a) out[a] = exp(log_scale[shared ? 0 : a]) * T(p[a]);
-}
+// p_R ≈ R·diag(s)·p_O + T with R as an angle-axis vector and s as signs times log-scales:
+// S = diag(σ_a exp(log_scale_a)), σ_a = ±1 fixed (a per-axis scale may reverse an axis); with
+// `shared` (similarity) all axes use log_scale[0].
+struct ScaleForm {
+  bool shared = false;
+  Eigen::Vector3d sign = Eigen::Vector3d::Ones();
+  template <typename T>
+  void Apply(const T* log_scale, const Eigen::Vector3d& p, T* out) const {
+    for (int a = 0; a < 3; ++a) out[a] = T(sign[a]) * exp(log_scale[shared ? 0 : a]) * T(p[a]);
+  }
+};
 
 struct PairResidual {
-  PairResidual(const Eigen::Vector3d& o, const Eigen::Vector3d& r, bool shared_scale)
-      : p_O(o), p_R(r), shared(shared_scale) {}
+  PairResidual(const Eigen::Vector3d& o, const Eigen::Vector3d& r, const ScaleForm& scale_form)
+      : p_O(o), p_R(r), form(scale_form) {}
   template <typename T>
   bool operator()(const T* angle_axis, const T* log_scale, const T* t, T* residual) const {
     T scaled[3];
-    Scale(log_scale, shared, p_O, scaled);
+    form.Apply(log_scale, p_O, scaled);
     T rotated[3];
     ceres::AngleAxisRotatePoint(angle_axis, scaled, rotated);
     for (int a = 0; a < 3; ++a) residual[a] = T(p_R[a]) - (rotated[a] + t[a]);
     return true;
   }
   Eigen::Vector3d p_O, p_R;
-  bool shared;
+  ScaleForm form;
 };
 
 // Full poses: R_i·o + t_i ≈ R·diag(s)·p_O + T.
 struct PoseResidual {
   PoseResidual(const Eigen::Vector3d& o, const Eigen::Vector3d& t_flange, const Eigen::Matrix3d& R_flange,
-               bool shared_scale)
-      : p_O(o), t_i(t_flange), R_i(R_flange), shared(shared_scale) {}
+               const ScaleForm& scale_form)
+      : p_O(o), t_i(t_flange), R_i(R_flange), form(scale_form) {}
   template <typename T>
   bool operator()(const T* angle_axis, const T* log_scale, const T* t, const T* offset, T* residual) const {
     T scaled[3];
-    Scale(log_scale, shared, p_O, scaled);
+    form.Apply(log_scale, p_O, scaled);
     T rotated[3];
     ceres::AngleAxisRotatePoint(angle_axis, scaled, rotated);
     for (int a = 0; a < 3; ++a) {
@@ -71,7 +76,7 @@ struct PoseResidual {
   }
   Eigen::Vector3d p_O, t_i;
   Eigen::Matrix3d R_i;
-  bool shared;
+  ScaleForm form;
 };
 
 struct Estimate {
@@ -91,22 +96,28 @@ Estimate Refine(const std::vector<PointPair>& pairs, const std::vector<int>& use
   double aa[3];
   const Eigen::Matrix3d R_start = e.R;
   ceres::RotationMatrixToAngleAxis(ceres::ColumnMajorAdapter3x3(R_start.data()), aa);
-  double log_s[3] = {std::log(e.scale.x()), std::log(e.scale.y()), std::log(e.scale.z())};
+  ScaleForm form;
+  form.shared = scale == ScaleModel::kSimilarity;
+  double log_s[3];
+  for (int a = 0; a < 3; ++a) {
+    form.sign[a] = e.scale[a] < 0.0 ? -1.0 : 1.0;
+    log_s[a] = std::log(std::clamp(std::abs(e.scale[a]), 0.2, 5.0));
+  }
   double t[3] = {e.T.x(), e.T.y(), e.T.z()};
   double o[3] = {0.0, 0.0, 0.0};
   if (e.offset) o[0] = e.offset->x(), o[1] = e.offset->y(), o[2] = e.offset->z();
-  const bool shared = scale == ScaleModel::kSimilarity;
+  const bool shared = form.shared;
   ceres::Problem problem;
   ceres::LossFunction* loss = robust ? new ceres::CauchyLoss(0.005) : nullptr;
   for (int i : use) {
     const PointPair& p = pairs[static_cast<std::size_t>(i)];
     if (p.R_flange) {
       problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PoseResidual, 3, 3, 3, 3, 3>(
-                                   new PoseResidual(p.p_O, p.p_R, *p.R_flange, shared)),
+                                   new PoseResidual(p.p_O, p.p_R, *p.R_flange, form)),
                                loss, aa, log_s, t, o);
     } else {
       problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<PairResidual, 3, 3, 3, 3>(new PairResidual(p.p_O, p.p_R, shared)), loss, aa,
+          new ceres::AutoDiffCostFunction<PairResidual, 3, 3, 3, 3>(new PairResidual(p.p_O, p.p_R, form)), loss, aa,
           log_s, t);
     }
   }
@@ -129,8 +140,8 @@ Estimate Refine(const std::vector<PointPair>& pairs, const std::vector<int>& use
   ceres::Solve(options, &problem, &summary);
   Estimate out = e;
   ceres::AngleAxisToRotationMatrix(aa, ceres::ColumnMajorAdapter3x3(out.R.data()));
-  out.scale = shared ? Eigen::Vector3d::Constant(std::exp(log_s[0]))
-                     : Eigen::Vector3d(std::exp(log_s[0]), std::exp(log_s[1]), std::exp(log_s[2]));
+  out.scale = form.sign.cwiseProduct(shared ? Eigen::Vector3d::Constant(std::exp(log_s[0]))
+                                             : Eigen::Vector3d(std::exp(log_s[0]), std::exp(log_s[1]), std::exp(log_s[2])));
   out.T = Eigen::Vector3d(t[0], t[1], t[2]);
   if (e.offset) out.offset = Eigen::Vector3d(o[0], o[1], o[2]);
   return out;
@@ -165,10 +176,20 @@ Estimate ClosedForm(const std::vector<PointPair>& pairs, const std::vector<int>&
   return e;
 }
 
-// Linear start for full poses: R·S·p_i + T − R_i·o = t_i is linear in (M = R·S, T, o); M is
-// then split into rotation and scale by SVD.
-Estimate PoseLinearStart(const std::vector<PointPair>& pairs, const std::vector<int>& use) {
-  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(3 * static_cast<Eigen::Index>(use.size()), 15);
+// Linear (affine) start: M·p_i + T − R_i·o = t_i, with M = R·S, is linear in (M, T, o) (o only
+// with full poses; 12 or 15 unknowns). M is split into rotation and scale by its polar
+// decomposition M = Q·P (Q = U Vᵀ from the SVD). A negative det M says the OCT frame is mirrored
+// relative to the robot's: with `allow_mirror` (per-axis scale) the mirror goes into the depth
+// scale's sign (R = Q·diag(1, 1, −1) is then a rotation); otherwise R is the nearest rotation.
+struct LinearFit {
+  Estimate start;
+  double det_M = 0.0;
+};
+
+LinearFit LinearStart(const std::vector<PointPair>& pairs, const std::vector<int>& use, bool allow_mirror) {
+  const bool poses = pairs[static_cast<std::size_t>(use.front())].R_flange.has_value();
+  const Eigen::Index unknowns = poses ? 15 : 12;
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(3 * static_cast<Eigen::Index>(use.size()), unknowns);
   Eigen::VectorXd b(3 * static_cast<Eigen::Index>(use.size()));
   for (std::size_t k = 0; k < use.size(); ++k) {
     const PointPair& p = pairs[static_cast<std::size_t>(use[k])];
@@ -176,7 +197,9 @@ Estimate PoseLinearStart(const std::vector<PointPair>& pairs, const std::vector<
       const Eigen::Index row = 3 * static_cast<Eigen::Index>(k) + a;
       for (int c = 0; c < 3; ++c) A(row, 3 * a + c) = p.p_O[c];
       A(row, 9 + a) = 1.0;
-      for (int c = 0; c < 3; ++c) A(row, 12 + c) = -(*p.R_flange)(a, c);
+      if (poses) {
+        for (int c = 0; c < 3; ++c) A(row, 12 + c) = -(*p.R_flange)(a, c);
+      }
       b(row) = p.p_R[a];
     }
   }
@@ -184,14 +207,28 @@ Estimate PoseLinearStart(const std::vector<PointPair>& pairs, const std::vector<
   Eigen::Matrix3d M;
   for (int a = 0; a < 3; ++a)
     for (int c = 0; c < 3; ++c) M(a, c) = x(3 * a + c);
+  LinearFit fit;
+  fit.det_M = M.determinant();
   Eigen::JacobiSVD<Eigen::Matrix3d> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
-  D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1.0 : 1.0;
-  Estimate e;
-  e.R = svd.matrixU() * D * svd.matrixV().transpose();
-  e.T = x.segment<3>(9);
-  e.offset = Eigen::Vector3d(x.segment<3>(12));
-  return e;
+  Eigen::Matrix3d Q = svd.matrixU() * svd.matrixV().transpose();
+  Eigen::Vector3d sign = Eigen::Vector3d::Ones();
+  if (Q.determinant() < 0.0) {
+    if (allow_mirror) {
+      sign.z() = -1.0;
+      Q = Q * sign.asDiagonal();
+    } else {
+      Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+      D(2, 2) = -1.0;
+      Q = svd.matrixU() * D * svd.matrixV().transpose();
+    }
+  }
+  fit.start.R = Q;
+  fit.start.T = x.segment<3>(9);
+  if (poses) fit.start.offset = Eigen::Vector3d(x.segment<3>(12));
+  // Scale start: the diagonal of Rᵀ M (its sign is `sign`).
+  const Eigen::Vector3d diag = (Q.transpose() * M).diagonal();
+  for (int a = 0; a < 3; ++a) fit.start.scale[a] = sign[a] * std::clamp(std::abs(diag[a]), 0.2, 5.0);
+  return fit;
 }
 
 std::string Degeneracy(const std::vector<PointPair>& pairs, ScaleModel scale) {
@@ -360,14 +397,34 @@ RegistrationSummary Register(const std::vector<PointPair>& pairs, const Registra
 
   std::vector<int> all(n);
   std::iota(all.begin(), all.end(), 0);
+  // A rotation cannot map a mirrored frame; only the per-axis model can reverse an axis.
+  if (options.scale != ScaleModel::kPerAxis && n >= 10 && LinearStart(pairs, all, false).det_M < 0.0) {
+    out.message = "the OCT frame is mirrored relative to the robot's (the affine fit of the pairs has a negative "
+                  "determinant): no rotation maps one onto the other; use the per-axis scale model, which can "
+                  "reverse an axis";
+    return out;
+  }
   const bool similarity = options.scale == ScaleModel::kSimilarity;
   const bool robust = options.method == RegistrationMethod::kRobust;
 
   // The estimator applied to a subset (also used for leave-one-out).
+  const bool per_axis = options.scale == ScaleModel::kPerAxis;
   auto fit_on = [&](const std::vector<PointPair>& data, const std::vector<int>& subset) {
-    if (poses) return Refine(data, subset, options.scale, false, PoseLinearStart(data, subset));
+    if (poses) {
+      Estimate start = LinearStart(data, subset, per_axis).start;
+      if (!per_axis) start.scale = Eigen::Vector3d::Ones();
+      return Refine(data, subset, options.scale, false, start);
+    }
     Estimate estimate = ClosedForm(data, subset, robust ? RegistrationMethod::kSvdt : options.method, similarity);
-    if (options.scale == ScaleModel::kPerAxis) estimate = Refine(data, subset, options.scale, false, estimate);
+    if (per_axis) {
+      // The closed forms give rotations only: a mirrored OCT frame starts from the affine fit
+      // (which needs more than the 12 equations of 4 pairs to be determined).
+      if (subset.size() > 4) {
+        const LinearFit linear = LinearStart(data, subset, true);
+        if (linear.det_M < 0.0) estimate = linear.start;
+      }
+      estimate = Refine(data, subset, options.scale, false, estimate);
+    }
     return estimate;
   };
   auto fit = [&](const std::vector<int>& subset) { return fit_on(pairs, subset); };

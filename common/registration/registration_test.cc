@@ -121,6 +121,38 @@ TEST(RegistrationTest, ToolOffsetFromFullPoses) {
   }
 }
 
+// A scanner whose axes are left-handed in the robot's frame (the real hexapod data): only the
+// per-axis model represents it (a negative scale); rigid fits refuse with the reason.
+TEST(RegistrationTest, PerAxisScaleMapsAMirroredOctFrameAndRigidRefusesIt) {
+  std::mt19937 rng(5);
+  const Eigen::Matrix3d R = RandomRotation(&rng);
+  const Eigen::Vector3d scale(1.6, 1.1, -0.97), T(-1.5, 1.3, 2.7), offset(0.2, -1.8, 1.4);
+  std::normal_distribution<double> angle(0.0, 0.05);
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  std::vector<PointPair> pairs;
+  for (int k = 0; k < 40; ++k) {
+    const Eigen::Matrix3d R_i = (Eigen::AngleAxisd(angle(rng), Eigen::Vector3d::UnitX()) *
+                                 Eigen::AngleAxisd(angle(rng), Eigen::Vector3d::UnitY())).toRotationMatrix();
+    const Eigen::Vector3d t_i(u(rng), u(rng), u(rng));
+    pairs.push_back({scale.cwiseInverse().cwiseProduct(R.transpose() * (R_i * offset + t_i - T)), t_i, R_i});
+  }
+  for (auto method : {RegistrationMethod::kSvdt, RegistrationMethod::kRobust}) {
+    RegistrationOptions o;
+    o.method = method;
+    o.scale = ScaleModel::kPerAxis;
+    const RegistrationSummary s = Register(pairs, o);
+    ASSERT_TRUE(s.ok) << s.message;
+    Eigen::Matrix3d M_true = R * scale.asDiagonal();
+    EXPECT_LT((s.Matrix().topLeftCorner<3, 3>() - M_true).norm(), 1e-6);
+    EXPECT_LT((*s.tool_offset_mm - offset).norm(), 1e-6);
+    EXPECT_NEAR(s.R.determinant(), 1.0, 1e-9);
+  }
+  RegistrationOptions rigid;
+  const RegistrationSummary s = Register(pairs, rigid);
+  EXPECT_FALSE(s.ok);
+  EXPECT_NE(s.message.find("mirrored"), std::string::npos) << s.message;
+}
+
 TEST(RegistrationTest, RobustIgnoresOutliersAndSaysWhichTheyAre) {
   std::mt19937 rng(13);
   const Eigen::Matrix3d R = RandomRotation(&rng);

@@ -9,8 +9,10 @@ int main(int argc, char** argv) {
                "raw, with its status and quality.",
                "octcal-tip-detection");
   octcal::dds::AddNodeOptions(app, &o.node);
-  app.add_option("--detector", method, "axis (octcal's) or paper (first-slice centroid)")
-      ->check(CLI::IsMember({"axis", "paper"}))
+  app.add_option("--detector", method, "axis (octcal's), end (centroid of the needle's last --end-window mm) or paper (first-slice centroid)")
+      ->check(CLI::IsMember({"axis", "end", "paper"}))
+      ->capture_default_str();
+  app.add_option("--end-window", o.detector.end_window_mm, "Tip method end: length of needle averaged, mm")
       ->capture_default_str();
   app.add_flag("--ball", o.detector.ball, "Locate the reference ball's centre instead of the needle tip");
   app.add_option("--insertion-direction", direction, "+x, -x, +y or -y (required by the paper method)")

@@ -56,6 +56,7 @@ struct DetectionArgs {
   bool json = false;
   CLI::Option* diameter = nullptr;
   CLI::Option* detector_flag = nullptr;
+  CLI::Option* end_window_flag = nullptr;
 };
 
 void AddDetectionArgs(CLI::App* cmd, DetectionArgs* a) {
@@ -67,6 +68,7 @@ void AddDetectionArgs(CLI::App* cmd, DetectionArgs* a) {
   AddDetectorOptions(cmd, "--detector", &a->options, &a->method, &a->insertion_direction);
   a->diameter = cmd->get_option("--needle-diameter");
   a->detector_flag = cmd->get_option("--detector");
+  a->end_window_flag = cmd->get_option("--end-window");
 }
 
 struct Detected {
@@ -253,6 +255,7 @@ int RunCalibrate(CalibrateArgs& a) {
                    {"scale_model", ToString(s.scale_model)},
                    {"target", a.options.ball ? "ball" : "needle tip"},
                    {"detector", ToString(a.options.method)},
+                   {"end_window_mm", a.options.end_window_mm},
                    {"dataset", a.dataset},
                    {"distortion", d.distortion ? ToJson(*d.distortion) : nlohmann::json(nullptr)},
                    {"frames_detected", pairs.size()},
@@ -328,6 +331,9 @@ int RunEvaluate(EvaluateArgs& a) {
   // Detect as the calibration did, unless told otherwise.
   if (c.value("target", "") == "ball") a.options.ball = true;
   if (a.detector_flag->count() == 0 && c.contains("detector")) a.method = c["detector"].get<std::string>();
+  if (a.end_window_flag->count() == 0 && c.contains("end_window_mm")) {
+    a.options.end_window_mm = c["end_window_mm"].get<double>();
+  }
   std::optional<FanModel> calibration_distortion;
   if (a.distortion.empty() && c.contains("distortion") && c["distortion"].is_object()) {
     calibration_distortion = FanModelFromJson(c["distortion"], a.calibration + ": distortion");

@@ -114,8 +114,12 @@ nlohmann::json DetectionJson(const NeedleDetection& d, const NeedleDetectorOptio
 
 void AddDetectorOptions(CLI::App* cmd, const std::string& method_flag, NeedleDetectorOptions* o, std::string* method,
                         std::string* direction) {
-  cmd->add_option(method_flag, *method, "Tip method: axis (octcal: sub-slice, any needle angle) or paper (first-slice centroid)")
-      ->check(CLI::IsMember({"axis", "paper"}))->capture_default_str();
+  cmd->add_option(method_flag, *method, "Tip method: axis (octcal: sub-slice, any needle angle), end (centroid of the needle's last "
+                  "--end-window mm; scanners unlike the simulator, e.g. the real hexapod data) or paper "
+                  "(first-slice centroid)")
+      ->check(CLI::IsMember({"axis", "end", "paper"}))->capture_default_str();
+  cmd->add_option("--end-window", o->end_window_mm, "Tip method end: length of needle averaged behind its end, mm")
+      ->capture_default_str();
   cmd->add_option("--insertion-direction", *direction, "+x, -x, +y or -y (needed by --method paper)")
       ->check(CLI::IsMember({"+x", "-x", "+y", "-y"}));
   cmd->add_option("--needle-diameter", o->needle_diameter_mm, "Needle diameter, mm")->capture_default_str();
