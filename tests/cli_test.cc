@@ -235,7 +235,7 @@ TEST_F(CliTest, RealHexapodDataHeldOutMedianWithin15Micrometres) {
 TEST_F(CliTest, ExperimentWritesItsTablesAndSvdtEqualsQt) {
   const fs::path out = dir_ / "experiment";
   const CommandResult r = Octcal("experiment --size tiny --out " + out.string() +
-                                 " --noise-max 8 --noise-step 4 --uncertainty-seeds 2 --json");
+                                 " --noise-max 8 --noise-step 4 --uncertainty-seeds 2 --held-out-frames 6 --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(Slurp((out / "experiment.json").string()));
   for (const char* traj : {"1", "2"}) {
@@ -251,8 +251,13 @@ TEST_F(CliTest, ExperimentWritesItsTablesAndSvdtEqualsQt) {
   }
   EXPECT_EQ(j.at("noise").size(), 3u);  // σ = 0, 4, 8
   EXPECT_EQ(j.at("uncertainty").size(), 2u);
+  // Held out over a 1.6 mm cube at tiny size (B-scans 100 µm apart): a calibration that works
+  // stays within tens of µm there; a wrong one is off by millimetres.
+  const nlohmann::json& held = j.at("held_out");
+  EXPECT_EQ(held.at("errors_mm").size() + held.at("failed").get<std::size_t>(), 6u);
+  EXPECT_LT(held.at("median_um").get<double>(), 50.0);
   const std::string report = Slurp((out / "report.md").string());
-  for (const char* section : {"Fig. 10", "Detection time", "Noise test", "honest"}) {
+  for (const char* section : {"Fig. 10", "Detection time", "Noise test", "honest", "Held out"}) {
     EXPECT_NE(report.find(section), std::string::npos) << section;
   }
 }

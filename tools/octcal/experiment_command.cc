@@ -34,6 +34,8 @@ struct ExperimentArgs {
   double noise_step = 4.0;
   double noise_max = 40.0;
   int uncertainty_seeds = 20;
+  int held_out_frames = 20;
+  double held_out_cube_mm = 1.6;
   bool json = false;
 };
 
@@ -149,9 +151,10 @@ int RunExperiment(const ExperimentArgs& a) {
          << "| trajectory | target | method | mean e_i µm | median | max | rotation error ° (90 % bound) | error vs truth µm | paper mean e_i |\n"
          << "|---|---|---|---|---|---|---|---|---|\n";
   std::ostringstream timing;
-  Progress progress("experiment", 4 + 2 * static_cast<int>(std::floor(a.noise_max / a.noise_step + 1e-9) + 1) +
+  Progress progress("experiment", 5 + 2 * static_cast<int>(std::floor(a.noise_max / a.noise_step + 1e-9) + 1) +
                                       a.uncertainty_seeds);
   int step = 0;
+  RegistrationSummary needle_1;  // the default method's calibration on trajectory #1, for held-out
   for (const std::string traj : {"1", "2"}) {
     const std::vector<Eigen::Vector3d> trajectory = traj == "1" ? PaperTrajectory1() : PaperTrajectory2();
     for (const bool ball : {false, true}) {
@@ -169,6 +172,7 @@ int RunExperiment(const ExperimentArgs& a) {
       for (RegistrationMethod m : methods) {
         const Score s = Evaluate(run, m);
         t["methods"][ToString(m)] = ScoreJson(s);
+        if (traj == "1" && !ball && m == RegistrationOptions{}.method) needle_1 = s.summary;
         if (s.summary.ok && m == RegistrationMethod::kQkt) {
           t["oct_in_robot_mm"] = nlohmann::json::array();
           for (const PointPair& p : run.pairs) t["oct_in_robot_mm"].push_back(ToJson(s.summary.Apply(p.p_O)));
@@ -190,6 +194,30 @@ int RunExperiment(const ExperimentArgs& a) {
          << "## Detection time per volume (one core per volume, " << a.threads << " volumes in parallel)\n\n"
          << "| trajectory | target | s per volume | refused | paper s |\n|---|---|---|---|---|\n"
          << timing.str();
+
+  // Held-out: the trajectory-#1 calibration on random positions spread over a cube, far beyond
+  // the 0.2 mm the calibration saw (its rotation error grows with the distance).
+  {
+    const SimulatedWorld world(base);
+    const DetectedRun held = Detect(base, world.RandomTrajectory(a.held_out_frames, a.held_out_cube_mm), false, a.threads);
+    progress.Update(++step);
+    std::vector<double> errors_mm;
+    if (needle_1.ok) {
+      for (const PointPair& p : held.pairs) errors_mm.push_back((p.p_R - needle_1.Apply(p.p_O)).norm());
+    }
+    const Stats e = Summarise(errors_mm);
+    j["held_out"] = {{"frames", a.held_out_frames}, {"cube_mm", a.held_out_cube_mm}, {"failed", held.failed},
+                     {"errors_mm", errors_mm}, {"median_um", 1000 * e.median}};
+    report << "\n## Held out: trajectory #1's calibration (needle, " << ToString(RegistrationOptions{}.method) << ") on "
+           << a.held_out_frames << " random positions in a " << a.held_out_cube_mm << " mm cube\n\n";
+    if (errors_mm.empty()) {
+      report << "No error: " << (needle_1.ok ? "no tip was found" : "trajectory #1 did not calibrate") << ".\n";
+    } else {
+      report << "Error |p_robot − X p_oct| over " << errors_mm.size() << " positions (" << held.failed
+             << " refused): median " << 1000 * e.median << " µm, mean " << 1000 * e.mean << ", max " << 1000 * e.max
+             << " (target median ≤ 8 µm).\n";
+    }
+  }
 
   // Noise test (paper Fig. 11): zero-mean Gaussian noise on every B-scan, QKT on trajectory #1.
   report << "\n## Noise test: QKT on trajectory #1 (paper Fig. 11)\n\n"
@@ -258,6 +286,7 @@ int RunExperiment(const ExperimentArgs& a) {
   h << "experiment written to " << a.out << "/experiment.json and " << a.out
     << "/report.md (figures: /usr/bin/python3 tools/plot_experiment.py " << a.out << ")\n";
   Emit({{"status", "ok"}, {"out", a.out}, {"noise_ratio_needle", j["noise_ratio_needle"]},
+        {"held_out_median_um", j["held_out"]["median_um"]},
         {"uncertainty_coverage", j.value("uncertainty_coverage", 0.0)}},
        h.str(), a.json);
   return kExitOk;
@@ -279,6 +308,10 @@ void AddExperimentCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--noise-step", args->noise_step, "Noise test: σ step (grey levels)")
       ->check(CLI::Range(0.5, 255.0))->capture_default_str();
   cmd->add_option("--noise-max", args->noise_max, "Noise test: largest σ")->check(CLI::Range(0.0, 255.0))->capture_default_str();
+  cmd->add_option("--held-out-frames", args->held_out_frames, "Random positions the trajectory-#1 calibration is tested on")
+      ->check(CLI::Range(1, 1000))->capture_default_str();
+  cmd->add_option("--held-out-cube", args->held_out_cube_mm, "Side of their cube (mm)")
+      ->check(CLI::Range(0.01, 3.0))->capture_default_str();
   cmd->add_option("--uncertainty-seeds", args->uncertainty_seeds, "Seeds for the uncertainty table (0: skip)")
       ->check(CLI::Range(0, 1000))->capture_default_str();
   OnRun(cmd, &args->json, exit_code, [args] { return RunExperiment(*args); });
