@@ -6,12 +6,13 @@
 
   Volumes are 16-64 MiB (512 x 128 x 1024 uint8 = 64 MiB). Fast DDS 2.9 has no LARGE_DATA
   builtin, and data-sharing needs bounded types (OctVolume.data is unbounded), so:
-  - on one host they go through the SHM transport with a segment that holds three full-size
-    volumes in flight (a sample larger than the segment would be dropped);
+  - on one host they go through the SHM transport; the writing participant's segment holds
+    three full-size volumes in flight (a sample larger than the segment would be dropped), the
+    other participants' segments are small (each participant's own segment is resident);
   - across hosts through UDPv4, fragmented by Fast DDS, with large socket buffers and an
-    asynchronous writer (Fast DDS 2.9's XML cannot declare flow controllers; pacing for 1 GbE
-    links is therefore set in code by the volume publisher);
-  - writer and reader histories hold at most 4 volumes each (KEEP_ALL, bounded), reused from
+    asynchronous writer, unpaced (Fast DDS 2.9's XML cannot declare flow controllers;
+    tools/bench/netns-bench.sh measures what that costs);
+  - writer and reader histories hold at most 2 volumes each (KEEP_ALL, bounded), reused from
     sample to sample (PREALLOCATED_WITH_REALLOC), so memory stays flat; a slow detector holds
     the acquisition back instead of losing volumes (see the volume profiles).
   The calibration and the distortion model are reliable and transient-local with depth 1: a
@@ -20,8 +21,16 @@
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
+      <!-- Every participant's own segment is resident (Fast DDS fills it when it creates it):
+           small for the participants of small samples, large only where volumes are written. -->
       <transport_descriptor>
         <transport_id>octcal_shm</transport_id>
+        <type>SHM</type>
+        <segment_size>8388608</segment_size>
+        <port_queue_capacity>4096</port_queue_capacity>
+      </transport_descriptor>
+      <transport_descriptor>
+        <transport_id>octcal_shm_volumes</transport_id>
         <type>SHM</type>
         <segment_size>201326592</segment_size>
         <port_queue_capacity>4096</port_queue_capacity>
@@ -39,6 +48,17 @@
         <useBuiltinTransports>false</useBuiltinTransports>
         <userTransports>
           <transport_id>octcal_shm</transport_id>
+          <transport_id>octcal_udp</transport_id>
+        </userTransports>
+      </rtps>
+    </participant>
+    <!-- A participant that writes volumes (the acquisition, replay): a segment for three
+         full-size volumes in flight. -->
+    <participant profile_name="octcal_volume_participant">
+      <rtps>
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <userTransports>
+          <transport_id>octcal_shm_volumes</transport_id>
           <transport_id>octcal_udp</transport_id>
         </userTransports>
       </rtps>
@@ -64,11 +84,12 @@
       </topic>
     </data_reader>
 
-    <!-- OCT volumes: reliable and KEEP_ALL with at most 4 in each history. The tip detection
+    <!-- OCT volumes: reliable and KEEP_ALL with at most 2 in each history (one being
+         processed, one waiting). The tip detection
          takes a volume only when it is ready for it, so a full reader history withholds its
          acknowledgements, the writer's history fills, and write() blocks (up to
          max_blocking_time) until a slot frees: the acquisition is paced by the detection
-         through the protocol itself, nothing is dropped and memory stays at 4 + 4 volumes. -->
+         through the protocol itself, nothing is dropped and memory stays at 2 + 2 volumes. -->
     <data_writer profile_name="octcal_volumes">
       <qos>
         <reliability>
@@ -81,9 +102,9 @@
       <topic>
         <historyQos><kind>KEEP_ALL</kind></historyQos>
         <resourceLimitsQos>
-          <max_samples>4</max_samples>
+          <max_samples>2</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>4</max_samples_per_instance>
+          <max_samples_per_instance>2</max_samples_per_instance>
         </resourceLimitsQos>
       </topic>
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
@@ -96,9 +117,9 @@
       <topic>
         <historyQos><kind>KEEP_ALL</kind></historyQos>
         <resourceLimitsQos>
-          <max_samples>4</max_samples>
+          <max_samples>2</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>4</max_samples_per_instance>
+          <max_samples_per_instance>2</max_samples_per_instance>
         </resourceLimitsQos>
       </topic>
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>

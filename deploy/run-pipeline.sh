@@ -22,13 +22,23 @@ mkdir -p "$out/logs"
 
 shm_before="$(ls /dev/shm | grep -c '^fast' || true)"
 pids=()
+names=()
 start() {  # NAME ARGS...: a service in the background, its log in $out/logs/NAME.log
   local name="$1"; shift
   "$bin/$name" "$@" >"$out/logs/$name.log" 2>&1 &
   pids+=("$!")
+  names+=("$name")
+}
+peak_memory() {  # each service's peak resident set (VmHWM), while it still runs
+  local line="== peak RSS:"
+  for n in "${!pids[@]}"; do
+    line+=" ${names[$n]} $(awk '/^VmHWM/ { printf "%.0f MiB", $2 / 1024 }' "/proc/${pids[$n]}/status" 2>/dev/null || echo "?"),"
+  done
+  echo "${line%,}"
 }
 stop_all() {
   local stray=0
+  peak_memory
   for pid in "${pids[@]}"; do kill -INT "$pid" 2>/dev/null || true; done
   for pid in "${pids[@]}"; do
     for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done

@@ -4,6 +4,8 @@
 
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
@@ -51,7 +53,26 @@ TEST_F(DeployProfilesTest, CalibrationIsReliableAndDurableForLateJoiners) {
   EXPECT_EQ(r.durability().kind, eprosima::fastdds::dds::TRANSIENT_LOCAL_DURABILITY_QOS);
 }
 
-// Volumes are never dropped (KEEP_ALL, reliable) and never pile up (4 per history): a slow
+// Shared memory: the participant that writes volumes has a segment for three full-size volumes
+// in flight; every other participant a small one (each participant's own segment is resident).
+TEST_F(DeployProfilesTest, OnlyVolumeWritersGetALargeSharedMemorySegment) {
+  auto segment_of = [](const char* profile) -> std::uint32_t {
+    eprosima::fastdds::dds::DomainParticipantQos qos;
+    EXPECT_EQ(DomainParticipantFactory::get_instance()->get_participant_qos_from_profile(profile, qos), ReturnCode_t::RETCODE_OK)
+        << profile;
+    for (const auto& t : qos.transport().user_transports) {
+      if (auto shm = std::dynamic_pointer_cast<eprosima::fastdds::rtps::SharedMemTransportDescriptor>(t)) return shm->segment_size();
+    }
+    return 0;
+  };
+  constexpr std::uint32_t kFullVolume = 512u * 128u * 1024u;
+  EXPECT_GE(segment_of("octcal_volume_participant"), 3 * kFullVolume);
+  const std::uint32_t small = segment_of("octcal_participant");
+  EXPECT_GT(small, 0u);
+  EXPECT_LE(small, 16u * 1024u * 1024u);
+}
+
+// Volumes are never dropped (KEEP_ALL, reliable) and never pile up (2 per history): a slow
 // reader blocks the writer instead.
 TEST_F(DeployProfilesTest, VolumesAreLosslessAndBounded) {
   eprosima::fastdds::dds::DataWriterQos w;
@@ -62,8 +83,8 @@ TEST_F(DeployProfilesTest, VolumesAreLosslessAndBounded) {
   EXPECT_EQ(w.reliability().kind, eprosima::fastdds::dds::RELIABLE_RELIABILITY_QOS);
   EXPECT_EQ(w.history().kind, eprosima::fastdds::dds::KEEP_ALL_HISTORY_QOS);
   EXPECT_EQ(r.history().kind, eprosima::fastdds::dds::KEEP_ALL_HISTORY_QOS);
-  EXPECT_EQ(w.resource_limits().max_samples, 4);
-  EXPECT_EQ(r.resource_limits().max_samples, 4);
+  EXPECT_EQ(w.resource_limits().max_samples, 2);
+  EXPECT_EQ(r.resource_limits().max_samples, 2);
   EXPECT_EQ(w.reliability().max_blocking_time.seconds, 60);
 }
 

@@ -72,6 +72,24 @@ Volume::Volume(VoxelType type, const VolumeGeometry& geometry) : type_(type), ge
   bytes_.assign(geometry.voxel_count() * BytesPerVoxel(type), 0);
 }
 
+Volume::Volume(VoxelType type, const VolumeGeometry& geometry, std::vector<std::uint8_t>&& bytes)
+    : type_(type), geometry_(geometry) {
+  std::string error;
+  if (!geometry.IsValid(&error)) throw std::invalid_argument("invalid volume geometry: " + error);
+  const std::size_t needed = geometry.voxel_count() * BytesPerVoxel(type);
+  if (bytes.size() != needed) {
+    throw std::invalid_argument("volume data has " + std::to_string(bytes.size()) + " bytes, " + std::to_string(geometry.nx) +
+                                "×" + std::to_string(geometry.ny) + "×" + std::to_string(geometry.nz) + " " +
+                                ToString(type) + " needs " + std::to_string(needed));
+  }
+  bytes_ = std::move(bytes);
+}
+
+std::vector<std::uint8_t> Volume::ReleaseBytes() {
+  geometry_ = VolumeGeometry{};
+  return std::move(bytes_);
+}
+
 void Volume::CheckType(VoxelType requested) const {
   if (requested != type_) {
     throw std::logic_error("volume holds " + ToString(type_) + " voxels, not " +

@@ -69,6 +69,12 @@ class Volume {
   Volume() = default;
   /// A zero-filled volume. Throws std::invalid_argument if `geometry` is not valid.
   Volume(VoxelType type, const VolumeGeometry& geometry);
+  /// A volume that takes over `bytes` (DESIGN §2 layout), without copying them. Throws
+  /// std::invalid_argument if `geometry` is not valid or `bytes` is not its size.
+  Volume(VoxelType type, const VolumeGeometry& geometry, std::vector<std::uint8_t>&& bytes);
+
+  /// Hands the voxels back (the volume is empty afterwards), e.g. to a buffer that is reused.
+  std::vector<std::uint8_t> ReleaseBytes();
 
   VoxelType type() const { return type_; }
   const VolumeGeometry& geometry() const { return geometry_; }

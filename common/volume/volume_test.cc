@@ -28,6 +28,22 @@ TEST(VolumeTest, BScanSharesMemoryWithAScanPerRow) {
   EXPECT_THROW(v.BScan(-1), std::out_of_range);
 }
 
+// Adopting a buffer keeps its memory (no copy), a wrong size is refused before anything moves,
+// and the bytes can be handed back.
+TEST(VolumeTest, AdoptsAndReleasesABufferWithoutCopying) {
+  std::vector<std::uint8_t> bytes(4 * 3 * 5, 3);
+  const std::uint8_t* memory = bytes.data();
+  std::vector<std::uint8_t> wrong(7, 1);
+  EXPECT_THROW(Volume(VoxelType::kUint8, Small(), std::move(wrong)), std::invalid_argument);
+  EXPECT_EQ(wrong.size(), 7u);  // still the caller's
+  Volume v(VoxelType::kUint8, Small(), std::move(bytes));
+  EXPECT_EQ(v.bytes(), memory);
+  EXPECT_EQ(v.ValueAt(3, 2, 4), 3.0);
+  const std::vector<std::uint8_t> back = v.ReleaseBytes();
+  EXPECT_EQ(back.data(), memory);
+  EXPECT_TRUE(v.empty());
+}
+
 TEST(VolumeTest, TypedAccessChecksType) {
   Volume v(VoxelType::kFloat32, Small());
   EXPECT_NO_THROW(v.data<float>());

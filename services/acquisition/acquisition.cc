@@ -29,7 +29,11 @@ bool AcquisitionOptions::IsValid(std::string* error) const {
 
 Acquisition::Acquisition(const AcquisitionOptions& options)
     : options_(dds::Validated(options, "acquisition")),
-      node_(dds::NamedNode(options.node, "octcal volume acquisition")),
+      node_([&] {
+        dds::NodeOptions node = dds::NamedNode(options.node, "octcal volume acquisition");
+        node.writes_volumes = true;
+        return node;
+      }()),
       volume_writer_(node_, dds::kVolume),
       status_writer_(node_, dds::kAcquisitionStatus),
       motion_reader_(node_, dds::kSimRobotMotion,

@@ -71,7 +71,7 @@ void DistortionCorrection::CollectSlides() {
   auto sample = volume_reader_->TakeNext(std::chrono::milliseconds(0));
   if (!sample || !sample->flat_slide()) return;
   try {
-    slides_.push_back(dds::FromMsg(*sample));
+    slides_.push_back(dds::TakeVoxels(sample.get()));  // kept, so taken rather than copied
   } catch (const std::invalid_argument& e) {
     spdlog::error("slide volume refused: {}", e.what());
     return;

@@ -50,7 +50,8 @@ nlohmann::json Array(const std::array<double, 3>& a) { return {a[0], a[1], a[2]}
 
 }  // namespace
 
-Volume FromMsg(const msg::OctVolume& s) {
+namespace {
+VolumeGeometry GeometryOf(const msg::OctVolume& s) {
   VolumeGeometry g;
   g.nx = s.nx();
   g.ny = s.ny();
@@ -60,15 +61,21 @@ Volume FromMsg(const msg::OctVolume& s) {
   g.dz_mm = s.dz_mm();
   std::string error;
   if (!g.IsValid(&error)) throw std::invalid_argument("OctVolume: " + error);
-  Volume v(FromMsg(s.voxel_type()), g);
-  if (s.data().size() != v.byte_size()) {
-    throw std::invalid_argument("OctVolume: data has " + std::to_string(s.data().size()) + " bytes, " +
-                                std::to_string(g.nx) + "×" + std::to_string(g.ny) + "×" + std::to_string(g.nz) +
-                                " " + ToString(v.type()) + " needs " + std::to_string(v.byte_size()));
-  }
-  std::memcpy(v.bytes(), s.data().data(), v.byte_size());
-  return v;
+  return g;
 }
+}  // namespace
+
+Volume FromMsg(const msg::OctVolume& s) {
+  std::vector<std::uint8_t> copy = s.data();
+  return Volume(FromMsg(s.voxel_type()), GeometryOf(s), std::move(copy));
+}
+
+Volume TakeVoxels(msg::OctVolume* s) {
+  // The constructor checks the size before it takes the bytes: on a throw *s keeps them.
+  return Volume(FromMsg(s->voxel_type()), GeometryOf(*s), std::move(s->data()));
+}
+
+void ReturnVoxels(Volume* volume, msg::OctVolume* sample) { sample->data() = volume->ReleaseBytes(); }
 
 msg::OctVolume ToMsg(const Volume& v, const msg::SampleHeader& header, bool flat_slide) {
   msg::OctVolume s;

@@ -32,6 +32,11 @@ std::array<double, 3> ToArray(const Eigen::Vector3d& v);
 /// Throws std::invalid_argument naming the field when the sample's sizes, spacings or data
 /// length do not describe a volume.
 Volume FromMsg(const msg::OctVolume& sample);
+/// The volume of `sample` without copying its voxels: they move into the Volume, and
+/// ReturnVoxels gives them back so that the reader can reuse the sample's buffer. Throws
+/// std::invalid_argument like FromMsg (the sample keeps its voxels then).
+Volume TakeVoxels(msg::OctVolume* sample);
+void ReturnVoxels(Volume* volume, msg::OctVolume* sample);
 msg::OctVolume ToMsg(const Volume& volume, const msg::SampleHeader& header, bool flat_slide);
 
 FanModel FromMsg(const msg::DistortionModel& sample);

@@ -15,6 +15,7 @@ using eprosima::fastdds::dds::DomainParticipantFactory;
 using eprosima::fastrtps::types::ReturnCode_t;
 
 constexpr const char* kParticipantProfile = "octcal_participant";
+constexpr const char* kVolumeParticipantProfile = "octcal_volume_participant";
 
 // Fast DDS keeps loaded profiles in a process-wide registry: load each file once.
 void LoadProfiles(const std::string& file) {
@@ -63,8 +64,9 @@ Node::Node(const NodeOptions& options, eprosima::fastdds::dds::DomainParticipant
   }
 
   eprosima::fastdds::dds::DomainParticipantQos qos;
-  if (factory->get_participant_qos_from_profile(kParticipantProfile, qos) != ReturnCode_t::RETCODE_OK) {
-    throw std::runtime_error("profiles file " + file + " has no participant profile \"" + kParticipantProfile + "\"");
+  const std::string profile = options.writes_volumes ? kVolumeParticipantProfile : kParticipantProfile;
+  if (factory->get_participant_qos_from_profile(profile, qos) != ReturnCode_t::RETCODE_OK) {
+    throw std::runtime_error("profiles file " + file + " has no participant profile \"" + profile + "\"");
   }
   qos.name(options.name);
   participant_ = factory->create_participant(options.domain_id, qos, listener);

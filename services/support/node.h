@@ -36,6 +36,10 @@ struct NodeOptions {
   int domain_id = 0;
   std::string profiles_file;  ///< Fast DDS XML; empty = environment or the project's default.
   std::string name = "octcal";  ///< Participant name (shown by `octcal topics`).
+  /// Participant profile "octcal_volume_participant" (a shared-memory segment that holds
+  /// volumes in flight) instead of "octcal_participant" (a small one): only a participant that
+  /// writes volumes needs the large segment, and every participant's own segment is resident.
+  bool writes_volumes = false;
 
   bool IsValid(std::string* error) const;
 };

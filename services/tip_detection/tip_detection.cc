@@ -46,7 +46,7 @@ std::optional<FanModel> TipDetection::Model() const {
   return model_;
 }
 
-void TipDetection::Detect(const msg::OctVolume& sample) {
+void TipDetection::Detect(msg::OctVolume& sample) {
   if (sample.flat_slide()) return;  // for the distortion calibration
   const auto& h = sample.header();
   std::optional<FanModel> model = Model();
@@ -57,11 +57,18 @@ void TipDetection::Detect(const msg::OctVolume& sample) {
   }
   NeedleDetection detection;
   try {
-    Volume volume = dds::FromMsg(sample);
-    if (volume.type() != VoxelType::kUint8) {
-      throw std::invalid_argument("the detector needs uint8 volumes, this one is " + ToString(volume.type()));
+    // No copy of the 64 MiB: the voxels move into the volume and back to the reader's buffer.
+    Volume volume = dds::TakeVoxels(&sample);
+    const struct GiveBack {
+      Volume* volume;
+      msg::OctVolume* sample;
+      ~GiveBack() { dds::ReturnVoxels(volume, sample); }
+    } give_back{&volume, &sample};
+    if (volume.type() == VoxelType::kUint8) {
+      detection = DetectNeedle(volume, model, options_.detector);
+    } else {
+      detection.status = "bad volume: the detector needs uint8 volumes, this one is " + ToString(volume.type());
     }
-    detection = DetectNeedle(volume, model, options_.detector);
   } catch (const std::invalid_argument& e) {
     detection.status = std::string("bad volume: ") + e.what();
   }

@@ -41,7 +41,7 @@ class TipDetection {
   void Stop();
 
  private:
-  void Detect(const msg::OctVolume& sample);
+  void Detect(msg::OctVolume& sample);  ///< Borrows the sample's voxels and gives them back.
   std::optional<FanModel> Model() const;
 
   TipDetectionOptions options_;

@@ -1,6 +1,6 @@
 // DDS volume transport (issue #4, benchmark 3): full-size volumes (512 × 128 × 1024 uint8,
 // 64 MiB) from a writer to a reader on one host, through deploy/fastdds_profiles.xml's volume
-// profile (reliable, KEEP_ALL of 4, shared memory). Reported as ratios to a 64 MiB memcpy
+// profile (reliable, KEEP_ALL of 2, shared memory). Reported as ratios to a 64 MiB memcpy
 // measured in the same run, with the reader's sustained rate and the process's RSS growth.
 //
 // Writer and reader live in one process, with Fast DDS's intra-process shortcut switched off
@@ -43,7 +43,7 @@ double RssMiB() {
 
 // A writer and a reader of octcal/oct/volume on their own domain, and a counter of what arrived.
 struct Link {
-  Link() : writer_node(Options("bench writer")), reader_node(Options("bench reader")),
+  Link() : writer_node(Options("bench writer", true)), reader_node(Options("bench reader", false)),
            writer(writer_node, dds::kVolume),
            reader(reader_node, dds::kVolume, [this](std::shared_ptr<const msg::OctVolume> v) {
              std::lock_guard<std::mutex> lock(mutex);
@@ -57,10 +57,11 @@ struct Link {
     sample.nz(1024);
     sample.data().assign(kVolumeBytes, 7);
   }
-  static dds::NodeOptions Options(const std::string& name) {
+  static dds::NodeOptions Options(const std::string& name, bool writes_volumes) {
     dds::NodeOptions o;
     o.domain_id = 97;
     o.name = name;
+    o.writes_volumes = writes_volumes;
     return o;
   }
   void WaitFor(long count) {

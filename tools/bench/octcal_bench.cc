@@ -6,9 +6,13 @@
 //   build/tools/bench/octcal_bench --benchmark_filter=Registration
 
 #include <cstdio>
+#include <cstring>
 #include <map>
 #include <numeric>
 #include <string>
+#include <vector>
+
+#include <zstd.h>
 
 #include "common/detection/needle_detector.h"
 #include "common/registration/registration.h"
@@ -98,6 +102,37 @@ BENCHMARK(BM_RegistrationQt)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RegistrationQkt)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RegistrationRobust)->Unit(benchmark::kMillisecond);
 
+// Lossless compression of a volume for 1 GbE links (zstd, levels 1 and 3, one thread): the
+// compressed size and the time each way.
+void Compress(benchmark::State& state, int level) {
+  const Volume& v = FullSizeFrame(false).volume;
+  std::vector<char> packed(ZSTD_compressBound(v.byte_size()));
+  std::size_t size = 0;
+  for (auto _ : state) {
+    size = ZSTD_compress(packed.data(), packed.size(), v.bytes(), v.byte_size(), level);
+    if (ZSTD_isError(size)) state.SkipWithError(ZSTD_getErrorName(size));
+  }
+  state.counters["zstd" + std::to_string(level) + "_ratio"] = static_cast<double>(v.byte_size()) / static_cast<double>(size);
+}
+void Decompress(benchmark::State& state, int level) {
+  const Volume& v = FullSizeFrame(false).volume;
+  std::vector<char> packed(ZSTD_compressBound(v.byte_size())), unpacked(v.byte_size());
+  packed.resize(ZSTD_compress(packed.data(), packed.size(), v.bytes(), v.byte_size(), level));
+  for (auto _ : state) {
+    const std::size_t n = ZSTD_decompress(unpacked.data(), unpacked.size(), packed.data(), packed.size());
+    if (ZSTD_isError(n) || n != v.byte_size()) state.SkipWithError("zstd round trip failed");
+  }
+  if (std::memcmp(unpacked.data(), v.bytes(), v.byte_size()) != 0) state.SkipWithError("zstd round trip changed the volume");
+}
+void BM_Zstd1Compress(benchmark::State& s) { Compress(s, 1); }
+void BM_Zstd3Compress(benchmark::State& s) { Compress(s, 3); }
+void BM_Zstd1Decompress(benchmark::State& s) { Decompress(s, 1); }
+void BM_Zstd3Decompress(benchmark::State& s) { Decompress(s, 3); }
+BENCHMARK(BM_Zstd1Compress)->Unit(benchmark::kMillisecond)->Iterations(5);
+BENCHMARK(BM_Zstd3Compress)->Unit(benchmark::kMillisecond)->Iterations(5);
+BENCHMARK(BM_Zstd1Decompress)->Unit(benchmark::kMillisecond)->Iterations(5);
+BENCHMARK(BM_Zstd3Decompress)->Unit(benchmark::kMillisecond)->Iterations(5);
+
 void PrintRatios(const RatioReporter& r) {
   const auto get = [&](const char* n) { return r.seconds(n); };
     const double pass = get("BM_StreamingPass");
@@ -113,6 +148,16 @@ void PrintRatios(const RatioReporter& r) {
     };
     ratio("paper pipeline ÷ fast pipeline (tip)", "BM_DetectTipPaperPipeline", "BM_DetectTipFast");
     ratio("PCL clusters ÷ lattice clusters (ball)", "BM_DetectBallPcl", "BM_DetectBallFast");
+    // A 64 MiB volume over 1 GbE (~112 MiB/s of TCP payload, measured by tools/bench/netns-bench.sh):
+    // raw 0.57 s; compressed: its share of the bytes plus the time to pack and unpack it.
+    for (const int level : {1, 3}) {
+      const std::string n = std::to_string(level), ratio_key = "zstd" + n + "_ratio";
+      const double pack = get(("BM_Zstd" + n + "Compress").c_str()), unpack = get(("BM_Zstd" + n + "Decompress").c_str());
+      if (!r.has_counter(ratio_key) || pack <= 0.0 || unpack <= 0.0) continue;
+      const double wire_s = 64.0 / 112.0;
+      std::printf("  zstd -%d: volume ÷ compressed = %.2f; pack %.0f ms, unpack %.0f ms; over 1 GbE %.2f s instead of %.2f s\n",
+                  level, r.counter(ratio_key), 1e3 * pack, 1e3 * unpack, wire_s / r.counter(ratio_key) + pack + unpack, wire_s);
+    }
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
+#include <map>
 #include <memory>
 #include <numeric>
 #include <sstream>
@@ -44,6 +45,7 @@ struct DetectedRun {
   std::vector<PointPair> pairs;
   std::vector<Eigen::Vector3d> truth_O;  // the detected target's true position, per pair
   int failed = 0;
+  std::map<std::string, int> refusals;  // status → frames
   double detect_s = 0.0;   // total detection time
   Eigen::Matrix4d M_true;  // the calibration a perfect method would find (OCT → reported robot)
 };
@@ -55,6 +57,7 @@ DetectedRun Detect(const SimulatedWorldOptions& world_options, const std::vector
   o.ball = ball;
   struct Frame {
     bool ok = false;
+    std::string status;
     PointPair pair;
     Eigen::Vector3d truth_O;
     Eigen::Vector3d target_from_tip_O = Eigen::Vector3d::Zero();
@@ -67,6 +70,7 @@ DetectedRun Detect(const SimulatedWorldOptions& world_options, const std::vector
       const SimulatedFrame s = world.Acquire(trajectory[f], static_cast<int>(f));
       const NeedleDetection d = DetectNeedle(s.volume, world_options.distortion, o);  // a calibrated OCT
       frames[f].ok = d.ok();
+      frames[f].status = d.status;
       frames[f].seconds = d.timings.total_s;
       frames[f].pair = {d.tip_mm, s.reported_position_mm, std::nullopt};
       frames[f].truth_O = ball ? *s.truth.p_Ball_O : s.truth.p_Tip_O;
@@ -81,6 +85,7 @@ DetectedRun Detect(const SimulatedWorldOptions& world_options, const std::vector
     run.detect_s += f.seconds;
     if (!f.ok) {
       ++run.failed;
+      ++run.refusals[f.status];
       continue;
     }
     run.pairs.push_back(f.pair);
@@ -207,14 +212,16 @@ int RunExperiment(const ExperimentArgs& a) {
     }
     const Stats e = Summarise(errors_mm);
     j["held_out"] = {{"frames", a.held_out_frames}, {"cube_mm", a.held_out_cube_mm}, {"failed", held.failed},
-                     {"errors_mm", errors_mm}, {"median_um", 1000 * e.median}};
+                     {"refusals", held.refusals}, {"errors_mm", errors_mm}, {"median_um", 1000 * e.median}};
+    std::string refusals;
+    for (const auto& [status, count] : held.refusals) refusals += (refusals.empty() ? "" : ", ") + std::to_string(count) + " " + status;
     report << "\n## Held out: trajectory #1's calibration (needle, " << ToString(RegistrationOptions{}.method) << ") on "
            << a.held_out_frames << " random positions in a " << a.held_out_cube_mm << " mm cube\n\n";
     if (errors_mm.empty()) {
       report << "No error: " << (needle_1.ok ? "no tip was found" : "trajectory #1 did not calibrate") << ".\n";
     } else {
-      report << "Error |p_robot − X p_oct| over " << errors_mm.size() << " positions (" << held.failed
-             << " refused): median " << 1000 * e.median << " µm, mean " << 1000 * e.mean << ", max " << 1000 * e.max
+      report << "Error |p_robot − X p_oct| over " << errors_mm.size() << " positions ("
+             << (refusals.empty() ? std::string("none refused") : "refused: " + refusals) << "): median " << 1000 * e.median << " µm, mean " << 1000 * e.mean << ", max " << 1000 * e.max
              << " (target median ≤ 8 µm).\n";
     }
   }

@@ -72,6 +72,7 @@ int RunReplay(const ReplayArgs& a) {
 
   dds::NodeOptions node_options = a.node;
   node_options.name = "octcal replay";
+  node_options.writes_volumes = true;  // a session recorded with --volumes holds them
   dds::Node node(node_options);
   std::map<std::string, std::unique_ptr<Republisher>> writers;
   for (const session::Sample& s : samples) {
