@@ -1,15 +1,19 @@
 #include "common/detection/needle_detector.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cstdio>
 #include <cstdlib>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <map>
+#include <mutex>
 #include <numeric>
 #include <set>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
 
 #include <ceres/ceres.h>
 #include <Eigen/Eigenvalues>
@@ -201,6 +205,33 @@ int FirstForeground(const cv::Mat& binary, int row) {
   return -1;
 }
 
+// fn(j) for every j in [0, n), on `threads` threads; fn must write only what belongs to its j.
+// The first exception thrown by any fn is rethrown here once all threads have stopped.
+template <typename F>
+void ForEachSlice(int n, int threads, const F& fn) {
+  if (threads <= 1) {
+    for (int j = 0; j < n; ++j) fn(j);
+    return;
+  }
+  std::atomic<int> next{0};
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  std::vector<std::thread> pool;
+  for (int t = 0; t < threads; ++t) {
+    pool.emplace_back([&] {
+      try {
+        for (int j = next++; j < n; j = next++) fn(j);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (!error) error = std::current_exception();
+        next = n;
+      }
+    });
+  }
+  for (std::thread& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+}
+
 // Steps 1–5 over the volume. Beyond the paper, the ellipses are sought both in the X B-scans
 // (fixed j) and across them (fixed i), so that a needle at any lateral angle crosses one
 // family of sections at 45° or more; a pixel votes if it lies on a needle ellipse of either.
@@ -208,7 +239,7 @@ void SegmentVolume(const Volume& volume, const NeedleDetectorOptions& o, Segment
   const VolumeGeometry& g = volume.geometry();
   auto t0 = Clock::now();
   std::vector<cv::Mat> binary(static_cast<std::size_t>(g.ny));
-  for (int j = 0; j < g.ny; ++j) binary[static_cast<std::size_t>(j)] = ThresholdBScan(volume, j, o, seg);
+  ForEachSlice(g.ny, o.threads, [&](int j) { binary[static_cast<std::size_t>(j)] = ThresholdBScan(volume, j, o, seg); });
   auto t1 = Clock::now();
   std::vector<std::vector<cv::RotatedRect>> along_x(static_cast<std::size_t>(g.ny)), along_y(static_cast<std::size_t>(g.nx));
   std::vector<int> top;
@@ -230,11 +261,17 @@ void SegmentVolume(const Volume& volume, const NeedleDetectorOptions& o, Segment
     return out;
   };
   const std::vector<std::vector<VoteEllipse>> votes_x = prepare(along_x), votes_y = prepare(along_y);
-  std::size_t foreground = 0;
-  for (const cv::Mat& b : binary) foreground += static_cast<std::size_t>(cv::countNonZero(b));
-  seg->pixels.reserve(foreground);
+  // Every B-scan's pixels go to their own range of the list (offsets from the counts), so the
+  // list is in (j, i, k) order whatever the threads.
+  std::vector<std::size_t> offset(static_cast<std::size_t>(g.ny) + 1, 0);
   for (int j = 0; j < g.ny; ++j) {
+    offset[static_cast<std::size_t>(j) + 1] =
+        offset[static_cast<std::size_t>(j)] + static_cast<std::size_t>(cv::countNonZero(binary[static_cast<std::size_t>(j)]));
+  }
+  seg->pixels.resize(offset.back());
+  ForEachSlice(g.ny, o.threads, [&](int j) {
     const cv::Mat& b = binary[static_cast<std::size_t>(j)];
+    ForegroundPixel* out = seg->pixels.data() + offset[static_cast<std::size_t>(j)];
     for (int i = 0; i < g.nx; ++i) {
       const std::uint8_t* row = b.ptr<std::uint8_t>(i);
       const std::vector<VoteEllipse>& ex = votes_x[static_cast<std::size_t>(j)];
@@ -244,11 +281,10 @@ void SegmentVolume(const Volume& volume, const NeedleDetectorOptions& o, Segment
         bool voted = false;
         for (std::size_t n = 0; n < ex.size() && !voted; ++n) voted = ex[n].Votes(i * g.dx_mm, k * g.dz_mm);
         for (std::size_t n = 0; n < ey.size() && !voted; ++n) voted = ey[n].Votes(j * g.dy_mm, k * g.dz_mm);
-        seg->pixels.push_back({static_cast<std::uint16_t>(i), static_cast<std::uint16_t>(j),
-                               static_cast<std::uint16_t>(k), voted});
+        *out++ = {static_cast<std::uint16_t>(i), static_cast<std::uint16_t>(j), static_cast<std::uint16_t>(k), voted};
       }
     }
-  }
+  });
   t->threshold_filter_s += Seconds(t0, t1);
   t->contours_ellipses_s += Seconds(t1, Clock::now());
 }
@@ -1110,6 +1146,8 @@ bool NeedleDetectorOptions::IsValid(std::string* error) const {
     why << "artifact_row_fraction must be in [0, 1]";
   } else if (!(ball_radius_mm > 0.0 && ball_radius_tolerance_mm >= 0.0)) {
     why << "ball radius must be positive";
+  } else if (threads < 1 || threads > 256) {
+    why << "threads = " << threads << " is outside [1, 256]";
   } else if (min_run_points < 5) {
     why << "min_run_points must be ≥ 5 (an ellipse needs five points)";
   } else {

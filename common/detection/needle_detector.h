@@ -108,6 +108,9 @@ struct NeedleDetectorOptions {
   /// Depth rows bright in more than this fraction of all A-scans are fixed-pattern artefacts
   /// (reflections inside the scanner) and ignored; 0 disables.
   double artifact_row_fraction = 0.9;
+  /// Threads for the per-B-scan steps (threshold, filters, votes); the result does not depend
+  /// on it.
+  int threads = 1;
   // Volume-level clustering.
   Clustering clustering = Clustering::kGrid;
   double voxel_leaf_mm = 0.02;

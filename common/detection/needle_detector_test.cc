@@ -109,6 +109,23 @@ TEST(NeedleDetectorAccuracyTest, PaperMethodIsQuantisedToTheSliceSpacing) {
   EXPECT_LT(axis.scatter_rms_um.y(), paper.scatter_rms_um.y());  // sub-slice beats first-slice
 }
 
+// Threads split the per-B-scan steps only: the result is the same to the last bit.
+TEST(NeedleDetectorTest, ThreadsDoNotChangeTheResult) {
+  SimulatedWorldOptions w = World(VolumeSize::kSmall, 20.0);
+  const SimulatedFrame frame = SimulatedWorld(w).Acquire(Eigen::Vector3d::Zero(), 0);
+  NeedleDetectorOptions one, two;
+  two.threads = 2;
+  const NeedleDetection a = DetectNeedle(frame.volume, w.distortion, one), b = DetectNeedle(frame.volume, w.distortion, two);
+  ASSERT_TRUE(a.ok()) << a.status;
+  EXPECT_EQ(a.status, b.status);
+  EXPECT_EQ(a.tip_mm, b.tip_mm);
+  EXPECT_EQ(a.needle_votes, b.needle_votes);
+  EXPECT_EQ(a.cloud.size(), b.cloud.size());
+  NeedleDetectorOptions bad;
+  bad.threads = 0;
+  EXPECT_THROW(DetectNeedle(frame.volume, w.distortion, bad), std::invalid_argument);
+}
+
 // The end method follows the needle on simulated volumes too: its point is fixed on the
 // needle, so frame-to-frame displacements match the robot's. It averages whole voxels (no
 // sub-sample surface, no sub-slice footprint), so its bounds are a quarter of the small size's

@@ -12,6 +12,9 @@ int main(int argc, char** argv) {
   app.add_option("--detector", method, "axis (octcal's), end (centroid of the needle's last --end-window mm) or paper (first-slice centroid)")
       ->check(CLI::IsMember({"axis", "end", "paper"}))
       ->capture_default_str();
+  app.add_option("--threads", o.detector.threads, "Threads per volume (the per-B-scan steps)")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
   app.add_option("--end-window", o.detector.end_window_mm, "Tip method end: length of needle averaged, mm")
       ->capture_default_str();
   app.add_flag("--ball", o.detector.ball, "Locate the reference ball's centre instead of the needle tip");

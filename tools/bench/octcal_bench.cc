@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include <opencv2/core/utility.hpp>
 #include <zstd.h>
 
 #include "common/detection/needle_detector.h"
@@ -51,9 +52,10 @@ void BM_RenderFullSize(benchmark::State& state) {
 }
 BENCHMARK(BM_RenderFullSize)->Unit(benchmark::kMillisecond)->Iterations(3);
 
-void Detect(benchmark::State& state, TipMethod method, Clustering clustering, bool ball) {
+void Detect(benchmark::State& state, TipMethod method, Clustering clustering, bool ball, int threads = 1) {
   const SimulatedFrame& f = FullSizeFrame(ball);
   NeedleDetectorOptions o;
+  o.threads = threads;
   o.method = method;
   o.clustering = clustering;
   o.ball = ball;
@@ -73,11 +75,13 @@ void Detect(benchmark::State& state, TipMethod method, Clustering clustering, bo
 void BM_DetectTipPaperPipeline(benchmark::State& s) { Detect(s, TipMethod::kPaper, Clustering::kPcl, false); }
 void BM_DetectTipAxisPcl(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kPcl, false); }
 void BM_DetectTipFast(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kGrid, false); }
+void BM_DetectTipFast2Threads(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kGrid, false, 2); }
 void BM_DetectBallPcl(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kPcl, true); }
 void BM_DetectBallFast(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kGrid, true); }
 BENCHMARK(BM_DetectTipPaperPipeline)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_DetectTipAxisPcl)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_DetectTipFast)->Unit(benchmark::kMillisecond)->Iterations(5);
+BENCHMARK(BM_DetectTipFast2Threads)->Unit(benchmark::kMillisecond)->Iterations(5)->UseRealTime();
 BENCHMARK(BM_DetectBallPcl)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_DetectBallFast)->Unit(benchmark::kMillisecond)->Iterations(5);
 
@@ -137,7 +141,7 @@ void PrintRatios(const RatioReporter& r) {
   const auto get = [&](const char* n) { return r.seconds(n); };
     const double pass = get("BM_StreamingPass");
     if (pass > 0.0) {
-      for (const char* n : {"BM_DetectTipFast", "BM_DetectTipAxisPcl", "BM_DetectTipPaperPipeline", "BM_DetectBallFast",
+      for (const char* n : {"BM_DetectTipFast", "BM_DetectTipFast2Threads", "BM_DetectTipAxisPcl", "BM_DetectTipPaperPipeline", "BM_DetectBallFast",
                             "BM_DetectBallPcl", "BM_RenderFullSize"}) {
         if (get(n) > 0.0) std::printf("  %-28s ÷ streaming pass = %8.1f\n", n, get(n) / pass);
       }
@@ -163,4 +167,8 @@ void PrintRatios(const RatioReporter& r) {
 }  // namespace
 }  // namespace octcal
 
-int main(int argc, char** argv) { return octcal::RunBenchmarksWithRatios(argc, argv, octcal::PrintRatios); }
+int main(int argc, char** argv) {
+  // "One thread" means one: OpenCV's own pool would otherwise run the filters on every core.
+  cv::setNumThreads(1);
+  return octcal::RunBenchmarksWithRatios(argc, argv, octcal::PrintRatios);
+}
