@@ -117,7 +117,9 @@ TEST_F(PipelineTest, ReplayedRunGivesTheOfflineCalibrationAndLateJoinersGetIt) {
   ASSERT_EQ(Octcal({"calibrate", run}, &offline, "offline"), 0);
   const std::string state = (dir_ / "state.json").string();
   const std::string session = (dir_ / "session.pb").string();
-  Process& recorder = Start("octcal-recorder", {"--out", session});
+  // Without volumes: a volume subscriber of its own would let the acquisition write before the
+  // tip detection has matched, and a volatile volume written then never reaches it.
+  Process& recorder = Start("octcal-recorder", {"--out", session, "--no-volumes"});
   // Started in reverse pipeline order: they converge whatever the order.
   Process& estimation = Start("octcal-estimation", {"--state", state});
   Start("octcal-distortion", {"--model", run + "/dataset.json"});
