@@ -374,14 +374,21 @@ void ClusterPixelsGrid(const Volume& volume, const NeedleDetectorOptions& o, Seg
     hi = hi.cwiseMax(c);
   }
   const Eigen::Vector3i size = hi - lo + Eigen::Vector3i::Ones();
+  // The dense lattice spans the foreground's box at the leaf; 4-byte ids index it.
+  const std::size_t lattice_cells =
+      static_cast<std::size_t>(size.x()) * static_cast<std::size_t>(size.y()) * static_cast<std::size_t>(size.z());
+  if (lattice_cells > std::size_t{1} << 31) {
+    throw std::invalid_argument("needle detector: a voxel grid of " + std::to_string(lattice_cells) +
+                                " cells; the voxel leaf " + std::to_string(o.voxel_leaf_mm) + " mm is too small for this volume");
+  }
   auto linear = [&](const Eigen::Vector3i& c) {
-    return (static_cast<std::size_t>(c.z() - lo.z()) * static_cast<std::size_t>(size.y()) +
-            static_cast<std::size_t>(c.y() - lo.y())) * static_cast<std::size_t>(size.x()) +
-           static_cast<std::size_t>(c.x() - lo.x());
+    return static_cast<std::uint32_t>((static_cast<std::size_t>(c.z() - lo.z()) * static_cast<std::size_t>(size.y()) +
+                                       static_cast<std::size_t>(c.y() - lo.y())) * static_cast<std::size_t>(size.x()) +
+                                      static_cast<std::size_t>(c.x() - lo.x()));
   };
   // Occupied cells in lattice order (x fastest).
-  std::vector<std::size_t> pixel_cell(seg->pixels.size());
-  std::vector<std::int32_t> lattice(static_cast<std::size_t>(size.prod()), -1);
+  std::vector<std::uint32_t> pixel_cell(seg->pixels.size());
+  std::vector<std::int32_t> lattice(lattice_cells, -1);
   for (std::size_t n = 0; n < seg->pixels.size(); ++n) {
     const ForegroundPixel& p = seg->pixels[n];
     pixel_cell[n] = linear(cell_of(p.i, p.j, p.k));

@@ -211,8 +211,9 @@ struct NeedleDetection {
 
 /// Detects the needle tip (or, with options.ball, the ball centre) in a raw volume. The
 /// distortion model, if given, corrects the result (and the axis method's surface points).
-/// Throws std::invalid_argument for invalid options or a volume that is not uint8 (convert
-/// first); a volume without a needle is a status, not an exception.
+/// Throws std::invalid_argument for invalid options, a volume that is not uint8 (convert
+/// first) or a voxel leaf so small for the volume that its grid would exceed 2³¹ cells; a volume
+/// without a needle is a status, not an exception.
 NeedleDetection DetectNeedle(const Volume& volume, const std::optional<FanModel>& distortion,
                              const NeedleDetectorOptions& options);
 
