@@ -1,19 +1,15 @@
 #include "common/detection/needle_detector.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cstdio>
 #include <cstdlib>
 #include <chrono>
 #include <cmath>
-#include <exception>
 #include <map>
-#include <mutex>
 #include <numeric>
 #include <set>
 #include <sstream>
 #include <stdexcept>
-#include <thread>
 
 #include <ceres/ceres.h>
 #include <Eigen/Eigenvalues>
@@ -28,6 +24,7 @@
 #include <pcl/segmentation/extract_clusters.h>
 #include <pcl/segmentation/sac_segmentation.h>
 
+#include "common/parallel/parallel_for.h"
 #include "common/volume/surface_peak.h"
 
 namespace octcal {
@@ -205,33 +202,6 @@ int FirstForeground(const cv::Mat& binary, int row) {
   return -1;
 }
 
-// fn(j) for every j in [0, n), on `threads` threads; fn must write only what belongs to its j.
-// The first exception thrown by any fn is rethrown here once all threads have stopped.
-template <typename F>
-void ForEachSlice(int n, int threads, const F& fn) {
-  if (threads <= 1) {
-    for (int j = 0; j < n; ++j) fn(j);
-    return;
-  }
-  std::atomic<int> next{0};
-  std::exception_ptr error;
-  std::mutex error_mutex;
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t) {
-    pool.emplace_back([&] {
-      try {
-        for (int j = next++; j < n; j = next++) fn(j);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (!error) error = std::current_exception();
-        next = n;
-      }
-    });
-  }
-  for (std::thread& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
-}
-
 // Steps 1–5 over the volume. Beyond the paper, the ellipses are sought both in the X B-scans
 // (fixed j) and across them (fixed i), so that a needle at any lateral angle crosses one
 // family of sections at 45° or more; a pixel votes if it lies on a needle ellipse of either.
@@ -239,7 +209,11 @@ void SegmentVolume(const Volume& volume, const NeedleDetectorOptions& o, Segment
   const VolumeGeometry& g = volume.geometry();
   auto t0 = Clock::now();
   std::vector<cv::Mat> binary(static_cast<std::size_t>(g.ny));
-  ForEachSlice(g.ny, o.threads, [&](int j) { binary[static_cast<std::size_t>(j)] = ThresholdBScan(volume, j, o, seg); });
+  std::vector<std::size_t> foreground(static_cast<std::size_t>(g.ny));
+  ParallelFor(g.ny, o.threads, [&](int j) {
+    binary[static_cast<std::size_t>(j)] = ThresholdBScan(volume, j, o, seg);
+    foreground[static_cast<std::size_t>(j)] = static_cast<std::size_t>(cv::countNonZero(binary[static_cast<std::size_t>(j)]));
+  });
   auto t1 = Clock::now();
   std::vector<std::vector<cv::RotatedRect>> along_x(static_cast<std::size_t>(g.ny)), along_y(static_cast<std::size_t>(g.nx));
   std::vector<int> top;
@@ -264,12 +238,9 @@ void SegmentVolume(const Volume& volume, const NeedleDetectorOptions& o, Segment
   // Every B-scan's pixels go to their own range of the list (offsets from the counts), so the
   // list is in (j, i, k) order whatever the threads.
   std::vector<std::size_t> offset(static_cast<std::size_t>(g.ny) + 1, 0);
-  for (int j = 0; j < g.ny; ++j) {
-    offset[static_cast<std::size_t>(j) + 1] =
-        offset[static_cast<std::size_t>(j)] + static_cast<std::size_t>(cv::countNonZero(binary[static_cast<std::size_t>(j)]));
-  }
+  std::partial_sum(foreground.begin(), foreground.end(), offset.begin() + 1);
   seg->pixels.resize(offset.back());
-  ForEachSlice(g.ny, o.threads, [&](int j) {
+  ParallelFor(g.ny, o.threads, [&](int j) {
     const cv::Mat& b = binary[static_cast<std::size_t>(j)];
     ForegroundPixel* out = seg->pixels.data() + offset[static_cast<std::size_t>(j)];
     for (int i = 0; i < g.nx; ++i) {

@@ -6,9 +6,9 @@
 #include <limits>
 #include <sstream>
 #include <stdexcept>
-#include <thread>
 #include <vector>
 
+#include "common/parallel/parallel_for.h"
 #include "common/simulation/random.h"
 
 namespace octcal {
@@ -124,20 +124,13 @@ class Renderer {
 
   Volume Render() {
     Volume volume(VoxelType::kUint8, g_);
-    const int threads = std::max(1, std::min(r_.threads, g_.ny));
-    std::vector<std::thread> pool;
-    for (int t = 0; t < threads; ++t) {
-      pool.emplace_back([&, t] {
-        std::vector<float> specular(static_cast<std::size_t>(g_.nz));
-        std::vector<float> tissue(static_cast<std::size_t>(g_.nz));
-        for (int j = t; j < g_.ny; j += threads) {
-          for (int i = 0; i < g_.nx; ++i) {
-            RenderAScan(i, j, specular.data(), tissue.data(), volume.bytes() + volume.Offset(i, j, 0));
-          }
-        }
-      });
-    }
-    for (std::thread& th : pool) th.join();
+    ParallelFor(g_.ny, r_.threads, [&](int j) {
+      std::vector<float> specular(static_cast<std::size_t>(g_.nz));
+      std::vector<float> tissue(static_cast<std::size_t>(g_.nz));
+      for (int i = 0; i < g_.nx; ++i) {
+        RenderAScan(i, j, specular.data(), tissue.data(), volume.bytes() + volume.Offset(i, j, 0));
+      }
+    });
     return volume;
   }
 

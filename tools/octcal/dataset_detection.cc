@@ -2,9 +2,9 @@
 
 #include <atomic>
 #include <mutex>
-#include <thread>
 
 #include "common/io/input_error.h"
+#include "common/parallel/parallel_for.h"
 #include "common/io/nrrd.h"
 
 namespace octcal::cli {
@@ -15,26 +15,19 @@ std::vector<FrameDetection> DetectFrames(const Dataset& dataset, int first, int 
                                          const std::function<void(int, int)>& progress) {
   const int count = last - first + 1;
   std::vector<FrameDetection> out(static_cast<std::size_t>(std::max(0, count)));
-  std::atomic<int> next{0}, done{0};
-  std::mutex mutex;
-  std::string error;
-  auto worker = [&] {
-    for (int n = next++; n < count; n = next++) {
+  std::atomic<int> done{0};
+  std::mutex progress_mutex;
+  try {
+    ParallelFor(count, threads, [&](int n) {
       const int f = first + n;
       FrameDetection& fd = out[static_cast<std::size_t>(n)];
       fd.frame = f;
-      try {
-        const Volume volume = ReadNrrd(dataset.VolumePath(static_cast<std::size_t>(f)));
-        if (volume.type() != VoxelType::kUint8) {
-          throw InputError(dataset.VolumePath(static_cast<std::size_t>(f)).string() +
-                           ": the detector needs uint8 volumes, this one is " + ToString(volume.type()));
-        }
-        fd.detection = DetectNeedle(volume, distortion, options);
-      } catch (const std::exception& e) {
-        std::lock_guard<std::mutex> lock(mutex);
-        if (error.empty()) error = e.what();
-        next = count;  // stop the others
+      const Volume volume = ReadNrrd(dataset.VolumePath(static_cast<std::size_t>(f)));
+      if (volume.type() != VoxelType::kUint8) {
+        throw InputError(dataset.VolumePath(static_cast<std::size_t>(f)).string() +
+                         ": the detector needs uint8 volumes, this one is " + ToString(volume.type()));
       }
+      fd.detection = DetectNeedle(volume, distortion, options);
       const DatasetFrame& df = dataset.frames[static_cast<std::size_t>(f)];
       fd.pair.p_O = fd.detection.tip_mm;
       if (df.robot_pose) {
@@ -45,15 +38,13 @@ std::vector<FrameDetection> DetectFrames(const Dataset& dataset, int first, int 
       }
       const int d = ++done;
       if (progress) {
-        std::lock_guard<std::mutex> lock(mutex);
+        std::lock_guard<std::mutex> lock(progress_mutex);
         progress(d, count);
       }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 0; t < std::max(1, threads); ++t) pool.emplace_back(worker);
-  for (std::thread& t : pool) t.join();
-  if (!error.empty()) throw InputError(error);
+    });
+  } catch (const std::exception& e) {
+    throw InputError(e.what());
+  }
   return out;
 }
 

@@ -8,7 +8,6 @@
 // reads its truth — to score the estimates, never to make them.
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -20,6 +19,7 @@
 #include <thread>
 
 #include "common/io/dataset.h"
+#include "common/parallel/parallel_for.h"
 #include "common/registration/registration.h"
 #include "common/simulation/simulated_world.h"
 #include "tools/octcal/cli_common.h"
@@ -56,34 +56,27 @@ DetectedRun Detect(const SimulatedWorldOptions& world_options, const std::vector
   NeedleDetectorOptions o;
   o.ball = ball;
   struct Frame {
-    bool ok = false;
-    std::string status;
+    std::string status;  // the detection's
     PointPair pair;
     Eigen::Vector3d truth_O;
     Eigen::Vector3d target_from_tip_O = Eigen::Vector3d::Zero();
     double seconds = 0.0;
   };
   std::vector<Frame> frames(trajectory.size());
-  std::atomic<std::size_t> next{0};
-  auto worker = [&] {
-    for (std::size_t f = next++; f < frames.size(); f = next++) {
-      const SimulatedFrame s = world.Acquire(trajectory[f], static_cast<int>(f));
-      const NeedleDetection d = DetectNeedle(s.volume, world_options.distortion, o);  // a calibrated OCT
-      frames[f].ok = d.ok();
-      frames[f].status = d.status;
-      frames[f].seconds = d.timings.total_s;
-      frames[f].pair = {d.tip_mm, s.reported_position_mm, std::nullopt};
-      frames[f].truth_O = ball ? *s.truth.p_Ball_O : s.truth.p_Tip_O;
-      frames[f].target_from_tip_O = frames[f].truth_O - s.truth.p_Tip_O;
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
-  for (auto& t : pool) t.join();
+  ParallelFor(static_cast<int>(frames.size()), threads, [&](int index) {
+    const auto f = static_cast<std::size_t>(index);
+    const SimulatedFrame s = world.Acquire(trajectory[f], index);
+    const NeedleDetection d = DetectNeedle(s.volume, world_options.distortion, o);  // a calibrated OCT
+    frames[f].status = d.status;
+    frames[f].seconds = d.timings.total_s;
+    frames[f].pair = {d.tip_mm, s.reported_position_mm, std::nullopt};
+    frames[f].truth_O = ball ? *s.truth.p_Ball_O : s.truth.p_Tip_O;
+    frames[f].target_from_tip_O = frames[f].truth_O - s.truth.p_Tip_O;
+  });
   DetectedRun run;
   for (const Frame& f : frames) {
     run.detect_s += f.seconds;
-    if (!f.ok) {
+    if (f.status != "ok") {
       ++run.failed;
       ++run.refusals[f.status];
       continue;
