@@ -2,6 +2,7 @@
 # support library.
 octcal_library(service_support
   SOURCES support/node.cc support/service_main.cc support/conversions.cc support/world_options.cc
+          support/detector_options.cc
   DEPS octcal::idl octcal::detection octcal::registration octcal::simulation octcal::io CLI11::CLI11 spdlog::spdlog)
 target_compile_definitions(octcal_service_support PRIVATE
   OCTCAL_DEFAULT_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/fastdds_profiles.xml")

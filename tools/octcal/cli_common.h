@@ -56,14 +56,6 @@ nlohmann::json StatsJson(const Stats& s);
 
 /// The detection result as JSON (DESIGN §3: status, tip_mm, tip_raw_mm, quality, timings).
 nlohmann::json DetectionJson(const NeedleDetection& d, const NeedleDetectorOptions& o);
-/// Detector options shared by detect and calibrate, and their application after parsing.
-/// `method_flag` names the tip-method option ("--method" for detect, "--detector" where
-/// "--method" is the registration method).
-void AddDetectorOptions(CLI::App* cmd, const std::string& method_flag, NeedleDetectorOptions* o, std::string* method,
-                        std::string* direction);
-/// --clustering grid|pcl.
-void AddClusteringOption(CLI::App* cmd, NeedleDetectorOptions* o);
-void ApplyDetectorOptions(NeedleDetectorOptions* o, const std::string& method, const std::string& direction);
 
 /// Registers the subcommands (each in its own file); a command stores its exit code.
 void AddSimulateCommand(CLI::App& app, int* exit_code);

@@ -13,6 +13,7 @@
 #include "common/io/dataset.h"
 #include "common/io/nrrd.h"
 #include "common/io/input_error.h"
+#include "services/support/detector_options.h"
 #include "tools/octcal/cli_common.h"
 
 namespace octcal::cli {
@@ -112,43 +113,10 @@ nlohmann::json DetectionJson(const NeedleDetection& d, const NeedleDetectorOptio
   return j;
 }
 
-void AddDetectorOptions(CLI::App* cmd, const std::string& method_flag, NeedleDetectorOptions* o, std::string* method,
-                        std::string* direction) {
-  cmd->add_option(method_flag, *method, "Tip method: axis (octcal: sub-slice, any needle angle), end (centroid of the needle's last "
-                  "--end-window mm; scanners unlike the simulator, e.g. the real hexapod data) or paper "
-                  "(first-slice centroid)")
-      ->check(CLI::IsMember({"axis", "end", "paper"}))->capture_default_str();
-  cmd->add_option("--end-window", o->end_window_mm, "Tip method end: length of needle averaged behind its end, mm")
-      ->capture_default_str();
-  cmd->add_option("--insertion-direction", *direction, "+x, -x, +y or -y (needed by --method paper)")
-      ->check(CLI::IsMember({"+x", "-x", "+y", "-y"}));
-  cmd->add_option("--needle-diameter", o->needle_diameter_mm, "Needle diameter, mm")->capture_default_str();
-  cmd->add_option("--threshold-k", o->threshold_k, "B-scan threshold: mean + k·std")->capture_default_str();
-  cmd->add_option("--cluster-tolerance", o->cluster_tolerance_mm, "Euclidean cluster tolerance t, mm (0 = automatic)")
-      ->capture_default_str();
-  cmd->add_option("--voxel-leaf", o->voxel_leaf_mm, "Voxel grid leaf, mm")->capture_default_str();
-  AddClusteringOption(cmd, o);
-  cmd->add_option("--ellipse-max-minor", o->ellipse_max_minor_mm, "m_e: largest needle-ellipse minor axis, mm (0 = 1.25 d)")
-      ->capture_default_str();
-}
-
-void AddClusteringOption(CLI::App* cmd, NeedleDetectorOptions* o) {
-  cmd->add_option("--clustering", o->clustering,
-                  "Voxel grid + Euclidean clusters: grid (connected components, fast) or pcl (the paper's PCL)")
-      ->transform(CLI::CheckedTransformer(std::map<std::string, Clustering>{{"grid", Clustering::kGrid},
-                                                                            {"pcl", Clustering::kPcl}}))
-      ->default_str("grid");
-}
-
-void ApplyDetectorOptions(NeedleDetectorOptions* o, const std::string& method, const std::string& direction) {
-  o->method = *ParseTipMethod(method);
-  if (!direction.empty()) o->insertion_direction = ParseInsertionDirection(direction);
-}
-
 namespace {
 
 int Run(DetectArgs& a) {
-  ApplyDetectorOptions(&a.options, a.method, a.insertion_direction);
+  dds::ApplyDetectorOptions(&a.options, a.method, a.insertion_direction);
   std::optional<FanModel> fan;
   if (!a.distortion.empty()) fan = ReadFanModel(a.distortion);
   Volume volume = ReadNrrd(a.volume);
@@ -182,7 +150,7 @@ void AddDetectCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("VOLUME", args->volume, "OCT volume (NRRD, uint8)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--distortion", args->distortion, "Fan model FILE to correct the result")->check(CLI::ExistingFile);
   cmd->add_flag("--ball", args->options.ball, "Locate the 0.5 mm steel reference ball instead");
-  AddDetectorOptions(cmd, "--method", &args->options, &args->method, &args->insertion_direction);
+  dds::AddDetectorOptions(cmd, "--method", &args->options, &args->method, &args->insertion_direction);
   cmd->add_option("--overlay", args->overlay, "Write the B-scan at the tip with the needle ellipses (PNG)");
   cmd->add_option("--ply", args->ply, "Write the clusters coloured by votes (PLY)");
   OnRun(cmd, &args->json, exit_code, [args] { return Run(*args); });
