@@ -24,6 +24,7 @@
 #include <pcl/segmentation/extract_clusters.h>
 #include <pcl/segmentation/sac_segmentation.h>
 
+#include "common/detection/foreground.h"
 #include "common/parallel/parallel_for.h"
 #include "common/volume/surface_peak.h"
 
@@ -59,31 +60,8 @@ struct Segmentation {
   std::vector<NeedleDetection::Ellipse> ellipses;
 };
 
-std::vector<bool> FindArtifactRows(const Volume& v, double fraction, double level) {
-  const VolumeGeometry& g = v.geometry();
-  std::vector<bool> rows(static_cast<std::size_t>(g.nz), false);
-  if (fraction <= 0.0) return rows;
-  std::vector<int> bright(static_cast<std::size_t>(g.nz), 0);
-  const std::uint8_t* data = v.data<std::uint8_t>();
-  const std::size_t a_scans = static_cast<std::size_t>(g.nx) * static_cast<std::size_t>(g.ny);
-  for (std::size_t a = 0; a < a_scans; ++a) {
-    const std::uint8_t* s = data + a * static_cast<std::size_t>(g.nz);
-    for (int k = 0; k < g.nz; ++k) bright[static_cast<std::size_t>(k)] += s[k] >= level;
-  }
-  std::vector<bool> core(rows.size(), false);
-  for (int k = 0; k < g.nz; ++k) {
-    core[static_cast<std::size_t>(k)] = bright[static_cast<std::size_t>(k)] > fraction * static_cast<double>(a_scans);
-  }
-  // The artefacts' flanks are partial rows: widen each core row by two samples.
-  for (int k = 0; k < g.nz; ++k) {
-    if (!core[static_cast<std::size_t>(k)]) continue;
-    for (int d = -2; d <= 2; ++d) {
-      const int kk = k + d;
-      if (kk >= 0 && kk < g.nz) rows[static_cast<std::size_t>(kk)] = true;
-    }
-  }
-  return rows;
-}
+// A depth row is a fixed-pattern artefact if it is at least this bright in most A-scans.
+constexpr double kArtifactLevel = 128.0;
 
 // Distance (mm, approximate) from point q to the ellipse `e` (mm units).
 double DistanceToEllipse(const cv::RotatedRect& e, double x, double z) {
@@ -202,12 +180,54 @@ int FirstForeground(const cv::Mat& binary, int row) {
   return -1;
 }
 
-// Steps 1–5 over the volume. Beyond the paper, the ellipses are sought both in the X B-scans
-// (fixed j) and across them (fixed i), so that a needle at any lateral angle crosses one
-// family of sections at 45° or more; a pixel votes if it lies on a needle ellipse of either.
+// The needle ellipses of every section, prepared for the vote test: x[j] in the X B-scan j
+// (lateral = x), y[i] in the Y section i (lateral = y).
+struct SectionEllipses {
+  std::vector<std::vector<VoteEllipse>> x, y;
+  // Step 5: whether the pixel (i, j, k) lies on a needle ellipse of either family.
+  bool Votes(const VolumeGeometry& g, int i, int j, int k) const {
+    for (const VoteEllipse& e : x[static_cast<std::size_t>(j)]) {
+      if (e.Votes(i * g.dx_mm, k * g.dz_mm)) return true;
+    }
+    for (const VoteEllipse& e : y[static_cast<std::size_t>(i)]) {
+      if (e.Votes(j * g.dy_mm, k * g.dz_mm)) return true;
+    }
+    return false;
+  }
+};
+
+// Steps 3–4 from the first foreground sample of every A-scan (top[j·Nx + i], −1: none). Beyond
+// the paper, the ellipses are sought both in the X B-scans (fixed j) and across them (fixed i),
+// so that a needle at any lateral angle crosses one family of sections at 45° or more.
+SectionEllipses FindNeedleEllipses(const std::vector<int>& top, const VolumeGeometry& g, const NeedleDetectorOptions& o,
+                                   Segmentation* seg) {
+  SectionEllipses out;
+  out.x.resize(static_cast<std::size_t>(g.ny));
+  out.y.resize(static_cast<std::size_t>(g.nx));
+  auto prepare = [&](const std::vector<cv::RotatedRect>& found, std::vector<VoteEllipse>* to) {
+    for (const cv::RotatedRect& e : found) to->emplace_back(e, o.vote_tolerance_mm);
+  };
+  const auto nx = static_cast<std::size_t>(g.nx);
+  std::vector<int> line;
+  for (int j = 0; j < g.ny; ++j) {
+    line.assign(top.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(j) * nx),
+                top.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(j + 1) * nx));
+    prepare(NeedleEllipses(line, g.dx_mm, g.dz_mm, o, j, seg), &out.x[static_cast<std::size_t>(j)]);
+  }
+  for (int i = 0; i < g.nx; ++i) {
+    line.resize(static_cast<std::size_t>(g.ny));
+    for (int j = 0; j < g.ny; ++j) line[static_cast<std::size_t>(j)] = top[static_cast<std::size_t>(j) * nx + static_cast<std::size_t>(i)];
+    prepare(NeedleEllipses(line, g.dy_mm, g.dz_mm, o, -1 - i, seg), &out.y[static_cast<std::size_t>(i)]);
+  }
+  return out;
+}
+
+// Steps 1–5 over the whole volume, as the paper does them: every B-scan filtered, every
+// foreground pixel listed with its vote.
 void SegmentVolume(const Volume& volume, const NeedleDetectorOptions& o, Segmentation* seg, DetectionTimings* t) {
   const VolumeGeometry& g = volume.geometry();
   auto t0 = Clock::now();
+  seg->artifact_row = ScanVolume(volume, o.artifact_row_fraction, kArtifactLevel, o.threads).artifact_row;
   std::vector<cv::Mat> binary(static_cast<std::size_t>(g.ny));
   std::vector<std::size_t> foreground(static_cast<std::size_t>(g.ny));
   ParallelFor(g.ny, o.threads, [&](int j) {
@@ -215,26 +235,14 @@ void SegmentVolume(const Volume& volume, const NeedleDetectorOptions& o, Segment
     foreground[static_cast<std::size_t>(j)] = static_cast<std::size_t>(cv::countNonZero(binary[static_cast<std::size_t>(j)]));
   });
   auto t1 = Clock::now();
-  std::vector<std::vector<cv::RotatedRect>> along_x(static_cast<std::size_t>(g.ny)), along_y(static_cast<std::size_t>(g.nx));
-  std::vector<int> top;
+  std::vector<int> top(static_cast<std::size_t>(g.nx) * static_cast<std::size_t>(g.ny));
   for (int j = 0; j < g.ny; ++j) {
-    top.assign(static_cast<std::size_t>(g.nx), -1);
-    for (int i = 0; i < g.nx; ++i) top[static_cast<std::size_t>(i)] = FirstForeground(binary[static_cast<std::size_t>(j)], i);
-    along_x[static_cast<std::size_t>(j)] = NeedleEllipses(top, g.dx_mm, g.dz_mm, o, j, seg);
-  }
-  for (int i = 0; i < g.nx; ++i) {
-    top.assign(static_cast<std::size_t>(g.ny), -1);
-    for (int j = 0; j < g.ny; ++j) top[static_cast<std::size_t>(j)] = FirstForeground(binary[static_cast<std::size_t>(j)], i);
-    along_y[static_cast<std::size_t>(i)] = NeedleEllipses(top, g.dy_mm, g.dz_mm, o, -1 - i, seg);
-  }
-  auto prepare = [&](const std::vector<std::vector<cv::RotatedRect>>& sections) {
-    std::vector<std::vector<VoteEllipse>> out(sections.size());
-    for (std::size_t n = 0; n < sections.size(); ++n) {
-      for (const cv::RotatedRect& e : sections[n]) out[n].emplace_back(e, o.vote_tolerance_mm);
+    for (int i = 0; i < g.nx; ++i) {
+      top[static_cast<std::size_t>(j) * static_cast<std::size_t>(g.nx) + static_cast<std::size_t>(i)] =
+          FirstForeground(binary[static_cast<std::size_t>(j)], i);
     }
-    return out;
-  };
-  const std::vector<std::vector<VoteEllipse>> votes_x = prepare(along_x), votes_y = prepare(along_y);
+  }
+  const SectionEllipses ellipses = FindNeedleEllipses(top, g, o, seg);
   // Every B-scan's pixels go to their own range of the list (offsets from the counts), so the
   // list is in (j, i, k) order whatever the threads.
   std::vector<std::size_t> offset(static_cast<std::size_t>(g.ny) + 1, 0);
@@ -245,14 +253,10 @@ void SegmentVolume(const Volume& volume, const NeedleDetectorOptions& o, Segment
     ForegroundPixel* out = seg->pixels.data() + offset[static_cast<std::size_t>(j)];
     for (int i = 0; i < g.nx; ++i) {
       const std::uint8_t* row = b.ptr<std::uint8_t>(i);
-      const std::vector<VoteEllipse>& ex = votes_x[static_cast<std::size_t>(j)];
-      const std::vector<VoteEllipse>& ey = votes_y[static_cast<std::size_t>(i)];
       for (int k = 0; k < g.nz; ++k) {
         if (!row[k]) continue;
-        bool voted = false;
-        for (std::size_t n = 0; n < ex.size() && !voted; ++n) voted = ex[n].Votes(i * g.dx_mm, k * g.dz_mm);
-        for (std::size_t n = 0; n < ey.size() && !voted; ++n) voted = ey[n].Votes(j * g.dy_mm, k * g.dz_mm);
-        *out++ = {static_cast<std::uint16_t>(i), static_cast<std::uint16_t>(j), static_cast<std::uint16_t>(k), voted};
+        *out++ = {static_cast<std::uint16_t>(i), static_cast<std::uint16_t>(j), static_cast<std::uint16_t>(k),
+                  ellipses.Votes(g, i, j, k)};
       }
     }
   });
@@ -459,6 +463,245 @@ void ClusterPixelsGrid(const Volume& volume, const NeedleDetectorOptions& o, Seg
   }
   t->cloud_voxel_grid_s += Seconds(t0, t1);
   t->clustering_s += Seconds(t1, Clock::now());
+}
+
+// octcal's default pipeline (Clustering::kGrown): the segmentation and the clusters of
+// SegmentVolume + ClusterPixelsGrid — the same thresholds, filters, contours, ellipses, votes,
+// voxel-grid centroids and connectivity — for the clusters that hold votes, the only ones
+// Algorithm 1 and the tip can use. The needle and the tissue's surface are a small part of the
+// volume, so nothing else is filtered or read:
+//   1. one pass over the volume: thresholds, artefact rows, chunk maxima (ScanVolume);
+//   2. the first filtered foreground sample of every A-scan (LazyForeground), then steps 3–4;
+//   3. step 5 over the foreground inside each needle ellipse's box only;
+//   4. the voxel-grid cells of the voted pixels are the seeds; a breadth-first search adds
+//      every cell whose centroid is within the tolerance of one already found (the test of
+//      ClusterPixelsGrid), computing each cell's centroid from its pixels when first reached.
+// A component is the union–find component of ClusterPixelsGrid that contains the seed, so the
+// clusters with votes, their sizes, votes and order are the same; the components without
+// votes are never built (NeedleDetection::clusters counts the voted ones).
+bool GrownPipelineApplies(const NeedleDetectorOptions& o, const VolumeGeometry& g) {
+  return o.median_kernel_px == 3 && o.gaussian_kernel_px == 3 && g.nx >= 2 && g.nz >= 2;
+}
+
+// Its memory, kept per thread between volumes (see LazyForeground::Workspace).
+struct GrownWorkspace {
+  VolumeScan scan;
+  LazyForeground::Workspace foreground;
+  std::vector<std::int32_t> lattice;  // all 0 between volumes
+};
+
+void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmentation* seg, DetectionTimings* t) {
+  thread_local GrownWorkspace workspace;
+  const VolumeGeometry& g = volume.geometry();
+  const auto t0 = Clock::now();
+  VolumeScan& scan = workspace.scan;
+  ScanVolume(volume, o.artifact_row_fraction, kArtifactLevel, o.threads, &scan);
+  seg->artifact_row = scan.artifact_row;
+  std::vector<int> level(static_cast<std::size_t>(g.ny));
+  for (int j = 0; j < g.ny; ++j) {
+    const double threshold = std::max(o.min_threshold_grey, scan.mean[static_cast<std::size_t>(j)] +
+                                                                o.threshold_k * scan.stddev[static_cast<std::size_t>(j)]);
+    seg->bscan_threshold[static_cast<std::size_t>(j)] = threshold;
+    level[static_cast<std::size_t>(j)] = static_cast<int>(std::min(255.0, std::floor(threshold)));  // as cv::threshold
+  }
+  LazyForeground foreground(volume, scan, std::move(level), &workspace.foreground);
+  const auto t1 = Clock::now();
+
+  const auto nx = static_cast<std::size_t>(g.nx);
+  std::vector<int> top(nx * static_cast<std::size_t>(g.ny));
+  ParallelFor(g.ny, o.threads, [&](int j) {
+    for (int i = 0; i < g.nx; ++i) top[static_cast<std::size_t>(j) * nx + static_cast<std::size_t>(i)] = foreground.FirstForeground(i, j);
+  });
+  const SectionEllipses ellipses = FindNeedleEllipses(top, g, o, seg);
+  // Voted pixels: every foreground pixel in the box of a needle ellipse that passes its test.
+  std::vector<std::array<int, 3>> voted;  // (j, i, k)
+  auto collect = [&](int i0, int i1, int j0, int j1, double z_lo, double z_hi, auto&& passes) {
+    const int k0 = std::max(0, static_cast<int>(std::floor(z_lo / g.dz_mm)));
+    const int k1 = std::min(g.nz - 1, static_cast<int>(std::ceil(z_hi / g.dz_mm)));
+    for (int j = std::max(0, j0); j <= std::min(g.ny - 1, j1); ++j) {
+      for (int i = std::max(0, i0); i <= std::min(g.nx - 1, i1); ++i) {
+        for (int k = k0; k <= k1; ++k) {
+          if (foreground.IsForeground(i, j, k) && passes(i, j, k)) voted.push_back({j, i, k});
+        }
+      }
+    }
+  };
+  for (int j = 0; j < g.ny; ++j) {
+    for (const VoteEllipse& e : ellipses.x[static_cast<std::size_t>(j)]) {
+      collect(static_cast<int>(std::floor((e.cx - e.half_x) / g.dx_mm)), static_cast<int>(std::ceil((e.cx + e.half_x) / g.dx_mm)),
+              j, j, e.cz - e.half_z, e.cz + e.half_z, [&](int i, int, int k) { return e.Votes(i * g.dx_mm, k * g.dz_mm); });
+    }
+  }
+  for (int i = 0; i < g.nx; ++i) {
+    for (const VoteEllipse& e : ellipses.y[static_cast<std::size_t>(i)]) {
+      collect(i, i, static_cast<int>(std::floor((e.cx - e.half_x) / g.dy_mm)), static_cast<int>(std::ceil((e.cx + e.half_x) / g.dy_mm)),
+              e.cz - e.half_z, e.cz + e.half_z, [&](int, int j, int k) { return e.Votes(j * g.dy_mm, k * g.dz_mm); });
+    }
+  }
+  std::sort(voted.begin(), voted.end());
+  voted.erase(std::unique(voted.begin(), voted.end()), voted.end());
+  const auto t2 = Clock::now();
+
+  // The voxel grid: cell = ⌊p / leaf⌋ per axis in float (as ClusterPixelsGrid and PCL), with the
+  // pixel range of every cell per axis.
+  const float inverse_leaf = 1.0f / static_cast<float>(o.voxel_leaf_mm);
+  struct Axis {
+    std::vector<int> cell_of;     // per pixel index
+    std::vector<int> first;       // per cell: first pixel index; first[c + 1] ends it
+    int cells() const { return static_cast<int>(first.size()) - 1; }
+  };
+  auto make_axis = [&](int n, double spacing) {
+    Axis a;
+    for (int p = 0; p < n; ++p) a.cell_of.push_back(static_cast<int>(std::floor(static_cast<float>(p * spacing) * inverse_leaf)));
+    a.first.assign(static_cast<std::size_t>(a.cell_of.back()) + 2, n);
+    for (int p = n - 1; p >= 0; --p) a.first[static_cast<std::size_t>(a.cell_of[static_cast<std::size_t>(p)])] = p;
+    for (int c = a.cells() - 1; c >= 0; --c) a.first[static_cast<std::size_t>(c)] = std::min(a.first[static_cast<std::size_t>(c)], a.first[static_cast<std::size_t>(c) + 1]);
+    return a;
+  };
+  const Axis ax = make_axis(g.nx, g.dx_mm), ay = make_axis(g.ny, g.dy_mm), az = make_axis(g.nz, g.dz_mm);
+  const std::size_t sx = static_cast<std::size_t>(ax.cells()), sy = static_cast<std::size_t>(ay.cells()),
+                    sz = static_cast<std::size_t>(az.cells());
+  if (sx * sy * sz > std::size_t{1} << 31) {
+    throw std::invalid_argument("needle detector: a voxel grid of " + std::to_string(sx * sy * sz) + " cells; the voxel leaf " +
+                                std::to_string(o.voxel_leaf_mm) + " mm is too small for this volume");
+  }
+  // Lattice of cell states: 0 = not yet computed, −1 = no foreground pixel, n + 1 = cell n. Only
+  // the cells around the clusters are touched, and set back to 0 at the end.
+  std::vector<std::int32_t>& lattice = workspace.lattice;
+  if (lattice.size() < sx * sy * sz) lattice.resize(sx * sy * sz, 0);
+  std::vector<std::size_t> touched;
+  struct Cell {
+    Eigen::Vector3i c;
+    std::size_t linear;
+    pcl::PointXYZI centroid;
+    int component = -1;
+  };
+  std::vector<Cell> cells;
+  auto cell_at = [&](const Eigen::Vector3i& c) -> int {  // index into cells, or −1
+    const std::size_t linear = (static_cast<std::size_t>(c.z()) * sy + static_cast<std::size_t>(c.y())) * sx + static_cast<std::size_t>(c.x());
+    std::int32_t& state = lattice[linear];
+    if (state != 0) return state < 0 ? -1 : state - 1;
+    Eigen::Vector4d sum = Eigen::Vector4d::Zero();  // x, y, z, n in (j, i, k) order, as ClusterPixelsGrid adds them
+    for (int j = ay.first[static_cast<std::size_t>(c.y())]; j < ay.first[static_cast<std::size_t>(c.y()) + 1]; ++j) {
+      for (int i = ax.first[static_cast<std::size_t>(c.x())]; i < ax.first[static_cast<std::size_t>(c.x()) + 1]; ++i) {
+        for (int k = az.first[static_cast<std::size_t>(c.z())]; k < az.first[static_cast<std::size_t>(c.z()) + 1]; ++k) {
+          if (foreground.IsForeground(i, j, k)) sum += Eigen::Vector4d(i * g.dx_mm, j * g.dy_mm, k * g.dz_mm, 1.0);
+        }
+      }
+    }
+    touched.push_back(linear);
+    if (sum.w() == 0.0) {
+      state = -1;
+      return -1;
+    }
+    const Eigen::Vector3d centroid = sum.head<3>() / sum.w();
+    pcl::PointXYZI q;
+    q.x = static_cast<float>(centroid.x());
+    q.y = static_cast<float>(centroid.y());
+    q.z = static_cast<float>(centroid.z());
+    q.intensity = 0.0f;
+    cells.push_back({c, linear, q, -1});
+    state = static_cast<std::int32_t>(cells.size());
+    return static_cast<int>(cells.size()) - 1;
+  };
+  std::vector<int> seeds;
+  for (const auto& [j, i, k] : voted) {
+    const int n = cell_at(Eigen::Vector3i(ax.cell_of[static_cast<std::size_t>(i)], ay.cell_of[static_cast<std::size_t>(j)],
+                                          az.cell_of[static_cast<std::size_t>(k)]));
+    cells[static_cast<std::size_t>(n)].centroid.intensity = 1.0f;  // Algorithm 1: a voxel votes if it holds a voted pixel
+    seeds.push_back(n);
+  }
+  const double tolerance = ClusterTolerance(o, g);
+  const float tolerance_sq = static_cast<float>(tolerance * tolerance);
+  const int r = static_cast<int>(std::floor(tolerance / o.voxel_leaf_mm)) + 1;
+  const Eigen::Vector3i lattice_size(static_cast<int>(sx), static_cast<int>(sy), static_cast<int>(sz));
+  std::vector<int> component_size;
+  std::vector<std::size_t> component_first;  // smallest linear index, PCL's tie order
+  for (int seed : seeds) {
+    if (cells[static_cast<std::size_t>(seed)].component >= 0) continue;
+    const int id = static_cast<int>(component_size.size());
+    component_size.push_back(0);
+    component_first.push_back(std::numeric_limits<std::size_t>::max());
+    std::vector<int> queue{seed};
+    cells[static_cast<std::size_t>(seed)].component = id;
+    for (std::size_t head = 0; head < queue.size(); ++head) {
+      const int a = queue[head];
+      const Eigen::Vector3i ca = cells[static_cast<std::size_t>(a)].c;
+      ++component_size.back();
+      component_first.back() = std::min(component_first.back(), cells[static_cast<std::size_t>(a)].linear);
+      const Eigen::Vector3i lo = (ca - Eigen::Vector3i::Constant(r)).cwiseMax(0);
+      const Eigen::Vector3i hi = (ca + Eigen::Vector3i::Constant(r)).cwiseMin(lattice_size - Eigen::Vector3i::Ones());
+      for (int z = lo.z(); z <= hi.z(); ++z) {
+        for (int y = lo.y(); y <= hi.y(); ++y) {
+          for (int x = lo.x(); x <= hi.x(); ++x) {
+            const int b = cell_at(Eigen::Vector3i(x, y, z));
+            if (b < 0 || cells[static_cast<std::size_t>(b)].component >= 0) continue;
+            const pcl::PointXYZI& pa = cells[static_cast<std::size_t>(a)].centroid;
+            const pcl::PointXYZI& pb = cells[static_cast<std::size_t>(b)].centroid;
+            const float ex = pa.x - pb.x, ey = pa.y - pb.y, ez = pa.z - pb.z;
+            if (ex * ex + ey * ey + ez * ez > tolerance_sq) continue;
+            cells[static_cast<std::size_t>(b)].component = id;
+            queue.push_back(b);
+          }
+        }
+      }
+    }
+  }
+  for (std::size_t linear : touched) lattice[linear] = 0;
+  const auto t3 = Clock::now();
+
+  // Components → clusters (size ≥ min_cluster_points), largest first, ties by first cell; the
+  // cells of every component in lattice order; the pixels of the clusters in (j, i, k) order.
+  std::vector<int> order;
+  for (int c = 0; c < static_cast<int>(component_size.size()); ++c) {
+    if (component_size[static_cast<std::size_t>(c)] >= o.min_cluster_points) order.push_back(c);
+  }
+  std::sort(order.begin(), order.end(), [&](int x, int y) {
+    if (component_size[static_cast<std::size_t>(x)] != component_size[static_cast<std::size_t>(y)]) {
+      return component_size[static_cast<std::size_t>(x)] > component_size[static_cast<std::size_t>(y)];
+    }
+    return component_first[static_cast<std::size_t>(x)] < component_first[static_cast<std::size_t>(y)];
+  });
+  std::vector<int> cluster_of(component_size.size(), -1);
+  for (std::size_t n = 0; n < order.size(); ++n) cluster_of[static_cast<std::size_t>(order[n])] = static_cast<int>(n);
+  std::vector<int> grown;
+  for (int n = 0; n < static_cast<int>(cells.size()); ++n) {
+    if (cells[static_cast<std::size_t>(n)].component >= 0) grown.push_back(n);
+  }
+  std::sort(grown.begin(), grown.end(), [&](int x, int y) { return cells[static_cast<std::size_t>(x)].linear < cells[static_cast<std::size_t>(y)].linear; });
+  seg->grid->clear();
+  seg->grid_cluster.clear();
+  seg->cluster_votes.assign(order.size(), 0);
+  seg->cluster_points.assign(order.size(), 0);
+  std::vector<std::array<int, 4>> pixels;  // j, i, k, cluster
+  for (int n : grown) {
+    const Cell& cell = cells[static_cast<std::size_t>(n)];
+    const int cluster = cluster_of[static_cast<std::size_t>(cell.component)];
+    seg->grid->push_back(cell.centroid);
+    seg->grid_cluster.push_back(cluster);
+    if (cluster < 0) continue;
+    ++seg->cluster_points[static_cast<std::size_t>(cluster)];
+    if (cell.centroid.intensity > 0.0f) ++seg->cluster_votes[static_cast<std::size_t>(cluster)];
+    for (int j = ay.first[static_cast<std::size_t>(cell.c.y())]; j < ay.first[static_cast<std::size_t>(cell.c.y()) + 1]; ++j) {
+      for (int i = ax.first[static_cast<std::size_t>(cell.c.x())]; i < ax.first[static_cast<std::size_t>(cell.c.x()) + 1]; ++i) {
+        for (int k = az.first[static_cast<std::size_t>(cell.c.z())]; k < az.first[static_cast<std::size_t>(cell.c.z()) + 1]; ++k) {
+          if (foreground.IsForeground(i, j, k)) pixels.push_back({j, i, k, cluster});
+        }
+      }
+    }
+  }
+  std::sort(pixels.begin(), pixels.end());
+  seg->pixels.clear();
+  seg->pixel_cluster.clear();
+  for (const auto& [j, i, k, cluster] : pixels) {
+    const bool is_voted = std::binary_search(voted.begin(), voted.end(), std::array<int, 3>{j, i, k});
+    seg->pixels.push_back({static_cast<std::uint16_t>(i), static_cast<std::uint16_t>(j), static_cast<std::uint16_t>(k), is_voted});
+    seg->pixel_cluster.push_back(cluster);
+  }
+  t->threshold_filter_s += Seconds(t0, t1);
+  t->contours_ellipses_s += Seconds(t1, t2);
+  t->clustering_s += Seconds(t2, t3);
+  t->cloud_voxel_grid_s += Seconds(t3, Clock::now());
 }
 
 // Width of a cluster across its main axis: 4σ along the second principal axis of its
@@ -1082,12 +1325,20 @@ std::string ToString(TipMethod m) {
 }
 
 std::optional<Clustering> ParseClustering(const std::string& name) {
+  if (name == "grown") return Clustering::kGrown;
   if (name == "grid") return Clustering::kGrid;
   if (name == "pcl") return Clustering::kPcl;
   return std::nullopt;
 }
 
-std::string ToString(Clustering c) { return c == Clustering::kPcl ? "pcl" : "grid"; }
+std::string ToString(Clustering c) {
+  switch (c) {
+    case Clustering::kGrown: return "grown";
+    case Clustering::kGrid: return "grid";
+    case Clustering::kPcl: return "pcl";
+  }
+  return "grown";
+}
 
 std::string ToString(InsertionDirection d) {
   switch (d) {
@@ -1149,18 +1400,21 @@ NeedleDetection DetectNeedle(const Volume& volume, const std::optional<FanModel>
   NeedleDetection r;
   Segmentation seg;
   seg.bscan_threshold.assign(static_cast<std::size_t>(g.ny), 0.0);
-  seg.artifact_row = FindArtifactRows(volume, options.artifact_row_fraction, 128.0);
+  if (options.clustering == Clustering::kGrown && GrownPipelineApplies(options, g)) {
+    SegmentAndGrow(volume, options, &seg, &r.timings);
+  } else {
+    SegmentVolume(volume, options, &seg, &r.timings);
+    if (!seg.pixels.empty()) {
+      if (options.clustering == Clustering::kPcl) ClusterPixelsPcl(volume, options, &seg, &r.timings);
+      else ClusterPixelsGrid(volume, options, &seg, &r.timings);
+    }
+  }
   r.artifact_rows = static_cast<int>(std::count(seg.artifact_row.begin(), seg.artifact_row.end(), true));
-  SegmentVolume(volume, options, &seg, &r.timings);
   r.ellipses_fitted = seg.ellipses_fitted;
   r.needle_ellipses = seg.needle_ellipses;
   r.needle_ellipse_list = seg.ellipses;
   r.ellipse_rms_residual_mm =
       seg.ellipse_residual_count > 0 ? std::sqrt(seg.ellipse_sq_residual_sum / seg.ellipse_residual_count) : 0.0;
-  if (!seg.pixels.empty()) {
-    if (options.clustering == Clustering::kPcl) ClusterPixelsPcl(volume, options, &seg, &r.timings);
-    else ClusterPixelsGrid(volume, options, &seg, &r.timings);
-  }
   r.clusters = static_cast<int>(seg.cluster_votes.size());
   for (std::size_t n = 0; n < seg.grid->size(); ++n) {
     const pcl::PointXYZI& q = (*seg.grid)[n];

@@ -21,8 +21,13 @@
 /// Then over the volume: the point cloud of foreground pixels (x, y, z mm, vote), a voxel grid
 /// of leaf 0.02 mm, Euclidean clusters with tolerance t over a kd-tree, and the needle = the
 /// cluster with most votes (Algorithm 1). The voxel grid and the clusters are PCL's
-/// (`Clustering::kPcl`, the paper's) or the same ones as connected components on the voxel
-/// lattice (`kGrid`, the default: one array read per neighbour test instead of kd-tree searches).
+/// (`Clustering::kPcl`, the paper's), the same ones as connected components on the voxel
+/// lattice (`kGrid`: one array read per neighbour test instead of kd-tree searches), or — the
+/// default, `kGrown` — the same clusters for those that hold votes, grown from the voted voxels:
+/// the volume is read once for the thresholds, and steps 2–5 run only on the A-scans' first
+/// foreground samples, the needle ellipses' boxes and the cells the clusters reach
+/// (foreground.h; bit-for-bit the OpenCV filters). It needs the 3×3 kernels; with others the
+/// detector runs `kGrid`.
 ///
 /// Tip, method `paper`: the centroid of the needle cluster in its first B-scan for the
 /// insertion direction (+y: the largest j), corrected by the distortion model.
@@ -66,9 +71,11 @@
 namespace octcal {
 
 enum class TipMethod { kPaper, kAxis, kEnd };
-/// Volume-level clustering: PCL's VoxelGrid + EuclideanClusterExtraction (the paper's), or the
-/// same clusters by connected components on the voxel lattice (octcal's; much faster).
-enum class Clustering { kGrid, kPcl };
+/// Volume-level clustering: PCL's VoxelGrid + EuclideanClusterExtraction over every foreground
+/// pixel (the paper's), the same clusters by connected components on the voxel lattice, or the
+/// same clusters, those that hold votes, grown from the voted voxels over a foreground filtered
+/// only where they reach (octcal's default; reads the volume about once).
+enum class Clustering { kGrown, kGrid, kPcl };
 /// "+x", "-x", "+y", "-y".
 enum class InsertionDirection { kPlusX, kMinusX, kPlusY, kMinusY };
 
@@ -112,7 +119,7 @@ struct NeedleDetectorOptions {
   /// on it.
   int threads = 1;
   // Volume-level clustering.
-  Clustering clustering = Clustering::kGrid;
+  Clustering clustering = Clustering::kGrown;
   double voxel_leaf_mm = 0.02;
   /// Euclidean cluster tolerance t; 0 = max(0.05 mm, 1.6 × the coarser lateral spacing), so
   /// that neighbouring B-scans of one object always connect.
@@ -175,7 +182,7 @@ struct NeedleDetection {
   int needle_votes = 0;
   int needle_cluster_points = 0;
   int second_cluster_votes = 0;
-  int clusters = 0;
+  int clusters = 0;  ///< Clusters found (with Clustering::kGrown: those holding votes).
   int ellipses_fitted = 0;
   int needle_ellipses = 0;
   double ellipse_rms_residual_mm = 0.0;  ///< Of the needle ellipses' contour points.

@@ -270,13 +270,17 @@ TEST(NeedleDetectorRealDataTest, HexapodVolumesGetATipOrARefusal) {
 // The lattice's connected components are PCL's Euclidean clusters (same connectivity graph):
 // same statuses, clusters, votes and tips — on simulated volumes with tissue, noise and a ball,
 // and on real ones. (Centroids are summed in double here, in float by PCL: 1e-6 mm apart at
-// most, far below any tolerance test's margin, so every decision and tip is the same.)
-void ExpectSameAsPcl(const Volume& volume, const std::optional<FanModel>& model, NeedleDetectorOptions o,
-                     const std::string& what) {
+// most, far below any tolerance test's margin, so every decision and tip is the same.) And the
+// grown clusters are the lattice's that hold votes, from the lazily filtered foreground: the
+// same numbers in the same order, so the same tip to the last bit (1e-12 mm).
+void ExpectSameClusters(const Volume& volume, const std::optional<FanModel>& model, NeedleDetectorOptions o,
+                        const std::string& what) {
   o.clustering = Clustering::kPcl;
   const NeedleDetection pcl = DetectNeedle(volume, model, o);
   o.clustering = Clustering::kGrid;
   const NeedleDetection grid = DetectNeedle(volume, model, o);
+  o.clustering = Clustering::kGrown;
+  const NeedleDetection grown = DetectNeedle(volume, model, o);
   EXPECT_EQ(grid.status, pcl.status) << what;
   EXPECT_EQ(grid.clusters, pcl.clusters) << what;
   EXPECT_EQ(grid.needle_votes, pcl.needle_votes) << what;
@@ -285,9 +289,20 @@ void ExpectSameAsPcl(const Volume& volume, const std::optional<FanModel>& model,
   if (grid.ok() && pcl.ok()) {
     EXPECT_LT((grid.tip_mm - pcl.tip_mm).norm(), 1e-6) << what;
   }
+  EXPECT_EQ(grown.status, grid.status) << what << " (grown)";
+  EXPECT_EQ(grown.ellipses_fitted, grid.ellipses_fitted) << what << " (grown)";
+  EXPECT_EQ(grown.needle_ellipses, grid.needle_ellipses) << what << " (grown)";
+  EXPECT_EQ(grown.needle_votes, grid.needle_votes) << what << " (grown)";
+  EXPECT_EQ(grown.second_cluster_votes, grid.second_cluster_votes) << what << " (grown)";
+  EXPECT_EQ(grown.needle_cluster_points, grid.needle_cluster_points) << what << " (grown)";
+  EXPECT_LE(grown.clusters, grid.clusters) << what << " (grown)";
+  EXPECT_LE(grown.cloud.size(), grid.cloud.size()) << what << " (grown)";
+  if (grown.ok() && grid.ok()) {
+    EXPECT_LT((grown.tip_mm - grid.tip_mm).norm(), 1e-12) << what << " (grown)";
+  }
 }
 
-TEST(NeedleDetectorClusteringTest, GridClustersArePclsOnSimulatedVolumes) {
+TEST(NeedleDetectorClusteringTest, SameClustersAsPclOnSimulatedVolumes) {
   SimulatedWorldOptions w;
   w.geometry = PaperGeometry(VolumeSize::kSmall);
   w.realism.added_noise_sigma = 20.0;
@@ -297,18 +312,18 @@ TEST(NeedleDetectorClusteringTest, GridClustersArePclsOnSimulatedVolumes) {
   for (int f : {0, 9, 17, 30}) {
     const Volume v = world.Acquire(trajectory[static_cast<std::size_t>(f)], f).volume;
     NeedleDetectorOptions o;
-    ExpectSameAsPcl(v, w.distortion, o, "tip, frame " + std::to_string(f));
+    ExpectSameClusters(v, w.distortion, o, "tip, frame " + std::to_string(f));
     o.ball = true;
-    ExpectSameAsPcl(v, w.distortion, o, "ball, frame " + std::to_string(f));
+    ExpectSameClusters(v, w.distortion, o, "ball, frame " + std::to_string(f));
   }
 }
 
-TEST(NeedleDetectorClusteringTest, GridClustersArePclsOnRealVolumes) {
+TEST(NeedleDetectorClusteringTest, SameClustersAsPclOnRealVolumes) {
   const std::filesystem::path folder = std::filesystem::path(OCTCAL_SHARED_DATA_DIR) / "hexapod-needle-oct";
   if (!std::filesystem::exists(folder)) GTEST_SKIP() << "real data not found at " << folder;
   const Dataset dataset = ReadDataset(folder);
   for (std::size_t f = 0; f < dataset.frames.size(); f += 20) {
-    ExpectSameAsPcl(ReadNrrd(dataset.VolumePath(f)), std::nullopt, NeedleDetectorOptions{}, "real frame " + std::to_string(f));
+    ExpectSameClusters(ReadNrrd(dataset.VolumePath(f)), std::nullopt, NeedleDetectorOptions{}, "real frame " + std::to_string(f));
   }
 }
 

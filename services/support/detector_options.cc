@@ -20,10 +20,13 @@ void AddDetectorOptions(CLI::App* cmd, const std::string& method_flag, NeedleDet
       ->capture_default_str();
   cmd->add_option("--voxel-leaf", o->voxel_leaf_mm, "Voxel grid leaf, mm")->capture_default_str();
   cmd->add_option("--clustering", o->clustering,
-                  "Voxel grid + Euclidean clusters: grid (connected components, fast) or pcl (the paper's PCL)")
-      ->transform(CLI::CheckedTransformer(std::map<std::string, Clustering>{{"grid", Clustering::kGrid},
+                  "Voxel grid + Euclidean clusters: grown (the clusters with votes, grown from them; reads the "
+                  "volume about once), grid (all clusters, as connected components) or pcl (the paper's PCL); the "
+                  "same clusters")
+      ->transform(CLI::CheckedTransformer(std::map<std::string, Clustering>{{"grown", Clustering::kGrown},
+                                                                            {"grid", Clustering::kGrid},
                                                                             {"pcl", Clustering::kPcl}}))
-      ->default_str("grid");
+      ->default_str("grown");
   cmd->add_option("--ellipse-max-minor", o->ellipse_max_minor_mm, "m_e: largest needle-ellipse minor axis, mm (0 = 1.25 d)")
       ->capture_default_str();
 }

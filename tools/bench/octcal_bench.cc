@@ -69,21 +69,23 @@ void Detect(benchmark::State& state, TipMethod method, Clustering clustering, bo
   state.counters["clustering_s"] = d.timings.clustering_s;
   state.counters["tip_s"] = d.timings.tip_s;
 }
-// The paper-faithful pipeline (first-slice tip, PCL voxel grid and clusters), octcal's default
-// (sub-slice tip, lattice clusters), and the default tip with PCL's clusters (the clustering's
-// share); the ball likewise.
+// The paper-faithful pipeline (first-slice tip, every B-scan filtered, PCL voxel grid and
+// clusters), octcal's default (sub-slice tip, grown clusters), the default tip over the whole
+// filtered volume with lattice clusters or PCL's (each step's share); the ball likewise.
 void BM_DetectTipPaperPipeline(benchmark::State& s) { Detect(s, TipMethod::kPaper, Clustering::kPcl, false); }
 void BM_DetectTipAxisPcl(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kPcl, false); }
-void BM_DetectTipFast(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kGrid, false); }
-void BM_DetectTipFast2Threads(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kGrid, false, 2); }
+void BM_DetectTipAxisLattice(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kGrid, false); }
+void BM_DetectTipFast(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kGrown, false); }
+void BM_DetectTipFast2Threads(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kGrown, false, 2); }
 void BM_DetectBallPcl(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kPcl, true); }
-void BM_DetectBallFast(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kGrid, true); }
+void BM_DetectBallFast(benchmark::State& s) { Detect(s, TipMethod::kAxis, Clustering::kGrown, true); }
 BENCHMARK(BM_DetectTipPaperPipeline)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_DetectTipAxisPcl)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_DetectTipFast)->Unit(benchmark::kMillisecond)->Iterations(5);
-BENCHMARK(BM_DetectTipFast2Threads)->Unit(benchmark::kMillisecond)->Iterations(5)->UseRealTime();
+BENCHMARK(BM_DetectTipAxisLattice)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_DetectTipFast)->Unit(benchmark::kMillisecond)->Iterations(20);
+BENCHMARK(BM_DetectTipFast2Threads)->Unit(benchmark::kMillisecond)->Iterations(20)->UseRealTime();
 BENCHMARK(BM_DetectBallPcl)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_DetectBallFast)->Unit(benchmark::kMillisecond)->Iterations(5);
+BENCHMARK(BM_DetectBallFast)->Unit(benchmark::kMillisecond)->Iterations(20);
 
 void Registration(benchmark::State& state, RegistrationMethod method) {
   std::vector<PointPair> pairs;
@@ -141,7 +143,7 @@ void PrintRatios(const RatioReporter& r) {
   const auto get = [&](const char* n) { return r.seconds(n); };
     const double pass = get("BM_StreamingPass");
     if (pass > 0.0) {
-      for (const char* n : {"BM_DetectTipFast", "BM_DetectTipFast2Threads", "BM_DetectTipAxisPcl", "BM_DetectTipPaperPipeline", "BM_DetectBallFast",
+      for (const char* n : {"BM_DetectTipFast", "BM_DetectTipFast2Threads", "BM_DetectTipAxisLattice", "BM_DetectTipAxisPcl", "BM_DetectTipPaperPipeline", "BM_DetectBallFast",
                             "BM_DetectBallPcl", "BM_RenderFullSize"}) {
         if (get(n) > 0.0) std::printf("  %-28s ÷ streaming pass = %8.1f\n", n, get(n) / pass);
       }
@@ -151,7 +153,7 @@ void PrintRatios(const RatioReporter& r) {
       if (get(slow) > 0.0 && get(fast) > 0.0) std::printf("  %-40s = %8.2f  (target ≥ 30)\n", label, get(slow) / get(fast));
     };
     ratio("paper pipeline ÷ fast pipeline (tip)", "BM_DetectTipPaperPipeline", "BM_DetectTipFast");
-    ratio("PCL clusters ÷ lattice clusters (ball)", "BM_DetectBallPcl", "BM_DetectBallFast");
+    ratio("paper's PCL clusters ÷ fast pipeline (ball)", "BM_DetectBallPcl", "BM_DetectBallFast");
     // A 64 MiB volume over 1 GbE (~112 MiB/s of TCP payload, measured by tools/bench/netns-bench.sh):
     // raw 0.57 s; compressed: its share of the bytes plus the time to pack and unpack it.
     for (const int level : {1, 3}) {

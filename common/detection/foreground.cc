@@ -1,0 +1,326 @@
+#include "common/detection/foreground.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
+#include "common/parallel/parallel_for.h"
+
+namespace octcal {
+namespace {
+
+std::size_t ChunkCount(int nz) { return (static_cast<std::size_t>(nz) + kChunkSamples - 1) / kChunkSamples; }
+
+// cv::BORDER_REFLECT_101 (…, 2, 1 | 0, 1, 2, …, n − 1 | n − 2, …).
+int Reflect101(int x, int n) {
+  if (n == 1) return 0;
+  while (x < 0 || x >= n) x = x < 0 ? -x : 2 * n - 2 - x;
+  return x;
+}
+
+int Clamp(int x, int n) { return std::clamp(x, 0, n - 1); }
+
+// Bit-sliced majority: for each of the 64 lanes, whether at least five of the nine inputs are 1.
+// A carry-save adder tree counts the nine bits into c = s1 + 2·s2 + 4·s4 + 8·s8.
+std::uint64_t AtLeastFiveOfNine(const std::uint64_t (&a)[9]) {
+  auto full_add = [](std::uint64_t x, std::uint64_t y, std::uint64_t z, std::uint64_t* carry) {
+    *carry = (x & y) | (z & (x ^ y));
+    return x ^ y ^ z;
+  };
+  std::uint64_t c0, c1, c2, c3;
+  const std::uint64_t s0 = full_add(a[0], a[1], a[2], &c0);
+  const std::uint64_t s1 = full_add(a[3], a[4], a[5], &c1);
+  const std::uint64_t s2 = full_add(a[6], a[7], a[8], &c2);
+  const std::uint64_t ones = full_add(s0, s1, s2, &c3);       // weight 1
+  std::uint64_t c4;
+  const std::uint64_t t = full_add(c0, c1, c2, &c4);          // weight 2; c4 weight 4
+  const std::uint64_t twos = t ^ c3, c5 = t & c3;             // c5 weight 4
+  const std::uint64_t fours = c4 ^ c5, eights = c4 & c5;
+  return eights | (fours & (twos | ones));
+}
+
+// The Gaussian's test n ≥ 8 with n = h_top + 2·h_mid + h_bottom and h = left + 2·centre + right
+// (0…4) of a median row: bit-sliced additions.
+struct Weighted3 {
+  std::uint64_t b0, b1, b2;  // h = b0 + 2·b1 + 4·b2
+};
+Weighted3 RowSum(std::uint64_t left, std::uint64_t centre, std::uint64_t right) {
+  const std::uint64_t s = left ^ right, c = left & right;  // left + right = s + 2c
+  return {s, c ^ centre, c & centre};
+}
+std::uint64_t AtLeastEightOfSixteen(const Weighted3& top, const Weighted3& mid, const Weighted3& bottom) {
+  auto majority = [](std::uint64_t x, std::uint64_t y, std::uint64_t z) { return (x & y) | (z & (x ^ y)); };
+  // a = top + bottom (0…8), 4 bits.
+  const std::uint64_t a0 = top.b0 ^ bottom.b0, k0 = top.b0 & bottom.b0;
+  const std::uint64_t a1 = top.b1 ^ bottom.b1 ^ k0, k1 = majority(top.b1, bottom.b1, k0);
+  const std::uint64_t a2 = top.b2 ^ bottom.b2 ^ k1, a3 = majority(top.b2, bottom.b2, k1);
+  // n = a + 2·mid: bits 3 and 4 are what decide n ≥ 8.
+  const std::uint64_t d1 = a1 & mid.b0;
+  const std::uint64_t d2 = majority(a2, mid.b1, d1);
+  const std::uint64_t n3 = a3 ^ mid.b2 ^ d2, n4 = majority(a3, mid.b2, d2);
+  (void)a0;  // n's lowest bit cannot reach 8
+  return n3 | n4;
+}
+
+}  // namespace
+
+// Per A-scan, three loops over the same cache-resident kilobyte, each simple enough for the
+// compiler to vectorise: Σv and Σv² for the B-scan, the bright count per depth row, the largest
+// sample per chunk. The artefact rows are only known once every A-scan has been counted, so the
+// B-scans' sums are taken over all rows and the artefact rows' share is subtracted afterwards
+// (one strided read of those few rows).
+VolumeScan ScanVolume(const Volume& volume, double artifact_fraction, double artifact_level, int threads) {
+  VolumeScan scan;
+  ScanVolume(volume, artifact_fraction, artifact_level, threads, &scan);
+  return scan;
+}
+
+void ScanVolume(const Volume& volume, double artifact_fraction, double artifact_level, int threads, VolumeScan* out) {
+  if (volume.type() != VoxelType::kUint8) {
+    throw std::invalid_argument("ScanVolume: volume is " + ToString(volume.type()) + ", not uint8");
+  }
+  const VolumeGeometry& g = volume.geometry();
+  const std::size_t nx = static_cast<std::size_t>(g.nx), ny = static_cast<std::size_t>(g.ny),
+                    nz = static_cast<std::size_t>(g.nz);
+  VolumeScan& scan = *out;
+  scan.chunks = static_cast<int>(ChunkCount(g.nz));
+  const std::size_t chunks = static_cast<std::size_t>(scan.chunks);
+  scan.chunk_max.resize(nx * ny * chunks);
+  std::vector<std::uint64_t> sum(ny), sum_sq(ny);
+  std::vector<std::uint16_t>& bright = scan.bright;  // per B-scan and row; Nx ≤ 16384 fits
+  bright.assign(ny * nz, 0);
+  const double level = std::ceil(artifact_level);
+  const bool count_bright = artifact_fraction > 0.0 && level <= 255.0;
+  const std::uint8_t bright_level = static_cast<std::uint8_t>(std::clamp(level, 0.0, 255.0));
+  const std::uint8_t* data = volume.data<std::uint8_t>();
+  ParallelFor(g.ny, threads, [&](int jj) {
+    const std::size_t j = static_cast<std::size_t>(jj);
+    std::uint16_t* rows = bright.data() + j * nz;
+    std::uint64_t s = 0, q = 0;
+    for (std::size_t i = 0; i < nx; ++i) {
+      const std::uint8_t* a = data + (j * nx + i) * nz;
+      std::uint32_t as = 0, aq = 0;  // Nz ≤ 16384: Σv² ≤ 1.07·10⁹ fits
+      for (std::size_t k = 0; k < nz; ++k) {
+        as += a[k];
+        aq += static_cast<std::uint32_t>(a[k]) * a[k];
+      }
+      s += as;
+      q += aq;
+      if (count_bright) {
+        for (std::size_t k = 0; k < nz; ++k) rows[k] = static_cast<std::uint16_t>(rows[k] + (a[k] >= bright_level));
+      }
+      std::uint8_t* m = scan.chunk_max.data() + (j * nx + i) * chunks;
+      for (std::size_t c = 0; c < chunks; ++c) {
+        const std::size_t end = std::min(nz, (c + 1) * kChunkSamples);
+        std::uint8_t largest = 0;
+        for (std::size_t k = c * kChunkSamples; k < end; ++k) largest = std::max(largest, a[k]);
+        m[c] = largest;
+      }
+    }
+    sum[j] = s;
+    sum_sq[j] = q;
+  });
+
+  scan.artifact_row.assign(nz, false);
+  if (count_bright) {
+    std::vector<bool> core(nz, false);
+    for (std::size_t k = 0; k < nz; ++k) {
+      std::uint64_t total = 0;
+      for (std::size_t j = 0; j < ny; ++j) total += bright[j * nz + k];
+      core[k] = static_cast<double>(total) > artifact_fraction * static_cast<double>(nx * ny);
+    }
+    for (std::size_t k = 0; k < nz; ++k) {
+      if (!core[k]) continue;
+      for (std::size_t kk = k >= 2 ? k - 2 : 0; kk <= std::min(nz - 1, k + 2); ++kk) scan.artifact_row[kk] = true;
+    }
+  }
+  std::vector<std::size_t> artifact_rows;
+  for (std::size_t k = 0; k < nz; ++k) {
+    if (scan.artifact_row[k]) artifact_rows.push_back(k);
+  }
+  // As cv::meanStdDev: mean = Σv·(1/N), std = √max(Σv²·(1/N) − mean², 0).
+  const double scale = 1.0 / static_cast<double>(nx * nz);
+  scan.mean.resize(ny);
+  scan.stddev.resize(ny);
+  ParallelFor(g.ny, threads, [&](int jj) {
+    const std::size_t j = static_cast<std::size_t>(jj);
+    std::uint64_t s = sum[j], q = sum_sq[j];
+    for (std::size_t i = 0; i < nx && !artifact_rows.empty(); ++i) {
+      const std::uint8_t* a = data + (j * nx + i) * nz;
+      for (std::size_t k : artifact_rows) {
+        s -= a[k];
+        q -= static_cast<std::uint64_t>(a[k]) * a[k];
+      }
+    }
+    const double mean = static_cast<double>(s) * scale;
+    scan.mean[j] = mean;
+    scan.stddev[j] = std::sqrt(std::max(static_cast<double>(q) * scale - mean * mean, 0.0));
+  });
+}
+
+namespace {
+
+// Zeroed or not, memory of `count` T; on Linux in 2 MiB pages where the kernel allows them (a
+// few faults instead of thousands, and fewer TLB misses on the random-access words).
+template <typename T>
+T* AllocatePages(std::size_t count) {
+  constexpr std::size_t kHugePage = std::size_t{2} << 20;
+  const std::size_t bytes = (count * sizeof(T) + kHugePage - 1) / kHugePage * kHugePage;
+  void* p = std::aligned_alloc(kHugePage, bytes);
+  if (!p) throw std::bad_alloc();
+#if defined(MADV_HUGEPAGE)
+  madvise(p, bytes, MADV_HUGEPAGE);
+#endif
+  return static_cast<T*>(p);
+}
+
+}  // namespace
+
+LazyForeground::LazyForeground(const Volume& volume, const VolumeScan& scan, std::vector<int> level, Workspace* workspace)
+    : volume_(volume), scan_(scan), level_(std::move(level)), ws_(*workspace) {
+  const VolumeGeometry& g = volume.geometry();
+  nx_ = g.nx;
+  ny_ = g.ny;
+  nz_ = g.nz;
+  words_ = static_cast<int>(ChunkCount(nz_));
+  if (volume.type() != VoxelType::kUint8) throw std::invalid_argument("LazyForeground: volume is not uint8");
+  if (nx_ < 2 || nz_ < 2) throw std::invalid_argument("LazyForeground: a 3×3 filter needs at least 2 A-scans and 2 samples");
+  if (static_cast<int>(level_.size()) != ny_ || scan.chunks != words_ ||
+      scan.chunk_max.size() != static_cast<std::size_t>(nx_) * static_cast<std::size_t>(ny_) * static_cast<std::size_t>(words_) ||
+      static_cast<int>(scan.artifact_row.size()) != nz_) {
+    throw std::invalid_argument("LazyForeground: the scan or the levels do not belong to this volume");
+  }
+  allowed_.assign(static_cast<std::size_t>(words_), 0);
+  for (int k = 0; k < nz_; ++k) {
+    if (!scan.artifact_row[static_cast<std::size_t>(k)]) allowed_[static_cast<std::size_t>(k / kChunkSamples)] |= std::uint64_t{1} << (k % kChunkSamples);
+  }
+  const std::size_t a_scans = static_cast<std::size_t>(nx_) * static_cast<std::size_t>(ny_);
+  const std::size_t n = a_scans * static_cast<std::size_t>(words_);
+  if (ws_.capacity < n) {
+    ws_.words.reset(AllocatePages<Workspace::Words>(n));
+    ws_.state.reset(AllocatePages<std::uint8_t>(n));
+    ws_.capacity = n;
+  }
+  if (ws_.a_scan_capacity < a_scans) {
+    ws_.first_raw.reset(AllocatePages<std::int16_t>(a_scans));
+    ws_.a_scan_capacity = a_scans;
+  }
+  std::fill(ws_.state.get(), ws_.state.get() + n, std::uint8_t{0});
+  std::fill(ws_.first_raw.get(), ws_.first_raw.get() + a_scans, std::int16_t{0});
+}
+
+std::uint64_t LazyForeground::Raw(int i, int j, int w) {
+  const std::size_t index = Index(i, j, w);
+  if (ws_.state[index] & kRawSet) return ws_.words[index].raw;
+  const int level = level_[static_cast<std::size_t>(j)];
+  const int begin = w * kChunkSamples, count = std::min(kChunkSamples, nz_ - begin);
+  std::uint64_t bits = 0;
+  if (level < 255 && scan_.chunk_max[index] > level) {
+    const std::uint8_t* p = volume_.data<std::uint8_t>() + volume_.Offset(i, j, begin);
+#if defined(__SSE2__)
+    if (count == kChunkSamples) {
+      // Unsigned v > level as a signed compare of both shifted by 128; one mask bit per byte.
+      const __m128i bias = _mm_set1_epi8(static_cast<char>(0x80));
+      const __m128i threshold = _mm_set1_epi8(static_cast<char>(level ^ 0x80));
+      for (int q = 0; q < 4; ++q) {
+        const __m128i v = _mm_xor_si128(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p + 16 * q)), bias);
+        const auto mask = static_cast<std::uint16_t>(_mm_movemask_epi8(_mm_cmpgt_epi8(v, threshold)));
+        bits |= static_cast<std::uint64_t>(mask) << (16 * q);
+      }
+    } else
+#endif
+    {
+      for (int b = 0; b < count; ++b) bits |= static_cast<std::uint64_t>(p[b] > level) << b;
+    }
+    bits &= allowed_[static_cast<std::size_t>(w)];
+  }
+  if (count < kChunkSamples && ((bits >> (count - 1)) & 1u)) bits |= ~std::uint64_t{0} << count;
+  ws_.words[index].raw = bits;
+  ws_.state[index] |= kRawSet;
+  return bits;
+}
+
+// The median of rows i − 1, i, i + 1 (replicated at the B-scan's edges) at k − 1, k, k + 1.
+std::uint64_t LazyForeground::MedianWord(int i, int j, int w) {
+  const std::size_t index = Index(i, j, w);
+  if (ws_.state[index] & kMedianSet) return ws_.words[index].median;
+  std::uint64_t in[9];
+  for (int r = 0; r < 3; ++r) {
+    const int q = Clamp(i - 1 + r, nx_);
+    const std::uint64_t c = Raw(q, j, w);
+    const std::uint64_t before = w > 0 ? Raw(q, j, w - 1) >> 63 : (c & 1u);
+    const std::uint64_t after = w + 1 < words_ ? Raw(q, j, w + 1) << 63 : (c & (std::uint64_t{1} << 63));
+    in[3 * r] = (c << 1) | before;
+    in[3 * r + 1] = c;
+    in[3 * r + 2] = (c >> 1) | after;
+  }
+  const std::uint64_t m = AtLeastFiveOfNine(in);
+  ws_.words[index].median = m;
+  ws_.state[index] |= kMedianSet;
+  return m;
+}
+
+// The Gaussian of median rows i − 1, i, i + 1 (reflected at the edges, as both axes are).
+std::uint64_t LazyForeground::Filtered(int i, int j, int w) {
+  const std::size_t index = Index(i, j, w);
+  if (ws_.state[index] & kFilteredSet) return ws_.words[index].filtered;
+  const int last = nz_ - 1 - w * kChunkSamples;  // bit of k = Nz − 1 when < 64
+  Weighted3 rows[3];
+  for (int r = 0; r < 3; ++r) {
+    const int q = Reflect101(i - 1 + r, nx_);
+    const std::uint64_t c = MedianWord(q, j, w);
+    // M(−1) = M(1) at the top; M(Nz) = M(Nz − 2) at the bottom.
+    const std::uint64_t before = w > 0 ? MedianWord(q, j, w - 1) >> 63 : (c >> 1) & 1u;
+    const std::uint64_t after = w + 1 < words_ ? MedianWord(q, j, w + 1) << 63 : 0;
+    std::uint64_t left = (c << 1) | before, right = (c >> 1) | after;
+    if (last < kChunkSamples) {
+      const std::uint64_t below_last = last >= 1 ? (c >> (last - 1)) & 1u : before;
+      right = (right & ~(std::uint64_t{1} << last)) | (below_last << last);
+    }
+    rows[r] = RowSum(left, c, right);
+  }
+  std::uint64_t f = AtLeastEightOfSixteen(rows[0], rows[1], rows[2]);
+  if (last < kChunkSamples - 1) f &= (std::uint64_t{1} << (last + 1)) - 1;
+  ws_.words[index].filtered = f;
+  ws_.state[index] |= kFilteredSet;
+  return f;
+}
+
+int LazyForeground::FirstRaw(int i, int j) {
+  std::int16_t& cached = ws_.first_raw[static_cast<std::size_t>(j) * static_cast<std::size_t>(nx_) + static_cast<std::size_t>(i)];
+  if (cached > 0) return cached - 1;
+  int first = nz_;
+  const int level = level_[static_cast<std::size_t>(j)];
+  const std::uint8_t* chunk_max = scan_.chunk_max.data() + Index(i, j, 0);
+  for (int w = 0; w < words_ && first == nz_; ++w) {
+    if (chunk_max[w] <= level) continue;
+    const std::uint64_t bits = Raw(i, j, w);
+    if (bits) first = std::min(nz_, w * kChunkSamples + __builtin_ctzll(bits));
+  }
+  cached = static_cast<std::int16_t>(first + 1);
+  return first;
+}
+
+// The filtered sample k can be 1 only if a thresholded one lies within two rows and two
+// samples of it, so the search starts two samples above the first thresholded sample of the
+// five A-scans around.
+int LazyForeground::FirstForeground(int i, int j) {
+  int start = nz_;
+  for (int q = std::max(0, i - 2); q <= std::min(nx_ - 1, i + 2); ++q) start = std::min(start, FirstRaw(q, j));
+  if (start == nz_) return -1;
+  for (int w = std::max(0, start - 2) / kChunkSamples; w < words_; ++w) {
+    const std::uint64_t f = Filtered(i, j, w);
+    if (f) return w * kChunkSamples + __builtin_ctzll(f);
+  }
+  return -1;
+}
+
+}  // namespace octcal
