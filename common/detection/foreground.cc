@@ -5,8 +5,8 @@
 #include <stdexcept>
 #include <string>
 
-#if defined(__SSE2__)
-#include <emmintrin.h>
+#if defined(__x86_64__)
+#include <immintrin.h>
 #endif
 #if defined(__linux__)
 #include <sys/mman.h>
@@ -70,10 +70,74 @@ std::uint64_t AtLeastEightOfSixteen(const Weighted3& top, const Weighted3& mid, 
   return n3 | n4;
 }
 
+// Σv and Σv² of n samples added to *sum and *sum_sq. The compiler widens v² to 32 bits lane by
+// lane; AVX2's sum of absolute differences and multiply-add do 32 samples in four instructions.
+void AddSumsPortable(const std::uint8_t* a, std::size_t n, std::uint64_t* sum, std::uint64_t* sum_sq) {
+  std::uint32_t s = 0, q = 0;  // n ≤ 16384: Σv² ≤ 1.07·10⁹ fits
+  for (std::size_t k = 0; k < n; ++k) {
+    s += a[k];
+    q += static_cast<std::uint32_t>(a[k]) * a[k];
+  }
+  *sum += s;
+  *sum_sq += q;
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+__attribute__((target("avx2"))) void AddSumsAvx2(const std::uint8_t* a, std::size_t n, std::uint64_t* sum,
+                                                 std::uint64_t* sum_sq) {
+  const __m256i zero = _mm256_setzero_si256();
+  __m256i s = zero, q = zero;  // q: 32-bit lanes, ≤ 4·255²·(n / 32) < 2³¹
+  std::size_t k = 0;
+  for (; k + 32 <= n; k += 32) {
+    const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(a + k));
+    s = _mm256_add_epi64(s, _mm256_sad_epu8(v, zero));
+    const __m256i low = _mm256_unpacklo_epi8(v, zero), high = _mm256_unpackhi_epi8(v, zero);
+    q = _mm256_add_epi32(q, _mm256_add_epi32(_mm256_madd_epi16(low, low), _mm256_madd_epi16(high, high)));
+  }
+  alignas(32) std::uint64_t s4[4];
+  alignas(32) std::uint32_t q8[8];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(s4), s);
+  _mm256_store_si256(reinterpret_cast<__m256i*>(q8), q);
+  *sum += s4[0] + s4[1] + s4[2] + s4[3];
+  for (std::uint32_t lane : q8) *sum_sq += lane;
+  AddSumsPortable(a + k, n - k, sum, sum_sq);
+}
+
+void AddSums(const std::uint8_t* a, std::size_t n, std::uint64_t* sum, std::uint64_t* sum_sq) {
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  if (avx2) AddSumsAvx2(a, n, sum, sum_sq);
+  else AddSumsPortable(a, n, sum, sum_sq);
+}
+#else
+void AddSums(const std::uint8_t* a, std::size_t n, std::uint64_t* sum, std::uint64_t* sum_sq) {
+  AddSumsPortable(a, n, sum, sum_sq);
+}
+#endif
+
+// Σv and Σv² added to *sum and *sum_sq, rows[k] += (v_k ≥ bright_level), and the largest sample
+// of every chunk, for one A-scan: three loops over the same cache-resident kilobyte, the last
+// two simple enough for the compiler to vectorise. The one pass that reads the whole volume, so on x86-64
+// it is also compiled for AVX2 (twice SSE2's width), chosen when the program loads.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+__attribute__((target_clones("avx2", "default")))
+#endif
+void ScanAScan(const std::uint8_t* a, std::size_t nz, std::size_t chunks, bool count_bright, std::uint8_t bright_level,
+               std::uint16_t* rows, std::uint8_t* chunk_max, std::uint64_t* sum, std::uint64_t* sum_sq) {
+  AddSums(a, nz, sum, sum_sq);
+  if (count_bright) {
+    for (std::size_t k = 0; k < nz; ++k) rows[k] = static_cast<std::uint16_t>(rows[k] + (a[k] >= bright_level ? 1 : 0));
+  }
+  for (std::size_t c = 0; c < chunks; ++c) {
+    const std::size_t end = std::min(nz, (c + 1) * kChunkSamples);
+    std::uint8_t largest = 0;
+    for (std::size_t k = c * kChunkSamples; k < end; ++k) largest = std::max(largest, a[k]);
+    chunk_max[c] = largest;
+  }
+}
+
 }  // namespace
 
-// Per A-scan, three loops over the same cache-resident kilobyte, each simple enough for the
-// compiler to vectorise: Σv and Σv² for the B-scan, the bright count per depth row, the largest
+// Per A-scan, ScanAScan: Σv and Σv² for the B-scan, the bright count per depth row, the largest
 // sample per chunk. The artefact rows are only known once every A-scan has been counted, so the
 // B-scans' sums are taken over all rows and the artefact rows' share is subtracted afterwards
 // (one strided read of those few rows).
@@ -99,31 +163,15 @@ void ScanVolume(const Volume& volume, double artifact_fraction, double artifact_
   bright.assign(ny * nz, 0);
   const double level = std::ceil(artifact_level);
   const bool count_bright = artifact_fraction > 0.0 && level <= 255.0;
-  const std::uint8_t bright_level = static_cast<std::uint8_t>(std::clamp(level, 0.0, 255.0));
+  const auto bright_level = static_cast<std::uint8_t>(std::clamp(level, 0.0, 255.0));
   const std::uint8_t* data = volume.data<std::uint8_t>();
   ParallelFor(g.ny, threads, [&](int jj) {
     const std::size_t j = static_cast<std::size_t>(jj);
     std::uint16_t* rows = bright.data() + j * nz;
     std::uint64_t s = 0, q = 0;
     for (std::size_t i = 0; i < nx; ++i) {
-      const std::uint8_t* a = data + (j * nx + i) * nz;
-      std::uint32_t as = 0, aq = 0;  // Nz ≤ 16384: Σv² ≤ 1.07·10⁹ fits
-      for (std::size_t k = 0; k < nz; ++k) {
-        as += a[k];
-        aq += static_cast<std::uint32_t>(a[k]) * a[k];
-      }
-      s += as;
-      q += aq;
-      if (count_bright) {
-        for (std::size_t k = 0; k < nz; ++k) rows[k] = static_cast<std::uint16_t>(rows[k] + (a[k] >= bright_level));
-      }
-      std::uint8_t* m = scan.chunk_max.data() + (j * nx + i) * chunks;
-      for (std::size_t c = 0; c < chunks; ++c) {
-        const std::size_t end = std::min(nz, (c + 1) * kChunkSamples);
-        std::uint8_t largest = 0;
-        for (std::size_t k = c * kChunkSamples; k < end; ++k) largest = std::max(largest, a[k]);
-        m[c] = largest;
-      }
+      ScanAScan(data + (j * nx + i) * nz, nz, chunks, count_bright, bright_level, rows,
+                scan.chunk_max.data() + (j * nx + i) * chunks, &s, &q);
     }
     sum[j] = s;
     sum_sq[j] = q;

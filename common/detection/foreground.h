@@ -17,6 +17,7 @@
 /// a 0/255 image is 255·n/16 with n = Σ w_a·w_b·m (w = 1, 2, 1), rounded half up, so it exceeds
 /// 127 exactly when n ≥ 8; the median of nine bits is 1 when at least five are.
 
+#include <algorithm>
 #include <cstdint>
 #include <cstdlib>
 #include <memory>
@@ -85,6 +86,19 @@ class LazyForeground {
   /// The filtered word.
   std::uint64_t Filtered(int i, int j, int w);
   bool IsForeground(int i, int j, int k) { return (Filtered(i, j, k / kChunkSamples) >> (k % kChunkSamples)) & 1u; }
+  /// Calls fn(k) for every foreground sample k of A-scan (i, j) in [k_begin, k_end), in order.
+  template <typename F>
+  void ForEachForeground(int i, int j, int k_begin, int k_end, F&& fn) {
+    k_begin = std::max(k_begin, 0);
+    k_end = std::min(k_end, nz_);
+    for (int w = k_begin / kChunkSamples; w * kChunkSamples < k_end; ++w) {
+      std::uint64_t bits = Filtered(i, j, w);
+      const int base = w * kChunkSamples;
+      if (k_begin > base) bits &= ~std::uint64_t{0} << (k_begin - base);
+      if (k_end - base < kChunkSamples) bits &= (std::uint64_t{1} << (k_end - base)) - 1;
+      for (; bits; bits &= bits - 1) fn(base + __builtin_ctzll(bits));
+    }
+  }
   /// The first foreground depth sample of A-scan (i, j), or −1.
   int FirstForeground(int i, int j);
 

@@ -127,6 +127,27 @@ cv::Mat ThresholdBScan(const Volume& volume, int j, const NeedleDetectorOptions&
   return binary;
 }
 
+// Whether a run of A-scans [begin, end) is too wide for any ellipse the needle test accepts to
+// fit it, so that cv::fitEllipse (two SVDs of a tall matrix: most of the contour step on the
+// long tissue runs) can be skipped without changing any result. An accepted ellipse has
+// semi-axes p ≤ q ≤ A = R·m_e / 2 (R = ellipse_max_axis_ratio) with q / p ≤ R, so the test's
+// distance D = |ρ − 1|·p of a point at distance r from its centre, ρ ≥ r / q, is at least
+// (r − A) / R. The run's points lie one per A-scan at lateral positions x_n, so for any centre c
+// Σ D² ≥ Σ max(0, |x_n − c| − A)² / R², a convex function of c, symmetric about the run's middle
+// and smallest there: if even that exceeds N·rms_max², the RMS test must fail.
+bool CannotBeNeedleSection(int begin, int end, double pitch_mm, const NeedleDetectorOptions& o) {
+  const double m_e = o.ellipse_max_minor_mm > 0.0 ? o.ellipse_max_minor_mm : 1.25 * o.needle_diameter_mm;
+  const double ratio = o.ellipse_max_axis_ratio, reach = 0.5 * ratio * m_e;
+  const double middle = 0.5 * (begin + end - 1) * pitch_mm;
+  if (0.5 * (end - 1 - begin) * pitch_mm <= reach) return false;
+  double sum_sq = 0.0;
+  for (int a = begin; a < end; ++a) {
+    const double beyond = std::abs(a * pitch_mm - middle) - reach;
+    if (beyond > 0.0) sum_sq += beyond * beyond;
+  }
+  return sum_sq > ratio * ratio * (end - begin) * o.ellipse_max_rms_mm * o.ellipse_max_rms_mm;
+}
+
 // Steps 3–4 along one line of A-scans: `top[n]` is the first foreground depth sample of the
 // n-th A-scan (−1: none), `pitch_mm` the lateral spacing. Returns the needle ellipses, in mm
 // of (lateral position along the line, depth).
@@ -139,6 +160,7 @@ std::vector<cv::RotatedRect> NeedleEllipses(const std::vector<int>& top, double 
   auto fit_run = [&](int begin, int end) {  // A-scans [begin, end)
     if (end - begin < o.min_run_points) return;
     if ((end - begin) * pitch_mm < o.min_run_width_fraction * o.needle_diameter_mm) return;
+    if (CannotBeNeedleSection(begin, end, pitch_mm, o)) return;
     std::vector<cv::Point2f> points;
     for (int a = begin; a < end; ++a) {
       points.emplace_back(static_cast<float>(a * pitch_mm), static_cast<float>(top[static_cast<std::size_t>(a)] * dz_mm));
@@ -516,13 +538,12 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
   // Voted pixels: every foreground pixel in the box of a needle ellipse that passes its test.
   std::vector<std::array<int, 3>> voted;  // (j, i, k)
   auto collect = [&](int i0, int i1, int j0, int j1, double z_lo, double z_hi, auto&& passes) {
-    const int k0 = std::max(0, static_cast<int>(std::floor(z_lo / g.dz_mm)));
-    const int k1 = std::min(g.nz - 1, static_cast<int>(std::ceil(z_hi / g.dz_mm)));
+    const int k0 = static_cast<int>(std::floor(z_lo / g.dz_mm)), k1 = static_cast<int>(std::ceil(z_hi / g.dz_mm));
     for (int j = std::max(0, j0); j <= std::min(g.ny - 1, j1); ++j) {
       for (int i = std::max(0, i0); i <= std::min(g.nx - 1, i1); ++i) {
-        for (int k = k0; k <= k1; ++k) {
-          if (foreground.IsForeground(i, j, k) && passes(i, j, k)) voted.push_back({j, i, k});
-        }
+        foreground.ForEachForeground(i, j, k0, k1 + 1, [&](int k) {
+          if (passes(i, j, k)) voted.push_back({j, i, k});
+        });
       }
     }
   };
@@ -577,18 +598,21 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
     int component = -1;
   };
   std::vector<Cell> cells;
+  // fn(i, j, k) for the foreground pixels of cell c in (j, i, k) order.
+  auto for_each_pixel = [&](const Eigen::Vector3i& c, auto&& fn) {
+    const int k_begin = az.first[static_cast<std::size_t>(c.z())], k_end = az.first[static_cast<std::size_t>(c.z()) + 1];
+    for (int j = ay.first[static_cast<std::size_t>(c.y())]; j < ay.first[static_cast<std::size_t>(c.y()) + 1]; ++j) {
+      for (int i = ax.first[static_cast<std::size_t>(c.x())]; i < ax.first[static_cast<std::size_t>(c.x()) + 1]; ++i) {
+        foreground.ForEachForeground(i, j, k_begin, k_end, [&](int k) { fn(i, j, k); });
+      }
+    }
+  };
   auto cell_at = [&](const Eigen::Vector3i& c) -> int {  // index into cells, or −1
     const std::size_t linear = (static_cast<std::size_t>(c.z()) * sy + static_cast<std::size_t>(c.y())) * sx + static_cast<std::size_t>(c.x());
     std::int32_t& state = lattice[linear];
     if (state != 0) return state < 0 ? -1 : state - 1;
     Eigen::Vector4d sum = Eigen::Vector4d::Zero();  // x, y, z, n in (j, i, k) order, as ClusterPixelsGrid adds them
-    for (int j = ay.first[static_cast<std::size_t>(c.y())]; j < ay.first[static_cast<std::size_t>(c.y()) + 1]; ++j) {
-      for (int i = ax.first[static_cast<std::size_t>(c.x())]; i < ax.first[static_cast<std::size_t>(c.x()) + 1]; ++i) {
-        for (int k = az.first[static_cast<std::size_t>(c.z())]; k < az.first[static_cast<std::size_t>(c.z()) + 1]; ++k) {
-          if (foreground.IsForeground(i, j, k)) sum += Eigen::Vector4d(i * g.dx_mm, j * g.dy_mm, k * g.dz_mm, 1.0);
-        }
-      }
-    }
+    for_each_pixel(c, [&](int i, int j, int k) { sum += Eigen::Vector4d(i * g.dx_mm, j * g.dy_mm, k * g.dz_mm, 1.0); });
     touched.push_back(linear);
     if (sum.w() == 0.0) {
       state = -1;
@@ -682,13 +706,7 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
     if (cluster < 0) continue;
     ++seg->cluster_points[static_cast<std::size_t>(cluster)];
     if (cell.centroid.intensity > 0.0f) ++seg->cluster_votes[static_cast<std::size_t>(cluster)];
-    for (int j = ay.first[static_cast<std::size_t>(cell.c.y())]; j < ay.first[static_cast<std::size_t>(cell.c.y()) + 1]; ++j) {
-      for (int i = ax.first[static_cast<std::size_t>(cell.c.x())]; i < ax.first[static_cast<std::size_t>(cell.c.x()) + 1]; ++i) {
-        for (int k = az.first[static_cast<std::size_t>(cell.c.z())]; k < az.first[static_cast<std::size_t>(cell.c.z()) + 1]; ++k) {
-          if (foreground.IsForeground(i, j, k)) pixels.push_back({j, i, k, cluster});
-        }
-      }
-    }
+    for_each_pixel(cell.c, [&](int i, int j, int k) { pixels.push_back({j, i, k, cluster}); });
   }
   std::sort(pixels.begin(), pixels.end());
   seg->pixels.clear();
@@ -846,7 +864,8 @@ FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max,
   problem.SetParameterLowerBound(shape, 3, 0.5 * h_max);
   problem.SetParameterUpperBound(shape, 3, 2.0 * h_max);
   ceres::Solver::Options options;
-  options.linear_solver_type = ceres::DENSE_QR;
+  // Four parameters over ~10³ residuals: the 4×4 normal equations, not a QR of the Jacobian.
+  options.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
   options.max_num_iterations = 200;
   ceres::Solver::Summary summary;
   ceres::Solve(options, &problem, &summary);
@@ -1010,9 +1029,27 @@ void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, co
   }
   z_ref /= std::max(1, n_ref);
   const double spacing = std::max(g.dx_mm, g.dy_mm);
+  // The window is the rectangle s ∈ [s_max − L, s_max + 3h], v ∈ [v_lo − 3h, v_hi + 3h] of
+  // corrected mm: only the raw A-scans in the bounding box of its corners (mapped back through
+  // the model at the window's depth, with two A-scans of margin for the model's curvature,
+  // < 1 µm over a window) need the test.
+  const double z_window = fan ? fan->Correct(g.RawPoint_mm(0.5 * (g.nx - 1), 0.5 * (g.ny - 1), z_ref / g.dz_mm)).z() : z_ref;
+  Eigen::Vector2d lo = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+  for (const double sc : {s_max - o.taper_fit_length_mm, s_max + 3.0 * spacing}) {
+    for (const double vc : {v_lo - 3.0 * spacing, v_hi + 3.0 * spacing}) {
+      const Eigen::Vector2d xy = sc * axis_xy + vc * across;
+      const Eigen::Vector3d corner(xy.x(), xy.y(), z_window);
+      const Eigen::Vector3d raw = fan ? fan->Distort(corner) : corner;
+      const Eigen::Vector2d ij(raw.x() / g.dx_mm, raw.y() / g.dy_mm);
+      lo = lo.cwiseMin(ij);
+      hi = hi.cwiseMax(ij);
+    }
+  }
+  const int i_lo = std::max(0, static_cast<int>(std::floor(lo.x())) - 2), i_hi = std::min(g.nx - 1, static_cast<int>(std::ceil(hi.x())) + 2);
+  const int j_lo = std::max(0, static_cast<int>(std::floor(lo.y())) - 2), j_hi = std::min(g.ny - 1, static_cast<int>(std::ceil(hi.y())) + 2);
   std::vector<WindowSample> window;
-  for (int j = 0; j < g.ny; ++j) {
-    for (int i = 0; i < g.nx; ++i) {
+  for (int j = j_lo; j <= j_hi; ++j) {
+    for (int i = i_lo; i <= i_hi; ++i) {
       const Eigen::Vector3d raw = g.RawPoint_mm(i, j, z_ref / g.dz_mm);
       const Eigen::Vector3d p = fan ? fan->Correct(raw) : raw;
       const double sp = s_of(p), vp = v_of(p);
