@@ -10,6 +10,7 @@
 #include <set>
 #include <sstream>
 #include <stdexcept>
+#include <tuple>
 
 #include <ceres/ceres.h>
 #include <Eigen/Eigenvalues>
@@ -45,6 +46,22 @@ struct ForegroundPixel {
   bool voted;
 };
 
+// What the ellipse step fitted and found, per section and then for the volume.
+struct EllipseTally {
+  int fitted = 0;
+  int needle = 0;
+  double sq_residual_sum = 0.0;
+  int residual_count = 0;
+  std::vector<NeedleDetection::Ellipse> list;
+  void Add(const EllipseTally& other) {
+    fitted += other.fitted;
+    needle += other.needle;
+    sq_residual_sum += other.sq_residual_sum;
+    residual_count += other.residual_count;
+    list.insert(list.end(), other.list.begin(), other.list.end());
+  }
+};
+
 struct Segmentation {
   std::vector<ForegroundPixel> pixels;
   std::vector<int> pixel_cluster;        // per pixel, −1 = none
@@ -53,11 +70,7 @@ struct Segmentation {
   pcl::PointCloud<pcl::PointXYZI>::Ptr grid{new pcl::PointCloud<pcl::PointXYZI>};
   std::vector<int> grid_cluster;         // per voxel-grid point
   std::vector<int> cluster_votes, cluster_points;
-  int ellipses_fitted = 0;
-  int needle_ellipses = 0;
-  double ellipse_sq_residual_sum = 0.0;
-  int ellipse_residual_count = 0;
-  std::vector<NeedleDetection::Ellipse> ellipses;
+  EllipseTally ellipses;
 };
 
 // A depth row is a fixed-pattern artefact if it is at least this bright in most A-scans.
@@ -152,7 +165,7 @@ bool CannotBeNeedleSection(int begin, int end, double pitch_mm, const NeedleDete
 // n-th A-scan (−1: none), `pitch_mm` the lateral spacing. Returns the needle ellipses, in mm
 // of (lateral position along the line, depth).
 std::vector<cv::RotatedRect> NeedleEllipses(const std::vector<int>& top, double pitch_mm, double dz_mm,
-                                            const NeedleDetectorOptions& o, int slice, Segmentation* seg) {
+                                            const NeedleDetectorOptions& o, int slice, EllipseTally* tally) {
   std::vector<cv::RotatedRect> out;
   const double max_jump_mm = std::max(o.contour_max_jump_mm, 2.0 * pitch_mm);
   const double m_e = o.ellipse_max_minor_mm > 0.0 ? o.ellipse_max_minor_mm : 1.25 * o.needle_diameter_mm;
@@ -166,7 +179,7 @@ std::vector<cv::RotatedRect> NeedleEllipses(const std::vector<int>& top, double 
       points.emplace_back(static_cast<float>(a * pitch_mm), static_cast<float>(top[static_cast<std::size_t>(a)] * dz_mm));
     }
     const cv::RotatedRect e = cv::fitEllipse(points);
-    ++seg->ellipses_fitted;
+    ++tally->fitted;
     const double minor = std::min(e.size.width, e.size.height);
     const double major = std::max(e.size.width, e.size.height);
     if (!std::isfinite(minor) || !std::isfinite(major)) return;
@@ -175,10 +188,10 @@ std::vector<cv::RotatedRect> NeedleEllipses(const std::vector<int>& top, double 
     for (const cv::Point2f& p : points) sum_sq += std::pow(DistanceToEllipse(e, p.x, p.y), 2);
     if (std::sqrt(sum_sq / static_cast<double>(points.size())) > o.ellipse_max_rms_mm) return;
     out.push_back(e);
-    ++seg->needle_ellipses;
-    seg->ellipse_sq_residual_sum += sum_sq;
-    seg->ellipse_residual_count += static_cast<int>(points.size());
-    seg->ellipses.push_back({slice, e.center.x, e.center.y, e.size.width, e.size.height, e.angle});
+    ++tally->needle;
+    tally->sq_residual_sum += sum_sq;
+    tally->residual_count += static_cast<int>(points.size());
+    tally->list.push_back({slice, e.center.x, e.center.y, e.size.width, e.size.height, e.angle});
   };
   int run_start = -1;
   for (int a = 0; a <= n; ++a) {
@@ -226,21 +239,28 @@ SectionEllipses FindNeedleEllipses(const std::vector<int>& top, const VolumeGeom
   SectionEllipses out;
   out.x.resize(static_cast<std::size_t>(g.ny));
   out.y.resize(static_cast<std::size_t>(g.nx));
-  auto prepare = [&](const std::vector<cv::RotatedRect>& found, std::vector<VoteEllipse>* to) {
+  // Sections 0 … Ny − 1 are the B-scans, Ny … Ny + Nx − 1 the Y sections; each has its own
+  // tally, added up in that order whatever the threads.
+  const auto nx = static_cast<std::size_t>(g.nx), ny = static_cast<std::size_t>(g.ny);
+  std::vector<EllipseTally> tallies(nx + ny);
+  ParallelFor(g.ny + g.nx, o.threads, [&](int section) {
+    std::vector<int> line;
+    std::vector<cv::RotatedRect> found;
+    std::vector<VoteEllipse>* to;
+    if (section < g.ny) {
+      const auto j = static_cast<std::size_t>(section);
+      line.assign(top.begin() + static_cast<std::ptrdiff_t>(j * nx), top.begin() + static_cast<std::ptrdiff_t>((j + 1) * nx));
+      found = NeedleEllipses(line, g.dx_mm, g.dz_mm, o, section, &tallies[j]);
+      to = &out.x[j];
+    } else {
+      const auto i = static_cast<std::size_t>(section - g.ny);
+      for (std::size_t j = 0; j < ny; ++j) line.push_back(top[j * nx + i]);
+      found = NeedleEllipses(line, g.dy_mm, g.dz_mm, o, -1 - static_cast<int>(i), &tallies[ny + i]);
+      to = &out.y[i];
+    }
     for (const cv::RotatedRect& e : found) to->emplace_back(e, o.vote_tolerance_mm);
-  };
-  const auto nx = static_cast<std::size_t>(g.nx);
-  std::vector<int> line;
-  for (int j = 0; j < g.ny; ++j) {
-    line.assign(top.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(j) * nx),
-                top.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(j + 1) * nx));
-    prepare(NeedleEllipses(line, g.dx_mm, g.dz_mm, o, j, seg), &out.x[static_cast<std::size_t>(j)]);
-  }
-  for (int i = 0; i < g.nx; ++i) {
-    line.resize(static_cast<std::size_t>(g.ny));
-    for (int j = 0; j < g.ny; ++j) line[static_cast<std::size_t>(j)] = top[static_cast<std::size_t>(j) * nx + static_cast<std::size_t>(i)];
-    prepare(NeedleEllipses(line, g.dy_mm, g.dz_mm, o, -1 - i, seg), &out.y[static_cast<std::size_t>(i)]);
-  }
+  });
+  for (const EllipseTally& t : tallies) seg->ellipses.Add(t);
   return out;
 }
 
@@ -639,6 +659,33 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
   const float tolerance_sq = static_cast<float>(tolerance * tolerance);
   const int r = static_cast<int>(std::floor(tolerance / o.voxel_leaf_mm)) + 1;
   const Eigen::Vector3i lattice_size(static_cast<int>(sx), static_cast<int>(sy), static_cast<int>(sz));
+  // The offsets to search: along an axis, the centroids of cells d apart are at least the gap
+  // between their pixel ranges apart, never less than g(d) = the smallest such gap over the
+  // axis's occupied cells; offsets whose gaps alone exceed the tolerance are never tested
+  // (only cells they could not connect are skipped: the components stay those of the lattice).
+  auto smallest_gap = [&](const Axis& a, double spacing, int d) {
+    if (d == 0) return 0.0;
+    double gap = std::numeric_limits<double>::infinity();
+    for (int c = 0; c + d < a.cells(); ++c) {
+      const int last = a.first[static_cast<std::size_t>(c) + 1] - 1, next = a.first[static_cast<std::size_t>(c + d)];
+      const bool occupied = last >= a.first[static_cast<std::size_t>(c)] &&
+                            a.first[static_cast<std::size_t>(c + d) + 1] > next;
+      if (occupied) gap = std::min(gap, (next - last) * spacing);
+    }
+    return gap;
+  };
+  std::vector<Eigen::Vector3i> reach;
+  for (int dz = -r; dz <= r; ++dz) {
+    for (int dy = -r; dy <= r; ++dy) {
+      for (int dx = -r; dx <= r; ++dx) {
+        if (dx == 0 && dy == 0 && dz == 0) continue;
+        const double gx = smallest_gap(ax, g.dx_mm, std::abs(dx)), gy = smallest_gap(ay, g.dy_mm, std::abs(dy)),
+                     gz = smallest_gap(az, g.dz_mm, std::abs(dz));
+        // A margin of 10⁻⁴ for the centroids' rounding to float.
+        if (gx * gx + gy * gy + gz * gz <= tolerance * tolerance * (1.0 + 1e-4)) reach.emplace_back(dx, dy, dz);
+      }
+    }
+  }
   std::vector<int> component_size;
   std::vector<std::size_t> component_first;  // smallest linear index, PCL's tie order
   for (int seed : seeds) {
@@ -653,21 +700,17 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
       const Eigen::Vector3i ca = cells[static_cast<std::size_t>(a)].c;
       ++component_size.back();
       component_first.back() = std::min(component_first.back(), cells[static_cast<std::size_t>(a)].linear);
-      const Eigen::Vector3i lo = (ca - Eigen::Vector3i::Constant(r)).cwiseMax(0);
-      const Eigen::Vector3i hi = (ca + Eigen::Vector3i::Constant(r)).cwiseMin(lattice_size - Eigen::Vector3i::Ones());
-      for (int z = lo.z(); z <= hi.z(); ++z) {
-        for (int y = lo.y(); y <= hi.y(); ++y) {
-          for (int x = lo.x(); x <= hi.x(); ++x) {
-            const int b = cell_at(Eigen::Vector3i(x, y, z));
-            if (b < 0 || cells[static_cast<std::size_t>(b)].component >= 0) continue;
-            const pcl::PointXYZI& pa = cells[static_cast<std::size_t>(a)].centroid;
-            const pcl::PointXYZI& pb = cells[static_cast<std::size_t>(b)].centroid;
-            const float ex = pa.x - pb.x, ey = pa.y - pb.y, ez = pa.z - pb.z;
-            if (ex * ex + ey * ey + ez * ez > tolerance_sq) continue;
-            cells[static_cast<std::size_t>(b)].component = id;
-            queue.push_back(b);
-          }
-        }
+      for (const Eigen::Vector3i& d : reach) {
+        const Eigen::Vector3i cb = ca + d;
+        if ((cb.array() < 0).any() || (cb.array() >= lattice_size.array()).any()) continue;
+        const int b = cell_at(cb);
+        if (b < 0 || cells[static_cast<std::size_t>(b)].component >= 0) continue;
+        const pcl::PointXYZI& pa = cells[static_cast<std::size_t>(a)].centroid;
+        const pcl::PointXYZI& pb = cells[static_cast<std::size_t>(b)].centroid;
+        const float ex = pa.x - pb.x, ey = pa.y - pb.y, ez = pa.z - pb.z;
+        if (ex * ex + ey * ey + ez * ez > tolerance_sq) continue;
+        cells[static_cast<std::size_t>(b)].component = id;
+        queue.push_back(b);
       }
     }
   }
@@ -697,7 +740,15 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
   seg->grid_cluster.clear();
   seg->cluster_votes.assign(order.size(), 0);
   seg->cluster_points.assign(order.size(), 0);
-  std::vector<std::array<int, 4>> pixels;  // j, i, k, cluster
+  // A cell's pixels in one A-scan are a depth range, and the ranges of different cells never
+  // overlap: sorting the ranges orders the pixels, and the voted list (same order) merges in.
+  struct Range {
+    int j, i, k_begin, k_end, cluster;
+    bool operator<(const Range& other) const {
+      return std::tie(j, i, k_begin) < std::tie(other.j, other.i, other.k_begin);
+    }
+  };
+  std::vector<Range> ranges;
   for (int n : grown) {
     const Cell& cell = cells[static_cast<std::size_t>(n)];
     const int cluster = cluster_of[static_cast<std::size_t>(cell.component)];
@@ -706,15 +757,24 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
     if (cluster < 0) continue;
     ++seg->cluster_points[static_cast<std::size_t>(cluster)];
     if (cell.centroid.intensity > 0.0f) ++seg->cluster_votes[static_cast<std::size_t>(cluster)];
-    for_each_pixel(cell.c, [&](int i, int j, int k) { pixels.push_back({j, i, k, cluster}); });
+    for (int j = ay.first[static_cast<std::size_t>(cell.c.y())]; j < ay.first[static_cast<std::size_t>(cell.c.y()) + 1]; ++j) {
+      for (int i = ax.first[static_cast<std::size_t>(cell.c.x())]; i < ax.first[static_cast<std::size_t>(cell.c.x()) + 1]; ++i) {
+        ranges.push_back({j, i, az.first[static_cast<std::size_t>(cell.c.z())], az.first[static_cast<std::size_t>(cell.c.z()) + 1], cluster});
+      }
+    }
   }
-  std::sort(pixels.begin(), pixels.end());
+  std::sort(ranges.begin(), ranges.end());
   seg->pixels.clear();
   seg->pixel_cluster.clear();
-  for (const auto& [j, i, k, cluster] : pixels) {
-    const bool is_voted = std::binary_search(voted.begin(), voted.end(), std::array<int, 3>{j, i, k});
-    seg->pixels.push_back({static_cast<std::uint16_t>(i), static_cast<std::uint16_t>(j), static_cast<std::uint16_t>(k), is_voted});
-    seg->pixel_cluster.push_back(cluster);
+  auto next_voted = voted.begin();
+  for (const Range& range : ranges) {
+    foreground.ForEachForeground(range.i, range.j, range.k_begin, range.k_end, [&](int k) {
+      const std::array<int, 3> pixel{range.j, range.i, k};
+      while (next_voted != voted.end() && *next_voted < pixel) ++next_voted;
+      const bool is_voted = next_voted != voted.end() && *next_voted == pixel;
+      seg->pixels.push_back({static_cast<std::uint16_t>(range.i), static_cast<std::uint16_t>(range.j), static_cast<std::uint16_t>(k), is_voted});
+      seg->pixel_cluster.push_back(range.cluster);
+    });
   }
   t->threshold_filter_s += Seconds(t0, t1);
   t->contours_ellipses_s += Seconds(t1, t2);
@@ -1447,11 +1507,11 @@ NeedleDetection DetectNeedle(const Volume& volume, const std::optional<FanModel>
     }
   }
   r.artifact_rows = static_cast<int>(std::count(seg.artifact_row.begin(), seg.artifact_row.end(), true));
-  r.ellipses_fitted = seg.ellipses_fitted;
-  r.needle_ellipses = seg.needle_ellipses;
-  r.needle_ellipse_list = seg.ellipses;
+  r.ellipses_fitted = seg.ellipses.fitted;
+  r.needle_ellipses = seg.ellipses.needle;
+  r.needle_ellipse_list = seg.ellipses.list;
   r.ellipse_rms_residual_mm =
-      seg.ellipse_residual_count > 0 ? std::sqrt(seg.ellipse_sq_residual_sum / seg.ellipse_residual_count) : 0.0;
+      seg.ellipses.residual_count > 0 ? std::sqrt(seg.ellipses.sq_residual_sum / seg.ellipses.residual_count) : 0.0;
   r.clusters = static_cast<int>(seg.cluster_votes.size());
   for (std::size_t n = 0; n < seg.grid->size(); ++n) {
     const pcl::PointXYZI& q = (*seg.grid)[n];

@@ -318,6 +318,23 @@ TEST(NeedleDetectorClusteringTest, SameClustersAsPclOnSimulatedVolumes) {
   }
 }
 
+// The refusals too: two needles (two voted clusters) and a needle grown into the retina.
+TEST(NeedleDetectorClusteringTest, SameClustersAsPclWhenDetectionFails) {
+  Scene two;
+  two.retina = RetinaModel{};
+  NeedleModel a = DefaultNeedle(), b = DefaultNeedle();
+  a.p_Tip_O = Eigen::Vector3d(0.9, 1.8, 1.0);
+  b.p_Tip_O = Eigen::Vector3d(2.1, 1.8, 1.0);
+  two.needles = {a, b};
+  ExpectSameClusters(Render(two), FanModel::Paper(), NeedleDetectorOptions{}, "two needles");
+  Scene touching;
+  touching.retina = RetinaModel{};
+  NeedleModel n = DefaultNeedle();
+  n.p_Tip_O = Eigen::Vector3d(1.5, 1.55, 1.72);
+  touching.needles = {n};
+  ExpectSameClusters(Render(touching), FanModel::Paper(), NeedleDetectorOptions{}, "needle in the retina");
+}
+
 TEST(NeedleDetectorClusteringTest, SameClustersAsPclOnRealVolumes) {
   const std::filesystem::path folder = std::filesystem::path(OCTCAL_SHARED_DATA_DIR) / "hexapod-needle-oct";
   if (!std::filesystem::exists(folder)) GTEST_SKIP() << "real data not found at " << folder;
