@@ -5,7 +5,8 @@
 # then stops every service with SIGINT and checks that nothing is left behind (processes,
 # shared-memory files).
 #
-# Environment: OCTCAL_SIZE (full | small | tiny; default full), OCTCAL_DOMAIN (default 42),
+# Environment: OCTCAL_SIZE (full | small | tiny; default full), OCTCAL_RENDER_THREADS (the
+# simulated OCT's, default 2), OCTCAL_DOMAIN (default 42),
 # OCTCAL_OUT (default out/pipeline), OCTCAL_BUILD_DIR.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -56,7 +57,7 @@ echo "== services on DDS domain $OCTCAL_DOMAIN ($size volumes; logs in $out/logs
 start octcal-estimation --state "$out/estimation_state.json"
 start octcal-distortion --calibrate-slides 3 --model-out "$out/distortion.json"
 start octcal-tip-detection --model-wait 3600
-start octcal-acquisition --size "$size" --render-threads 2
+start octcal-acquisition --size "$size" --render-threads "${OCTCAL_RENDER_THREADS:-2}"
 start octcal-robot --size "$size" --slides 3 --truth-out "$out/truth.json"
 "$octcal" topics --wait 2
 
@@ -66,4 +67,11 @@ grep -h "distortion model" "$out/logs/octcal-distortion.log" | tail -1 | sed 's/
 
 echo "== against the simulator's hidden ground truth"
 python3 "$root/tools/compare_truth.py" "$out/calibration.json" "$out/truth.json"
+echo "== per volume, medians from the logs: the detection; the tip written, and used by the estimation, after its volume"
+median() { sort -n | awk '{ v[NR] = $1 } END { if (NR) print v[int((NR + 1) / 2)]; else print "nan" }'; }
+detection_s="$(grep -o "detection [0-9.]* s," "$out/logs/octcal-tip-detection.log" | awk '{ print $2 }' | median)"
+tip_s="$(grep -o "tip [0-9.]* s after" "$out/logs/octcal-tip-detection.log" | awk '{ print $2 }' | median)"
+used_s="$(grep -o "tip used [0-9.]* s after" "$out/logs/octcal-estimation.log" | awk '{ print $3 }' | median)"
+echo "  $(grep -c "tip used" "$out/logs/octcal-estimation.log") volumes: detection ${detection_s} s; tip ${tip_s} s, used ${used_s} s" \
+     "after its volume; ÷ the OCT's 1.21 s per volume = $(awk -v l="$used_s" 'BEGIN { printf "%.3f", l / 1.21 }')"
 echo "results in $out"

@@ -107,7 +107,7 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
     volume.reset();
   }
   if (volume) {
-    msg::OctVolume sample = dds::ToMsg(*volume, dds::MakeHeader(request.header().run_id(), request.header().move_id(),
+    msg::OctVolume sample = dds::ToMsg(std::move(*volume), dds::MakeHeader(request.header().run_id(), request.header().move_id(),
                                                                request.header().acquisition_id()),
                                        request.flat_slide());
     // A refused write means the readers' histories are full (the detection is behind): wait for

@@ -78,6 +78,10 @@ Volume TakeVoxels(msg::OctVolume* s) {
 void ReturnVoxels(Volume* volume, msg::OctVolume* sample) { sample->data() = volume->ReleaseBytes(); }
 
 msg::OctVolume ToMsg(const Volume& v, const msg::SampleHeader& header, bool flat_slide) {
+  return ToMsg(Volume(v), header, flat_slide);
+}
+
+msg::OctVolume ToMsg(Volume&& v, const msg::SampleHeader& header, bool flat_slide) {
   msg::OctVolume s;
   s.header(header);
   const VolumeGeometry& g = v.geometry();
@@ -89,7 +93,7 @@ msg::OctVolume ToMsg(const Volume& v, const msg::SampleHeader& header, bool flat
   s.dz_mm(g.dz_mm);
   s.voxel_type(ToMsg(v.type()));
   s.flat_slide(flat_slide);
-  s.data().assign(v.bytes(), v.bytes() + v.byte_size());
+  s.data() = v.ReleaseBytes();
   return s;
 }
 
@@ -115,7 +119,7 @@ msg::DistortionModel ToMsg(const FanModel& m, double flatness_rms_mm, const msg:
   return s;
 }
 
-msg::TipObservation ToMsg(const NeedleDetection& d, bool ball, bool fitted_with_model,
+msg::TipObservation ToMsg(const NeedleDetection& d, bool ball, bool fitted_with_model, std::uint64_t volume_time_ns,
                           const msg::SampleHeader& header) {
   msg::TipObservation s;
   s.header(header);
@@ -129,6 +133,7 @@ msg::TipObservation ToMsg(const NeedleDetection& d, bool ball, bool fitted_with_
   s.footprint_a_scans(d.footprint_a_scans);
   s.edge_distance_mm(d.edge_distance_mm);
   s.detection_time_s(d.timings.total_s);
+  s.volume_time_ns(volume_time_ns);
   return s;
 }
 
@@ -206,7 +211,7 @@ nlohmann::json ToJson(const msg::TipObservation& s) {
           {"tip_mm", Array(s.tip_mm())},         {"tip_raw_mm", Array(s.tip_raw_mm())},
           {"ball", s.ball()},                    {"needle_votes", s.needle_votes()},
           {"footprint_a_scans", s.footprint_a_scans()}, {"edge_distance_mm", s.edge_distance_mm()},
-          {"detection_time_s", s.detection_time_s()}};
+          {"detection_time_s", s.detection_time_s()}, {"volume_time_ns", s.volume_time_ns()}};
 }
 nlohmann::json ToJson(const msg::DistortionModel& s) {
   return {{"header", ToJson(s.header())}, {"x_c", s.x_c()},   {"z_xc", s.z_xc()},
@@ -286,6 +291,7 @@ msg::TipObservation TipObservationFromJson(const nlohmann::json& j) {
   s.footprint_a_scans(j.at("footprint_a_scans").get<std::int32_t>());
   s.edge_distance_mm(j.at("edge_distance_mm").get<double>());
   s.detection_time_s(j.at("detection_time_s").get<double>());
+  s.volume_time_ns(j.value("volume_time_ns", std::uint64_t{0}));  // absent in state files before it existed
   return s;
 }
 

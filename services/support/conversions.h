@@ -38,12 +38,16 @@ Volume FromMsg(const msg::OctVolume& sample);
 Volume TakeVoxels(msg::OctVolume* sample);
 void ReturnVoxels(Volume* volume, msg::OctVolume* sample);
 msg::OctVolume ToMsg(const Volume& volume, const msg::SampleHeader& header, bool flat_slide);
+/// The same, moving the voxels into the sample (the volume is empty afterwards): no 64 MiB copy,
+/// and no fresh 64 MiB to fault in.
+msg::OctVolume ToMsg(Volume&& volume, const msg::SampleHeader& header, bool flat_slide);
 
 FanModel FromMsg(const msg::DistortionModel& sample);
 msg::DistortionModel ToMsg(const FanModel& model, double flatness_rms_mm, const msg::SampleHeader& header);
 
 /// The raw observation of a detection (tip_mm = tip_raw_mm, not yet corrected).
-msg::TipObservation ToMsg(const NeedleDetection& detection, bool ball, bool fitted_with_model,
+/// `volume_time_ns`: the source time of the volume the detection ran on.
+msg::TipObservation ToMsg(const NeedleDetection& detection, bool ball, bool fitted_with_model, std::uint64_t volume_time_ns,
                           const msg::SampleHeader& header);
 
 /// Robot state → the robot side of a pair (tool point, or flange position and rotation).

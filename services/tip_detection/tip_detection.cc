@@ -72,10 +72,14 @@ void TipDetection::Detect(msg::OctVolume& sample) {
   } catch (const std::invalid_argument& e) {
     detection.status = std::string("bad volume: ") + e.what();
   }
-  msg::TipObservation tip = dds::ToMsg(detection, options_.detector.ball, model.has_value(),
+  msg::TipObservation tip = dds::ToMsg(detection, options_.detector.ball, model.has_value(), h.source_time_ns(),
                                       dds::MakeHeader(h.run_id(), h.move_id(), h.acquisition_id()));
   tip_writer_.Write(tip);
-  spdlog::info("run {} move {}: {} ({:.2f} s)", h.run_id(), h.move_id(), detection.status, detection.timings.total_s);
+  // From the volume's source time (its acquisition's end) to its tip's: transport + detection.
+  const double latency_s =
+      1e-9 * static_cast<double>(static_cast<std::int64_t>(tip.header().source_time_ns()) - static_cast<std::int64_t>(h.source_time_ns()));
+  spdlog::info("run {} move {}: {} (detection {:.3f} s, tip {:.3f} s after the volume)", h.run_id(), h.move_id(),
+               detection.status, detection.timings.total_s, latency_s);
 }
 
 int TipDetection::Run() {

@@ -75,6 +75,11 @@ void TransformEstimation::OnTip(const msg::TipObservation& tip) {
   RunData& run = RunFor(tip.header().run_id());
   run.tips[tip.header().move_id()] = tip;
   Update(run, tip.header().move_id());
+  // The pipeline's latency: from the volume's acquisition to its tip's use here.
+  if (tip.volume_time_ns() > 0) {
+    spdlog::info("run {} move {}: tip used {:.3f} s after its volume", tip.header().run_id(), tip.header().move_id(),
+                 1e-9 * static_cast<double>(static_cast<std::int64_t>(dds::NowNs()) - static_cast<std::int64_t>(tip.volume_time_ns())));
+  }
 }
 
 void TransformEstimation::Update(RunData& run, std::uint32_t move) {
