@@ -265,9 +265,7 @@ LazyForeground::LazyForeground(const Volume& volume, const VolumeScan& scan, std
   std::fill(ws_.first_raw.get(), ws_.first_raw.get() + a_scans, std::int16_t{0});
 }
 
-std::uint64_t LazyForeground::Raw(int i, int j, int w) {
-  const std::size_t index = Index(i, j, w);
-  if (ws_.state[index] & kRawSet) return ws_.words[index].raw;
+std::uint64_t LazyForeground::ComputeRaw(int i, int j, int w, std::size_t index) {
   const int level = level_[static_cast<std::size_t>(j)];
   const int begin = w * kChunkSamples, count = std::min(kChunkSamples, nz_ - begin);
   std::uint64_t bits = 0;
@@ -297,9 +295,7 @@ std::uint64_t LazyForeground::Raw(int i, int j, int w) {
 }
 
 // The median of rows i − 1, i, i + 1 (replicated at the B-scan's edges) at k − 1, k, k + 1.
-std::uint64_t LazyForeground::MedianWord(int i, int j, int w) {
-  const std::size_t index = Index(i, j, w);
-  if (ws_.state[index] & kMedianSet) return ws_.words[index].median;
+std::uint64_t LazyForeground::ComputeMedian(int i, int j, int w, std::size_t index) {
   std::uint64_t in[9];
   for (int r = 0; r < 3; ++r) {
     const int q = Clamp(i - 1 + r, nx_);
@@ -317,9 +313,7 @@ std::uint64_t LazyForeground::MedianWord(int i, int j, int w) {
 }
 
 // The Gaussian of median rows i − 1, i, i + 1 (reflected at the edges, as both axes are).
-std::uint64_t LazyForeground::Filtered(int i, int j, int w) {
-  const std::size_t index = Index(i, j, w);
-  if (ws_.state[index] & kFilteredSet) return ws_.words[index].filtered;
+std::uint64_t LazyForeground::ComputeFiltered(int i, int j, int w, std::size_t index) {
   const int last = nz_ - 1 - w * kChunkSamples;  // bit of k = Nz − 1 when < 64
   Weighted3 rows[3];
   for (int r = 0; r < 3; ++r) {

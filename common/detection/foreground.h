@@ -82,9 +82,15 @@ class LazyForeground {
 
   int words() const { return words_; }
   /// The thresholded (unfiltered) word; bits at k ≥ Nz repeat the sample Nz − 1.
-  std::uint64_t Raw(int i, int j, int w);
+  std::uint64_t Raw(int i, int j, int w) {
+    const std::size_t index = Index(i, j, w);
+    return (ws_.state[index] & kRawSet) ? ws_.words[index].raw : ComputeRaw(i, j, w, index);
+  }
   /// The filtered word.
-  std::uint64_t Filtered(int i, int j, int w);
+  std::uint64_t Filtered(int i, int j, int w) {
+    const std::size_t index = Index(i, j, w);
+    return (ws_.state[index] & kFilteredSet) ? ws_.words[index].filtered : ComputeFiltered(i, j, w, index);
+  }
   bool IsForeground(int i, int j, int k) { return (Filtered(i, j, k / kChunkSamples) >> (k % kChunkSamples)) & 1u; }
   /// Calls fn(k) for every foreground sample k of A-scan (i, j) in [k_begin, k_end), in order.
   template <typename F>
@@ -107,7 +113,14 @@ class LazyForeground {
     return (static_cast<std::size_t>(j) * static_cast<std::size_t>(nx_) + static_cast<std::size_t>(i)) *
                static_cast<std::size_t>(words_) + static_cast<std::size_t>(w);
   }
-  std::uint64_t MedianWord(int i, int j, int w);
+  std::uint64_t MedianWord(int i, int j, int w) {
+    const std::size_t index = Index(i, j, w);
+    return (ws_.state[index] & kMedianSet) ? ws_.words[index].median : ComputeMedian(i, j, w, index);
+  }
+  // The words' computations, on first use; `index` = Index(i, j, w).
+  std::uint64_t ComputeRaw(int i, int j, int w, std::size_t index);
+  std::uint64_t ComputeMedian(int i, int j, int w, std::size_t index);
+  std::uint64_t ComputeFiltered(int i, int j, int w, std::size_t index);
   int FirstRaw(int i, int j);  // first thresholded sample, or Nz
 
   static constexpr std::uint8_t kRawSet = 1, kMedianSet = 2, kFilteredSet = 4;
