@@ -295,20 +295,28 @@ std::uint64_t LazyForeground::ComputeRaw(int i, int j, int w, std::size_t index)
 }
 
 // The median of rows i − 1, i, i + 1 (replicated at the B-scan's edges) at k − 1, k, k + 1.
+// Also the median just outside the word on either side, M(64w − 1) and M(64w + 64), from the
+// same nine raw words: the Gaussian of this word needs them, and would otherwise compute the
+// two neighbouring median words for one bit each.
 std::uint64_t LazyForeground::ComputeMedian(int i, int j, int w, std::size_t index) {
   std::uint64_t in[9];
+  int count_before = 0, count_after = 0;
   for (int r = 0; r < 3; ++r) {
     const int q = Clamp(i - 1 + r, nx_);
     const std::uint64_t c = Raw(q, j, w);
-    const std::uint64_t before = w > 0 ? Raw(q, j, w - 1) >> 63 : (c & 1u);
-    const std::uint64_t after = w + 1 < words_ ? Raw(q, j, w + 1) << 63 : (c & (std::uint64_t{1} << 63));
+    const std::uint64_t previous = w > 0 ? Raw(q, j, w - 1) : 0, next = w + 1 < words_ ? Raw(q, j, w + 1) : 0;
+    const std::uint64_t before = w > 0 ? previous >> 63 : (c & 1u);
+    const std::uint64_t after = w + 1 < words_ ? next << 63 : (c & (std::uint64_t{1} << 63));
     in[3 * r] = (c << 1) | before;
     in[3 * r + 1] = c;
     in[3 * r + 2] = (c >> 1) | after;
+    count_before += static_cast<int>(((previous >> 62) & 1u) + (previous >> 63) + (c & 1u));
+    count_after += static_cast<int>((c >> 63) + (next & 1u) + ((next >> 1) & 1u));
   }
   const std::uint64_t m = AtLeastFiveOfNine(in);
   ws_.words[index].median = m;
-  ws_.state[index] |= kMedianSet;
+  ws_.state[index] |= static_cast<std::uint8_t>(kMedianSet | (w > 0 && count_before >= 5 ? kMedianBefore : 0) |
+                                                (w + 1 < words_ && count_after >= 5 ? kMedianAfter : 0));
   return m;
 }
 
@@ -319,9 +327,10 @@ std::uint64_t LazyForeground::ComputeFiltered(int i, int j, int w, std::size_t i
   for (int r = 0; r < 3; ++r) {
     const int q = Reflect101(i - 1 + r, nx_);
     const std::uint64_t c = MedianWord(q, j, w);
+    const std::uint8_t edges = ws_.state[Index(q, j, w)];
     // M(−1) = M(1) at the top; M(Nz) = M(Nz − 2) at the bottom.
-    const std::uint64_t before = w > 0 ? MedianWord(q, j, w - 1) >> 63 : (c >> 1) & 1u;
-    const std::uint64_t after = w + 1 < words_ ? MedianWord(q, j, w + 1) << 63 : 0;
+    const std::uint64_t before = w > 0 ? (edges & kMedianBefore ? 1u : 0u) : (c >> 1) & 1u;
+    const std::uint64_t after = w + 1 < words_ && (edges & kMedianAfter) ? std::uint64_t{1} << 63 : 0;
     std::uint64_t left = (c << 1) | before, right = (c >> 1) | after;
     if (last < kChunkSamples) {
       const std::uint64_t below_last = last >= 1 ? (c >> (last - 1)) & 1u : before;

@@ -123,7 +123,8 @@ class LazyForeground {
   std::uint64_t ComputeFiltered(int i, int j, int w, std::size_t index);
   int FirstRaw(int i, int j);  // first thresholded sample, or Nz
 
-  static constexpr std::uint8_t kRawSet = 1, kMedianSet = 2, kFilteredSet = 4;
+  // state bits: which words are set; with the median, its value just before and after the word.
+  static constexpr std::uint8_t kRawSet = 1, kMedianSet = 2, kFilteredSet = 4, kMedianBefore = 8, kMedianAfter = 16;
 
   const Volume& volume_;
   const VolumeScan& scan_;
