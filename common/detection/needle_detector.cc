@@ -866,35 +866,40 @@ void FitLine(const std::vector<Eigen::Vector3d>& points, Eigen::Vector3d* centro
 // above with half-width h(s) = √(2Ru − u²), u = min(R, k·(s₀ − s)) for s < s₀ and 0 beyond:
 // a chord of the cross-section at height u. Every A-scan of the window is a sample of that
 // shape, in (label 1) or out (label 0); a sigmoid of width τ makes the fit differentiable.
-// Residual: label − σ((h(s) − |v − v_c|) / τ).
-struct FootprintResidual {
-  FootprintResidual(double s_mm, double v_mm, double in, double tau_mm)
-      : s(s_mm), v(v_mm), label(in), tau(tau_mm) {}
+// Residual: label − σ((h(s) − |v − v_c|) / τ). All the window's residuals are one cost function
+// (one block of ~10³ rows instead of ~10³ blocks of one: Ceres's per-block work was most of the fit).
+struct WindowSample {
+  double s, v;
+  bool in;
+};
+
+struct FootprintCost {
+  FootprintCost(const std::vector<WindowSample>& samples, double tau_mm) : window(samples), tau(tau_mm) {}
   template <typename T>
-  bool operator()(const T* shape, T* residual) const {  // s₀, log k, v_c, R
+  bool operator()(T const* const* parameters, T* residuals) const {
     using std::abs;
     using std::exp;
     using std::sqrt;
-    const T R = shape[3];
-    T u = exp(shape[1]) * (shape[0] - T(s));
-    if (u > R) u = R;
-    const T h2 = T(2.0) * R * u - u * u;
-    const T h = h2 > T(1e-12) ? sqrt(h2) : T(0.0);
-    const T d = h - abs(T(v) - shape[2]);
-    residual[0] = T(label) - T(1.0) / (T(1.0) + exp(-d / T(tau)));
+    const T* shape = parameters[0];  // s₀, log k, v_c, R
+    const T R = shape[3], k = exp(shape[1]);
+    for (std::size_t n = 0; n < window.size(); ++n) {
+      const WindowSample& w = window[n];
+      T u = k * (shape[0] - T(w.s));
+      if (u > R) u = R;
+      const T h2 = T(2.0) * R * u - u * u;
+      const T h = h2 > T(1e-12) ? sqrt(h2) : T(0.0);
+      const T d = h - abs(T(w.v) - shape[2]);
+      residuals[n] = T(w.in ? 1.0 : 0.0) - T(1.0) / (T(1.0) + exp(-d / T(tau)));
+    }
     return true;
   }
-  double s, v, label, tau;
+  const std::vector<WindowSample>& window;
+  double tau;
 };
 
 struct FootprintFit {
   double s0 = 0.0, v_c = 0.0, slope = 0.0, radius = 0.0, rms = 0.0;
   bool ok = false;
-};
-
-struct WindowSample {
-  double s, v;
-  bool in;
 };
 
 FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max, double tau,
@@ -914,11 +919,10 @@ FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max,
   // Start: the bevel reaching full width at the window's far end.
   double shape[4] = {s_max + 0.25 * tau, std::log(h_max / length), v_c, h_max};
   ceres::Problem problem;
-  for (const WindowSample& w : window) {
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<FootprintResidual, 1, 4>(
-                                 new FootprintResidual(w.s, w.v, w.in ? 1.0 : 0.0, tau)),
-                             nullptr, shape);
-  }
+  auto* cost = new ceres::DynamicAutoDiffCostFunction<FootprintCost, 4>(new FootprintCost(window, tau));
+  cost->AddParameterBlock(4);
+  cost->SetNumResiduals(static_cast<int>(window.size()));
+  problem.AddResidualBlock(cost, nullptr, shape);
   problem.SetParameterLowerBound(shape, 0, s_max - length);
   problem.SetParameterUpperBound(shape, 0, s_max + length);
   problem.SetParameterLowerBound(shape, 3, 0.5 * h_max);
