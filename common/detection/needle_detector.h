@@ -220,7 +220,9 @@ struct NeedleDetection {
 /// distortion model, if given, corrects the result (and the axis method's surface points).
 /// Throws std::invalid_argument for invalid options, a volume that is not uint8 (convert
 /// first) or a voxel leaf so small for the volume that its grid would exceed 2³¹ cells; a volume
-/// without a needle is a status, not an exception.
+/// without a needle is a status, not an exception. With Clustering::kGrown it keeps its working
+/// memory (~0.6 × the volume's size) per calling thread between calls, so that a stream of
+/// volumes does not fault it in again for each.
 NeedleDetection DetectNeedle(const Volume& volume, const std::optional<FanModel>& distortion,
                              const NeedleDetectorOptions& options);
 
