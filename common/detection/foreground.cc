@@ -240,6 +240,7 @@ LazyForeground::LazyForeground(const Volume& volume, const VolumeScan& scan, std
   nz_ = g.nz;
   words_ = static_cast<int>(ChunkCount(nz_));
   if (volume.type() != VoxelType::kUint8) throw std::invalid_argument("LazyForeground: volume is not uint8");
+  data_ = volume.data<std::uint8_t>();
   if (nx_ < 2 || nz_ < 2) throw std::invalid_argument("LazyForeground: a 3×3 filter needs at least 2 A-scans and 2 samples");
   if (static_cast<int>(level_.size()) != ny_ || scan.chunks != words_ ||
       scan.chunk_max.size() != static_cast<std::size_t>(nx_) * static_cast<std::size_t>(ny_) * static_cast<std::size_t>(words_) ||
@@ -270,7 +271,7 @@ std::uint64_t LazyForeground::ComputeRaw(int i, int j, int w, std::size_t index)
   const int begin = w * kChunkSamples, count = std::min(kChunkSamples, nz_ - begin);
   std::uint64_t bits = 0;
   if (level < 255 && scan_.chunk_max[index] > level) {
-    const std::uint8_t* p = volume_.data<std::uint8_t>() + volume_.Offset(i, j, begin);
+    const std::uint8_t* p = data_ + volume_.Offset(i, j, begin);
 #if defined(__SSE2__)
     if (count == kChunkSamples) {
       // Unsigned v > level as a signed compare of both shifted by 128; one mask bit per byte.

@@ -127,6 +127,7 @@ class LazyForeground {
   static constexpr std::uint8_t kRawSet = 1, kMedianSet = 2, kFilteredSet = 4, kMedianBefore = 8, kMedianAfter = 16;
 
   const Volume& volume_;
+  const std::uint8_t* data_;
   const VolumeScan& scan_;
   std::vector<int> level_;
   int nx_, ny_, nz_, words_;

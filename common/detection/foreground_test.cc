@@ -127,12 +127,17 @@ TEST(ForegroundTest, IsOpenCvsPipelineOnBlobs) {
   ExpectSameAsOpenCv(BlobVolume(40, 4, 190, 4), "blobs on two threads", &workspace, 2);
 }
 
-TEST(ForegroundTest, IsOpenCvsPipelineOnSimulatedAndRealVolumes) {
+TEST(ForegroundTest, IsOpenCvsPipelineOnSimulatedVolumes) {
   SimulatedWorldOptions w;
   w.geometry = PaperGeometry(VolumeSize::kSmall);
   w.realism.added_noise_sigma = 20.0;
   LazyForeground::Workspace workspace;
   ExpectSameAsOpenCv(SimulatedWorld(w).Acquire(Eigen::Vector3d::Zero(), 0).volume, "simulated, σ = 20", &workspace);
+}
+
+// The real scanner's volumes have artefact rows at the top, which the simulator's do not.
+TEST(ForegroundTest, IsOpenCvsPipelineOnRealVolumes) {
+  LazyForeground::Workspace workspace;
   const std::filesystem::path folder = std::filesystem::path(OCTCAL_SHARED_DATA_DIR) / "hexapod-needle-oct";
   if (!std::filesystem::exists(folder)) GTEST_SKIP() << "real data not found at " << folder;
   const Dataset dataset = ReadDataset(folder);

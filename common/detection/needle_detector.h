@@ -156,12 +156,13 @@ struct NeedleDetectorOptions {
   bool IsValid(std::string* error) const;
 };
 
-/// Wall time of each stage, seconds.
+/// Wall time of each stage, seconds. With Clustering::kGrown the filters run inside the later
+/// stages, where their words are first needed.
 struct DetectionTimings {
-  double threshold_filter_s = 0.0;
-  double contours_ellipses_s = 0.0;
-  double cloud_voxel_grid_s = 0.0;
-  double clustering_s = 0.0;
+  double threshold_filter_s = 0.0;   ///< Steps 1–2 (kGrown: the pass over the volume).
+  double contours_ellipses_s = 0.0;  ///< Steps 3–5: contours, ellipses, votes.
+  double cloud_voxel_grid_s = 0.0;   ///< Voxel grid (kGrown: the clusters' cells and pixels listed).
+  double clustering_s = 0.0;         ///< Euclidean clusters (kGrown: grown from the voted voxels).
   double tip_s = 0.0;
   double total_s = 0.0;
 };
