@@ -611,6 +611,13 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
   std::vector<std::int32_t>& lattice = workspace.lattice;
   if (lattice.size() < sx * sy * sz) lattice.resize(sx * sy * sz, 0);
   std::vector<std::size_t> touched;
+  const struct ResetTouched {  // also when something throws: the next volume needs a clean lattice
+    std::vector<std::int32_t>& lattice;
+    const std::vector<std::size_t>& touched;
+    ~ResetTouched() {
+      for (std::size_t linear : touched) lattice[linear] = 0;
+    }
+  } reset_touched{lattice, touched};
   struct Cell {
     Eigen::Vector3i c;
     std::size_t linear;
@@ -714,7 +721,6 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
       }
     }
   }
-  for (std::size_t linear : touched) lattice[linear] = 0;
   const auto t3 = Clock::now();
 
   // Components → clusters (size ≥ min_cluster_points), largest first, ties by first cell; the
