@@ -6,7 +6,7 @@
 # shared-memory files).
 #
 # Environment: OCTCAL_SIZE (full | small | tiny; default full), OCTCAL_RENDER_THREADS (the
-# simulated OCT's, default 2), OCTCAL_DOMAIN (default 42),
+# simulated OCT's, default 2), OCTCAL_DETECTION_THREADS (default 1), OCTCAL_DOMAIN (default 42),
 # OCTCAL_OUT (default out/pipeline), OCTCAL_BUILD_DIR.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -30,10 +30,12 @@ start() {  # NAME ARGS...: a service in the background, its log in $out/logs/NAM
   pids+=("$!")
   names+=("$name")
 }
-peak_memory() {  # each service's peak resident set (VmHWM), while it still runs
-  local line="== peak RSS:"
+peak_memory() {  # each service's peak resident set (VmHWM) and what it holds now, while it still runs
+  local line="== peak RSS (now: private + shared memory):"
   for n in "${!pids[@]}"; do
-    line+=" ${names[$n]} $(awk '/^VmHWM/ { printf "%.0f MiB", $2 / 1024 }' "/proc/${pids[$n]}/status" 2>/dev/null || echo "?"),"
+    line+=" ${names[$n]} $(awk '/^VmHWM/ { peak = $2 } /^RssAnon/ { anon = $2 } /^RssShmem/ { shm = $2 }
+                               END { printf "%.0f MiB (%.0f + %.0f)", peak / 1024, anon / 1024, shm / 1024 }' \
+                               "/proc/${pids[$n]}/status" 2>/dev/null || echo "?"),"
   done
   echo "${line%,}"
 }
@@ -56,7 +58,7 @@ trap stop_all EXIT
 echo "== services on DDS domain $OCTCAL_DOMAIN ($size volumes; logs in $out/logs)"
 start octcal-estimation --state "$out/estimation_state.json"
 start octcal-distortion --calibrate-slides 3 --model-out "$out/distortion.json"
-start octcal-tip-detection --model-wait 3600
+start octcal-tip-detection --model-wait 3600 --threads "${OCTCAL_DETECTION_THREADS:-1}"
 start octcal-acquisition --size "$size" --render-threads "${OCTCAL_RENDER_THREADS:-2}"
 start octcal-robot --size "$size" --slides 3 --truth-out "$out/truth.json"
 "$octcal" topics --wait 2
