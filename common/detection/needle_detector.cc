@@ -306,8 +306,31 @@ void SegmentVolume(const Volume& volume, const NeedleDetectorOptions& o, Segment
   t->contours_ellipses_s += Seconds(t1, Clock::now());
 }
 
+// The voxel lattices index their cells with 4-byte ids.
+void RequireLatticeFits(std::size_t cells, double leaf_mm) {
+  if (cells > std::size_t{1} << 31) {
+    throw std::invalid_argument("needle detector: a voxel grid of " + std::to_string(cells) + " cells; the voxel leaf " +
+                                std::to_string(leaf_mm) + " mm is too small for this volume");
+  }
+}
+
 double ClusterTolerance(const NeedleDetectorOptions& o, const VolumeGeometry& g) {
   return o.cluster_tolerance_mm > 0.0 ? o.cluster_tolerance_mm : std::max(0.05, 1.6 * std::max(g.dx_mm, g.dy_mm));
+}
+
+// Centroids of cells d cells apart are at least (d − 1)·leaf apart, so only cells within
+// r = ⌊t / leaf⌋ + 1 of each other can connect. Throws std::invalid_argument when a leaf far
+// below the tolerance would make every cell search (2r + 1)³ others.
+int NeighbourReach(const NeedleDetectorOptions& o, const VolumeGeometry& g) {
+  constexpr int kMaxReach = 16;
+  const double tolerance = ClusterTolerance(o, g);
+  const int r = static_cast<int>(std::floor(tolerance / o.voxel_leaf_mm)) + 1;
+  if (r > kMaxReach) {
+    throw std::invalid_argument("needle detector: the voxel leaf " + std::to_string(o.voxel_leaf_mm) +
+                                " mm is too small for the cluster tolerance " + std::to_string(tolerance) +
+                                " mm (it must exceed 1/" + std::to_string(kMaxReach) + " of it)");
+  }
+  return r;
 }
 
 // The paper's volume-level step with PCL: VoxelGrid, then EuclideanClusterExtraction over a
@@ -377,6 +400,7 @@ void ClusterPixelsPcl(const Volume& volume, const NeedleDetectorOptions& o, Segm
 //   dropped; the rest are ordered by size, largest first (as PCL orders them).
 void ClusterPixelsGrid(const Volume& volume, const NeedleDetectorOptions& o, Segmentation* seg, DetectionTimings* t) {
   const VolumeGeometry& g = volume.geometry();
+  NeighbourReach(o, g);  // before anything is allocated
   const auto t0 = Clock::now();
   const float inverse_leaf = 1.0f / static_cast<float>(o.voxel_leaf_mm);
   auto cell_of = [&](int i, int j, int k) {
@@ -394,10 +418,7 @@ void ClusterPixelsGrid(const Volume& volume, const NeedleDetectorOptions& o, Seg
   // The dense lattice spans the foreground's box at the leaf; 4-byte ids index it.
   const std::size_t lattice_cells =
       static_cast<std::size_t>(size.x()) * static_cast<std::size_t>(size.y()) * static_cast<std::size_t>(size.z());
-  if (lattice_cells > std::size_t{1} << 31) {
-    throw std::invalid_argument("needle detector: a voxel grid of " + std::to_string(lattice_cells) +
-                                " cells; the voxel leaf " + std::to_string(o.voxel_leaf_mm) + " mm is too small for this volume");
-  }
+  RequireLatticeFits(lattice_cells, o.voxel_leaf_mm);
   auto linear = [&](const Eigen::Vector3i& c) {
     return static_cast<std::uint32_t>((static_cast<std::size_t>(c.z() - lo.z()) * static_cast<std::size_t>(size.y()) +
                                        static_cast<std::size_t>(c.y() - lo.y())) * static_cast<std::size_t>(size.x()) +
@@ -442,7 +463,7 @@ void ClusterPixelsGrid(const Volume& volume, const NeedleDetectorOptions& o, Seg
 
   const double tolerance = ClusterTolerance(o, g);
   const float tolerance_sq = static_cast<float>(tolerance * tolerance);
-  const int r = static_cast<int>(std::floor(tolerance / o.voxel_leaf_mm)) + 1;
+  const int r = NeighbourReach(o, g);
   std::vector<std::int32_t> parent(static_cast<std::size_t>(cells));
   std::iota(parent.begin(), parent.end(), 0);
   auto find = [&](std::int32_t a) {
@@ -535,6 +556,7 @@ struct GrownWorkspace {
 void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmentation* seg, DetectionTimings* t) {
   thread_local GrownWorkspace workspace;
   const VolumeGeometry& g = volume.geometry();
+  NeighbourReach(o, g);  // before anything is allocated
   const auto t0 = Clock::now();
   VolumeScan& scan = workspace.scan;
   ScanVolume(volume, o.artifact_row_fraction, kArtifactLevel, o.threads, &scan);
@@ -602,10 +624,7 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
   const Axis ax = make_axis(g.nx, g.dx_mm), ay = make_axis(g.ny, g.dy_mm), az = make_axis(g.nz, g.dz_mm);
   const std::size_t sx = static_cast<std::size_t>(ax.cells()), sy = static_cast<std::size_t>(ay.cells()),
                     sz = static_cast<std::size_t>(az.cells());
-  if (sx * sy * sz > std::size_t{1} << 31) {
-    throw std::invalid_argument("needle detector: a voxel grid of " + std::to_string(sx * sy * sz) + " cells; the voxel leaf " +
-                                std::to_string(o.voxel_leaf_mm) + " mm is too small for this volume");
-  }
+  RequireLatticeFits(sx * sy * sz, o.voxel_leaf_mm);
   // Lattice of cell states: 0 = not yet computed, −1 = no foreground pixel, n + 1 = cell n. Only
   // the cells around the clusters are touched, and set back to 0 at the end.
   std::vector<std::int32_t>& lattice = workspace.lattice;
@@ -664,30 +683,34 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
   }
   const double tolerance = ClusterTolerance(o, g);
   const float tolerance_sq = static_cast<float>(tolerance * tolerance);
-  const int r = static_cast<int>(std::floor(tolerance / o.voxel_leaf_mm)) + 1;
+  const int r = NeighbourReach(o, g);
   const Eigen::Vector3i lattice_size(static_cast<int>(sx), static_cast<int>(sy), static_cast<int>(sz));
   // The offsets to search: along an axis, the centroids of cells d apart are at least the gap
   // between their pixel ranges apart, never less than g(d) = the smallest such gap over the
   // axis's occupied cells; offsets whose gaps alone exceed the tolerance are never tested
   // (only cells they could not connect are skipped: the components stay those of the lattice).
-  auto smallest_gap = [&](const Axis& a, double spacing, int d) {
-    if (d == 0) return 0.0;
-    double gap = std::numeric_limits<double>::infinity();
-    for (int c = 0; c + d < a.cells(); ++c) {
-      const int last = a.first[static_cast<std::size_t>(c) + 1] - 1, next = a.first[static_cast<std::size_t>(c + d)];
-      const bool occupied = last >= a.first[static_cast<std::size_t>(c)] &&
-                            a.first[static_cast<std::size_t>(c + d) + 1] > next;
-      if (occupied) gap = std::min(gap, (next - last) * spacing);
+  auto smallest_gaps = [&](const Axis& a, double spacing) {  // g(d) for d = 0 … r
+    std::vector<double> gaps(static_cast<std::size_t>(r) + 1, std::numeric_limits<double>::infinity());
+    gaps[0] = 0.0;
+    for (int d = 1; d <= r; ++d) {
+      for (int c = 0; c + d < a.cells(); ++c) {
+        const int last = a.first[static_cast<std::size_t>(c) + 1] - 1, next = a.first[static_cast<std::size_t>(c + d)];
+        const bool occupied = last >= a.first[static_cast<std::size_t>(c)] &&
+                              a.first[static_cast<std::size_t>(c + d) + 1] > next;
+        if (occupied) gaps[static_cast<std::size_t>(d)] = std::min(gaps[static_cast<std::size_t>(d)], (next - last) * spacing);
+      }
     }
-    return gap;
+    return gaps;
   };
+  const std::vector<double> gap_x = smallest_gaps(ax, g.dx_mm), gap_y = smallest_gaps(ay, g.dy_mm),
+                            gap_z = smallest_gaps(az, g.dz_mm);
   std::vector<Eigen::Vector3i> reach;
   for (int dz = -r; dz <= r; ++dz) {
     for (int dy = -r; dy <= r; ++dy) {
       for (int dx = -r; dx <= r; ++dx) {
         if (dx == 0 && dy == 0 && dz == 0) continue;
-        const double gx = smallest_gap(ax, g.dx_mm, std::abs(dx)), gy = smallest_gap(ay, g.dy_mm, std::abs(dy)),
-                     gz = smallest_gap(az, g.dz_mm, std::abs(dz));
+        const double gx = gap_x[static_cast<std::size_t>(std::abs(dx))], gy = gap_y[static_cast<std::size_t>(std::abs(dy))],
+                     gz = gap_z[static_cast<std::size_t>(std::abs(dz))];
         // A margin of 10⁻⁴ for the centroids' rounding to float.
         if (gx * gx + gy * gy + gz * gz <= tolerance * tolerance * (1.0 + 1e-4)) reach.emplace_back(dx, dy, dz);
       }

@@ -241,6 +241,22 @@ TEST(NeedleDetectorFailureTest, RejectsBadInputs) {
   NeedleDetectorOptions bad;
   bad.median_kernel_px = 4;
   EXPECT_THROW(DetectNeedle(Render(Scene{}), std::nullopt, bad), std::invalid_argument);
+  // A leaf far below the cluster tolerance: refused before any lattice is allocated, by both
+  // lattice clusterings, with the reason.
+  Scene scene;
+  scene.needles = {DefaultNeedle()};
+  const Volume v = Render(scene);
+  for (const Clustering c : {Clustering::kGrown, Clustering::kGrid}) {
+    NeedleDetectorOptions tiny_leaf;
+    tiny_leaf.clustering = c;
+    tiny_leaf.voxel_leaf_mm = 0.001;
+    try {
+      DetectNeedle(v, std::nullopt, tiny_leaf);
+      ADD_FAILURE() << ToString(c) << ": a 1 µm leaf was accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("voxel leaf"), std::string::npos) << e.what();
+    }
+  }
 }
 
 // --- Real volumes (shared/data): a tip or an honest refusal on every frame. ----------------
