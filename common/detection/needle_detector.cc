@@ -119,17 +119,31 @@ struct VoteEllipse {
   }
 };
 
-// Steps 1–2 for B-scan j: the filtered binary image (native orientation: row i = A-scan).
-cv::Mat ThresholdBScan(const Volume& volume, int j, const NeedleDetectorOptions& o, Segmentation* seg) {
+// Step 1 for every B-scan: the artefact rows and T_j = max(min_threshold_grey, mean_j + k·std_j)
+// from the pass over the volume (its mean and deviation are cv::meanStdDev's to the bit), into
+// *scan (its memory reused) and seg.
+void ScanAndThreshold(const Volume& volume, const NeedleDetectorOptions& o, VolumeScan* scan, Segmentation* seg) {
+  ScanVolume(volume, o.artifact_row_fraction, kArtifactLevel, o.threads, scan);
+  seg->artifact_row = scan->artifact_row;
+  for (std::size_t j = 0; j < scan->mean.size(); ++j) {
+    seg->bscan_threshold[j] = std::max(o.min_threshold_grey, scan->mean[j] + o.threshold_k * scan->stddev[j]);
+  }
+}
+
+// m_e: the largest minor axis of a needle ellipse.
+double MaxNeedleMinorMm(const NeedleDetectorOptions& o) {
+  return o.ellipse_max_minor_mm > 0.0 ? o.ellipse_max_minor_mm : 1.25 * o.needle_diameter_mm;
+}
+
+// Steps 1–2 for B-scan j, with OpenCV: the filtered binary image (native orientation: row i =
+// A-scan) at the threshold in seg.
+cv::Mat ThresholdBScan(const Volume& volume, int j, const NeedleDetectorOptions& o, const Segmentation& seg) {
   const VolumeGeometry& g = volume.geometry();
   cv::Mat image = volume.BScan(j).clone();
   for (int k = 0; k < g.nz; ++k) {
-    if (seg->artifact_row[static_cast<std::size_t>(k)]) image.col(k).setTo(0);
+    if (seg.artifact_row[static_cast<std::size_t>(k)]) image.col(k).setTo(0);
   }
-  cv::Scalar mean, stddev;
-  cv::meanStdDev(image, mean, stddev);
-  const double threshold = std::max(o.min_threshold_grey, mean[0] + o.threshold_k * stddev[0]);
-  seg->bscan_threshold[static_cast<std::size_t>(j)] = threshold;
+  const double threshold = seg.bscan_threshold[static_cast<std::size_t>(j)];
   cv::Mat binary;
   cv::threshold(image, binary, threshold, 255, cv::THRESH_BINARY);
   if (o.median_kernel_px > 1) cv::medianBlur(binary, binary, o.median_kernel_px);
@@ -149,7 +163,7 @@ cv::Mat ThresholdBScan(const Volume& volume, int j, const NeedleDetectorOptions&
 // Σ D² ≥ Σ max(0, |x_n − c| − A)² / R², a convex function of c, symmetric about the run's middle
 // and smallest there: if even that exceeds N·rms_max², the RMS test must fail.
 bool CannotBeNeedleSection(int begin, int end, double pitch_mm, const NeedleDetectorOptions& o) {
-  const double m_e = o.ellipse_max_minor_mm > 0.0 ? o.ellipse_max_minor_mm : 1.25 * o.needle_diameter_mm;
+  const double m_e = MaxNeedleMinorMm(o);
   const double ratio = o.ellipse_max_axis_ratio, reach = 0.5 * ratio * m_e;
   const double middle = 0.5 * (begin + end - 1) * pitch_mm;
   if (0.5 * (end - 1 - begin) * pitch_mm <= reach) return false;
@@ -168,7 +182,7 @@ std::vector<cv::RotatedRect> NeedleEllipses(const std::vector<int>& top, double 
                                             const NeedleDetectorOptions& o, int slice, EllipseTally* tally) {
   std::vector<cv::RotatedRect> out;
   const double max_jump_mm = std::max(o.contour_max_jump_mm, 2.0 * pitch_mm);
-  const double m_e = o.ellipse_max_minor_mm > 0.0 ? o.ellipse_max_minor_mm : 1.25 * o.needle_diameter_mm;
+  const double m_e = MaxNeedleMinorMm(o);
   const int n = static_cast<int>(top.size());
   auto fit_run = [&](int begin, int end) {  // A-scans [begin, end)
     if (end - begin < o.min_run_points) return;
@@ -269,11 +283,12 @@ SectionEllipses FindNeedleEllipses(const std::vector<int>& top, const VolumeGeom
 void SegmentVolume(const Volume& volume, const NeedleDetectorOptions& o, Segmentation* seg, DetectionTimings* t) {
   const VolumeGeometry& g = volume.geometry();
   auto t0 = Clock::now();
-  seg->artifact_row = ScanVolume(volume, o.artifact_row_fraction, kArtifactLevel, o.threads).artifact_row;
+  VolumeScan scan;
+  ScanAndThreshold(volume, o, &scan, seg);
   std::vector<cv::Mat> binary(static_cast<std::size_t>(g.ny));
   std::vector<std::size_t> foreground(static_cast<std::size_t>(g.ny));
   ParallelFor(g.ny, o.threads, [&](int j) {
-    binary[static_cast<std::size_t>(j)] = ThresholdBScan(volume, j, o, seg);
+    binary[static_cast<std::size_t>(j)] = ThresholdBScan(volume, j, o, *seg);
     foreground[static_cast<std::size_t>(j)] = static_cast<std::size_t>(cv::countNonZero(binary[static_cast<std::size_t>(j)]));
   });
   auto t1 = Clock::now();
@@ -558,16 +573,10 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
   const VolumeGeometry& g = volume.geometry();
   NeighbourReach(o, g);  // before anything is allocated
   const auto t0 = Clock::now();
-  VolumeScan& scan = workspace.scan;
-  ScanVolume(volume, o.artifact_row_fraction, kArtifactLevel, o.threads, &scan);
-  seg->artifact_row = scan.artifact_row;
-  std::vector<int> level(static_cast<std::size_t>(g.ny));
-  for (int j = 0; j < g.ny; ++j) {
-    const double threshold = std::max(o.min_threshold_grey, scan.mean[static_cast<std::size_t>(j)] +
-                                                                o.threshold_k * scan.stddev[static_cast<std::size_t>(j)]);
-    seg->bscan_threshold[static_cast<std::size_t>(j)] = threshold;
-    level[static_cast<std::size_t>(j)] = static_cast<int>(std::min(255.0, std::floor(threshold)));  // as cv::threshold
-  }
+  ScanAndThreshold(volume, o, &workspace.scan, seg);
+  const VolumeScan& scan = workspace.scan;
+  std::vector<int> level;
+  for (double threshold : seg->bscan_threshold) level.push_back(static_cast<int>(std::min(255.0, std::floor(threshold))));  // as cv::threshold
   LazyForeground foreground(volume, scan, std::move(level), &workspace.foreground);
   const auto t1 = Clock::now();
 

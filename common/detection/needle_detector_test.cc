@@ -199,24 +199,32 @@ TEST(NeedleDetectorFailureTest, TipOutOfView) {
   EXPECT_EQ(d.status, "tip out of view") << d.message;
 }
 
-TEST(NeedleDetectorFailureTest, TwoNeedles) {
+Scene TwoNeedlesScene() {
   Scene scene;
   scene.retina = RetinaModel{};
   NeedleModel a = DefaultNeedle(), b = DefaultNeedle();
   a.p_Tip_O = Eigen::Vector3d(0.9, 1.8, 1.0);
   b.p_Tip_O = Eigen::Vector3d(2.1, 1.8, 1.0);
   scene.needles = {a, b};
-  const NeedleDetection d = DetectNeedle(Render(scene), FanModel::Paper(), NeedleDetectorOptions{});
-  EXPECT_EQ(d.status, "two needle-like clusters") << d.message;
+  return scene;
 }
 
-TEST(NeedleDetectorFailureTest, NeedleTouchingTissue) {
+Scene NeedleInRetinaScene() {
   Scene scene;
   scene.retina = RetinaModel{};
   NeedleModel n = DefaultNeedle();
   n.p_Tip_O = Eigen::Vector3d(1.5, 1.55, 1.72);  // 20 µm into the retina at its apex
   scene.needles = {n};
-  const NeedleDetection d = DetectNeedle(Render(scene), FanModel::Paper(), NeedleDetectorOptions{});
+  return scene;
+}
+
+TEST(NeedleDetectorFailureTest, TwoNeedles) {
+  const NeedleDetection d = DetectNeedle(Render(TwoNeedlesScene()), FanModel::Paper(), NeedleDetectorOptions{});
+  EXPECT_EQ(d.status, "two needle-like clusters") << d.message;
+}
+
+TEST(NeedleDetectorFailureTest, NeedleTouchingTissue) {
+  const NeedleDetection d = DetectNeedle(Render(NeedleInRetinaScene()), FanModel::Paper(), NeedleDetectorOptions{});
   EXPECT_EQ(d.status, "needle touches tissue") << d.message;
 }
 
@@ -336,19 +344,8 @@ TEST(NeedleDetectorClusteringTest, SameClustersAsPclOnSimulatedVolumes) {
 
 // The refusals too: two needles (two voted clusters) and a needle grown into the retina.
 TEST(NeedleDetectorClusteringTest, SameClustersAsPclWhenDetectionFails) {
-  Scene two;
-  two.retina = RetinaModel{};
-  NeedleModel a = DefaultNeedle(), b = DefaultNeedle();
-  a.p_Tip_O = Eigen::Vector3d(0.9, 1.8, 1.0);
-  b.p_Tip_O = Eigen::Vector3d(2.1, 1.8, 1.0);
-  two.needles = {a, b};
-  ExpectSameClusters(Render(two), FanModel::Paper(), NeedleDetectorOptions{}, "two needles");
-  Scene touching;
-  touching.retina = RetinaModel{};
-  NeedleModel n = DefaultNeedle();
-  n.p_Tip_O = Eigen::Vector3d(1.5, 1.55, 1.72);
-  touching.needles = {n};
-  ExpectSameClusters(Render(touching), FanModel::Paper(), NeedleDetectorOptions{}, "needle in the retina");
+  ExpectSameClusters(Render(TwoNeedlesScene()), FanModel::Paper(), NeedleDetectorOptions{}, "two needles");
+  ExpectSameClusters(Render(NeedleInRetinaScene()), FanModel::Paper(), NeedleDetectorOptions{}, "needle in the retina");
 }
 
 TEST(NeedleDetectorClusteringTest, SameClustersAsPclOnRealVolumes) {

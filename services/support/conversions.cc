@@ -14,6 +14,10 @@ std::uint64_t NowNs() {
 
 std::uint32_t NewRunId() { return static_cast<std::uint32_t>((NowNs() / 1'000'000) % 4'000'000'000ULL + 1); }
 
+double SecondsBetween(std::uint64_t from_ns, std::uint64_t to_ns) {
+  return 1e-9 * static_cast<double>(static_cast<std::int64_t>(to_ns) - static_cast<std::int64_t>(from_ns));
+}
+
 msg::SampleHeader MakeHeader(std::uint32_t run_id, std::uint32_t move_id, std::uint32_t acquisition_id) {
   msg::SampleHeader h;
   h.source_time_ns(NowNs());

@@ -22,6 +22,8 @@ namespace octcal::dds {
 
 /// Nanoseconds since the Unix epoch.
 std::uint64_t NowNs();
+/// Seconds from `from_ns` to `to_ns` (negative if the clocks of two hosts disagree that way).
+double SecondsBetween(std::uint64_t from_ns, std::uint64_t to_ns);
 /// A fresh run id (ms since the epoch, folded into [1, 4e9]; 0 means "no run").
 std::uint32_t NewRunId();
 msg::SampleHeader MakeHeader(std::uint32_t run_id, std::uint32_t move_id, std::uint32_t acquisition_id = 0);

@@ -76,8 +76,7 @@ void TipDetection::Detect(msg::OctVolume& sample) {
                                       dds::MakeHeader(h.run_id(), h.move_id(), h.acquisition_id()));
   tip_writer_.Write(tip);
   // From the volume's source time (its acquisition's end) to its tip's: transport + detection.
-  const double latency_s =
-      1e-9 * static_cast<double>(static_cast<std::int64_t>(tip.header().source_time_ns()) - static_cast<std::int64_t>(h.source_time_ns()));
+  const double latency_s = dds::SecondsBetween(h.source_time_ns(), tip.header().source_time_ns());
   spdlog::info("run {} move {}: {} (detection {:.3f} s, tip {:.3f} s after the volume)", h.run_id(), h.move_id(),
                detection.status, detection.timings.total_s, latency_s);
 }

@@ -78,7 +78,7 @@ void TransformEstimation::OnTip(const msg::TipObservation& tip) {
   // The pipeline's latency: from the volume's acquisition to its tip's use here.
   if (tip.volume_time_ns() > 0) {
     spdlog::info("run {} move {}: tip used {:.3f} s after its volume", tip.header().run_id(), tip.header().move_id(),
-                 1e-9 * static_cast<double>(static_cast<std::int64_t>(dds::NowNs()) - static_cast<std::int64_t>(tip.volume_time_ns())));
+                 dds::SecondsBetween(tip.volume_time_ns(), dds::NowNs()));
   }
 }
 
