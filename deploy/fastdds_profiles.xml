@@ -5,10 +5,13 @@
   profile option).
 
   Volumes are 16-64 MiB (512 x 128 x 1024 uint8 = 64 MiB). Fast DDS 2.9 has no LARGE_DATA
-  builtin, and data-sharing needs bounded types (OctVolume.data is unbounded), so:
-  - on one host they go through the SHM transport; the writing participant's segment holds
-    three full-size volumes in flight (a sample larger than the segment would be dropped), the
-    other participants' segments are small (each participant's own segment is resident);
+  builtin, so:
+  - on one host they are delivered by data sharing (OctVolume is a bounded type): the writer
+    serialises a volume once into its pool in shared memory and the reader deserialises it from
+    there, nothing crosses a transport. Readers that cannot share (another type support, data
+    sharing off) fall back to the SHM transport: the writing participant's segment holds three
+    full-size volumes in flight (a sample larger than the segment would be dropped), the other
+    participants' segments are small (each participant's own segment is resident);
   - across hosts through UDPv4, fragmented by Fast DDS, with large socket buffers and an
     asynchronous writer, unpaced (Fast DDS 2.9's XML cannot declare flow controllers;
     tools/bench/netns-bench.sh measures what that costs);
@@ -89,7 +92,12 @@
          takes a volume only when it is ready for it, so a full reader history withholds its
          acknowledgements, the writer's history fills, and write() blocks (up to
          max_blocking_time) until a slot frees: the acquisition is paced by the detection
-         through the protocol itself, nothing is dropped and memory stays at 2 + 2 volumes. -->
+         through the protocol itself, nothing is dropped and memory stays bounded. -->
+    <!-- Data sharing: the writer's pool holds max_samples + extra_samples volumes. A pool slot
+         is reused once the writer's history lets go of it, which is when the readers have the
+         volume in their histories, not when they have taken it: the extra slots cover the 2 in
+         a reader's history and the one being written (with 1 extra, 5 of 40 back-to-back
+         volumes were overwritten before they were taken and lost; with 3, none of 120). -->
     <data_writer profile_name="octcal_volumes">
       <qos>
         <reliability>
@@ -98,6 +106,7 @@
         </reliability>
         <durability><kind>VOLATILE</kind></durability>
         <publishMode><kind>ASYNCHRONOUS</kind></publishMode>
+        <data_sharing><kind>AUTOMATIC</kind></data_sharing>
       </qos>
       <topic>
         <historyQos><kind>KEEP_ALL</kind></historyQos>
@@ -105,6 +114,7 @@
           <max_samples>2</max_samples>
           <max_instances>1</max_instances>
           <max_samples_per_instance>2</max_samples_per_instance>
+          <extra_samples>3</extra_samples>
         </resourceLimitsQos>
       </topic>
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
@@ -113,6 +123,7 @@
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>VOLATILE</kind></durability>
+        <data_sharing><kind>AUTOMATIC</kind></data_sharing>
       </qos>
       <topic>
         <historyQos><kind>KEEP_ALL</kind></historyQos>

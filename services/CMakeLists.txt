@@ -28,6 +28,7 @@ set_target_properties(OpenIGTLink::OpenIGTLink PROPERTIES IMPORTED_LOCATION "${O
                       INTERFACE_INCLUDE_DIRECTORIES "${OPENIGTLINK_INCLUDE_DIR}")
 octcal_service(navigation_bridge octcal-bridge navigation_bridge/navigation_bridge.cc)
 target_link_libraries(octcal_navigation_bridge PUBLIC OpenIGTLink::OpenIGTLink)
+octcal_test(conversions_test SOURCES support/conversions_test.cc DEPS octcal::service_support)
 octcal_test(navigation_bridge_test SOURCES navigation_bridge/navigation_bridge_test.cc DEPS octcal::navigation_bridge)
 octcal_service(recorder octcal-recorder recorder/recorder.cc recorder/session_file.cc)
 target_link_libraries(octcal_recorder PUBLIC octcal::session_proto)

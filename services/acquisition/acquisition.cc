@@ -106,17 +106,25 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
     reason = "no subscriber for volumes";
     volume.reset();
   }
+  std::optional<msg::OctVolume> sample;
   if (volume) {
-    msg::OctVolume sample = dds::ToMsg(std::move(*volume), dds::MakeHeader(request.header().run_id(), request.header().move_id(),
-                                                               request.header().acquisition_id()),
-                                       request.flat_slide());
+    try {
+      sample = dds::ToMsg(std::move(*volume), dds::MakeHeader(request.header().run_id(), request.header().move_id(),
+                                                              request.header().acquisition_id()),
+                          request.flat_slide());
+    } catch (const std::invalid_argument& e) {
+      reason = e.what();
+      volume.reset();
+    }
+  }
+  if (sample) {
     // A refused write means the readers' histories are full (the detection is behind): wait for
     // it, which paces the robot, up to the subscriber wait.
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(options_.subscriber_wait_s);
-    bool written = volume_writer_.TryWrite(sample);
+    bool written = volume_writer_.TryWrite(*sample);
     while (!written && !queue_.stopped() && std::chrono::steady_clock::now() < deadline) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
-      written = volume_writer_.TryWrite(sample);
+      written = volume_writer_.TryWrite(*sample);
     }
     if (written) {
       status.status("ok");

@@ -18,6 +18,7 @@
 #include "octcalPubSubTypes.h"
 #include "services/support/node.h"
 #include "services/support/service_main.h"
+#include "services/support/topic_types.h"
 #include "services/support/world_options.h"
 
 namespace octcal {
@@ -54,7 +55,7 @@ class Acquisition {
   std::map<std::pair<std::uint32_t, std::uint32_t>, msg::SimRobotMotion> motions_;  ///< (run, move) →
 
   dds::Node node_;
-  dds::Writer<msg::OctVolumePubSubType> volume_writer_;
+  dds::Writer<dds::OctVolumeTypeSupport> volume_writer_;
   dds::Writer<msg::AcquisitionStatusPubSubType> status_writer_;
   dds::Reader<msg::SimRobotMotionPubSubType> motion_reader_;
   dds::Reader<msg::AcquisitionRequestPubSubType> request_reader_;

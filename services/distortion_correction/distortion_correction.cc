@@ -39,7 +39,7 @@ DistortionCorrection::DistortionCorrection(const DistortionCorrectionOptions& op
   if (options_.model) {
     Publish(*options_.model, 0.0);
   } else if (options_.calibrate_slides > 0) {
-    volume_reader_ = std::make_unique<dds::Reader<msg::OctVolumePubSubType>>(node_, dds::kVolume);
+    volume_reader_ = std::make_unique<dds::Reader<dds::OctVolumeTypeSupport>>(node_, dds::kVolume);
   }
 }
 

@@ -24,6 +24,7 @@
 #include "octcalPubSubTypes.h"
 #include "services/support/node.h"
 #include "services/support/service_main.h"
+#include "services/support/topic_types.h"
 
 namespace octcal {
 
@@ -59,7 +60,7 @@ class DistortionCorrection {
   dds::Writer<msg::DistortionModelPubSubType> model_writer_;
   dds::Writer<msg::TipObservationPubSubType> corrected_writer_;
   dds::Reader<msg::TipObservationPubSubType> raw_reader_;
-  std::unique_ptr<dds::Reader<msg::OctVolumePubSubType>> volume_reader_;  ///< Calibration mode.
+  std::unique_ptr<dds::Reader<dds::OctVolumeTypeSupport>> volume_reader_;  ///< Calibration mode.
 };
 
 }  // namespace octcal

@@ -1,4 +1,5 @@
 #include "services/support/conversions.h"
+#include "services/support/topic_types.h"
 
 #include <chrono>
 #include <cstring>
@@ -86,6 +87,10 @@ msg::OctVolume ToMsg(const Volume& v, const msg::SampleHeader& header, bool flat
 }
 
 msg::OctVolume ToMsg(Volume&& v, const msg::SampleHeader& header, bool flat_slide) {
+  if (v.byte_size() > kMaxVolumeBytes) {
+    throw std::invalid_argument("volume of " + std::to_string(v.byte_size()) + " bytes is larger than an OctVolume carries (" +
+                                std::to_string(kMaxVolumeBytes) + " bytes, 256 MiB)");
+  }
   msg::OctVolume s;
   s.header(header);
   const VolumeGeometry& g = v.geometry();

@@ -39,9 +39,10 @@ Volume FromMsg(const msg::OctVolume& sample);
 /// std::invalid_argument like FromMsg (the sample keeps its voxels then).
 Volume TakeVoxels(msg::OctVolume* sample);
 void ReturnVoxels(Volume* volume, msg::OctVolume* sample);
+/// Throws std::invalid_argument when the voxels exceed dds::kMaxVolumeBytes.
 msg::OctVolume ToMsg(const Volume& volume, const msg::SampleHeader& header, bool flat_slide);
 /// The same, moving the voxels into the sample (the volume is empty afterwards): no 64 MiB copy,
-/// and no fresh 64 MiB to fault in.
+/// and no fresh 64 MiB to fault in. Throws like the above (the volume keeps its voxels then).
 msg::OctVolume ToMsg(Volume&& volume, const msg::SampleHeader& header, bool flat_slide);
 
 FanModel FromMsg(const msg::DistortionModel& sample);

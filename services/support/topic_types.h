@@ -5,6 +5,7 @@
 /// generically (echo, recorder, replay): VisitTopic calls `f(TypeTag<PubSub>{}, spec)` with the
 /// topic's …PubSubType.
 
+#include <cstddef>
 #include <cstring>
 #include <optional>
 #include <stdexcept>
@@ -14,6 +15,20 @@
 #include "services/support/topics.h"
 
 namespace octcal::dds {
+
+/// The most voxel bytes an OctVolume carries: the bound of its `data` in idl/octcal.idl (a
+/// full-size float32 volume).
+inline constexpr std::size_t kMaxVolumeBytes = std::size_t{256} << 20;
+
+/// OctVolume's type support; use it instead of the generated one. `data` is bounded, so the type
+/// is, and Fast DDS then delivers volumes between the processes of one host by data sharing
+/// (the reader's history points into the writer's shared pool: no copies through a transport).
+/// Debian's fastddsgen 2.3 (IDL parser 1.4) reports every type with a sequence as unbounded, a
+/// regression fixed upstream in eProsima/IDL-Parser#62, so the bound is restated here.
+class OctVolumeTypeSupport : public msg::OctVolumePubSubType {
+ public:
+  bool is_bounded() const override { return true; }
+};
 
 template <typename PubSub>
 struct TypeTag {
@@ -29,7 +44,7 @@ bool VisitTopic(const std::string& name, F&& f) {
   else if (name == kAcquisitionRequest.name) f(TypeTag<AcquisitionRequestPubSubType>{}, kAcquisitionRequest);
   else if (name == kAcquisitionStatus.name) f(TypeTag<AcquisitionStatusPubSubType>{}, kAcquisitionStatus);
   else if (name == kSimRobotMotion.name) f(TypeTag<SimRobotMotionPubSubType>{}, kSimRobotMotion);
-  else if (name == kVolume.name) f(TypeTag<OctVolumePubSubType>{}, kVolume);
+  else if (name == kVolume.name) f(TypeTag<OctVolumeTypeSupport>{}, kVolume);
   else if (name == kDistortion.name) f(TypeTag<DistortionModelPubSubType>{}, kDistortion);
   else if (name == kTipRaw.name) f(TypeTag<TipObservationPubSubType>{}, kTipRaw);
   else if (name == kTipCorrected.name) f(TypeTag<TipObservationPubSubType>{}, kTipCorrected);

@@ -21,6 +21,7 @@
 #include "octcalPubSubTypes.h"
 #include "services/support/node.h"
 #include "services/support/service_main.h"
+#include "services/support/topic_types.h"
 
 namespace octcal {
 
@@ -53,7 +54,7 @@ class TipDetection {
   dds::Node node_;
   dds::Writer<msg::TipObservationPubSubType> tip_writer_;
   dds::Reader<msg::DistortionModelPubSubType> model_reader_;
-  dds::Reader<msg::OctVolumePubSubType> volume_reader_;
+  dds::Reader<dds::OctVolumeTypeSupport> volume_reader_;
 };
 
 }  // namespace octcal

@@ -1,10 +1,11 @@
 // DDS volume transport (issue #4, benchmark 3): full-size volumes (512 × 128 × 1024 uint8,
 // 64 MiB) from a writer to a reader on one host, through deploy/fastdds_profiles.xml's volume
-// profile (reliable, KEEP_ALL of 2, shared memory). Reported as ratios to a 64 MiB memcpy
+// profile (reliable, KEEP_ALL of 2, data sharing). Reported as ratios to a 64 MiB memcpy
 // measured in the same run, with the reader's sustained rate and the process's RSS growth.
 //
 // Writer and reader live in one process, with Fast DDS's intra-process shortcut switched off
-// so that the samples really cross the shared-memory transport, as between two services.
+// so that the samples really go through the writer's shared pool, as between two services
+// (the pool is then mapped twice in this process: the RSS growth counts it twice).
 //
 //   build/tools/bench/octcal_dds_bench
 
@@ -20,6 +21,7 @@
 
 #include "octcalPubSubTypes.h"
 #include "services/support/node.h"
+#include "services/support/topic_types.h"
 #include "tools/bench/ratio_reporter.h"
 
 namespace octcal {
@@ -64,17 +66,18 @@ struct Link {
     o.writes_volumes = writes_volumes;
     return o;
   }
-  void WaitFor(long count) {
+  // False when the reader has not got `count` volumes within 30 s: some were lost.
+  bool WaitFor(long count) {
     std::unique_lock<std::mutex> lock(mutex);
-    cv.wait(lock, [&] { return received >= count; });
+    return cv.wait_for(lock, std::chrono::seconds(30), [&] { return received >= count; });
   }
   dds::Node writer_node, reader_node;
-  dds::Writer<msg::OctVolumePubSubType> writer;
+  dds::Writer<dds::OctVolumeTypeSupport> writer;
   std::mutex mutex;
   std::condition_variable cv;
   long received = 0;
   bool bytes_ok = true;
-  dds::Reader<msg::OctVolumePubSubType> reader;
+  dds::Reader<dds::OctVolumeTypeSupport> reader;
   msg::OctVolume sample;
 };
 
@@ -83,7 +86,15 @@ Link& TheLink() {
     eprosima::fastrtps::LibrarySettingsAttributes settings;
     settings.intraprocess_delivery = eprosima::fastrtps::INTRAPROCESS_OFF;
     eprosima::fastrtps::xmlparser::XMLProfileManager::library_settings(settings);
-    return new Link();
+    auto* fresh = new Link();
+    // The first pass through the writer's pool and the reader's sample faults their pages in
+    // (~0.2 s per 64 MiB on this VM); a stream of volumes pays it once, so the runs below start
+    // after it.
+    for (long n = 1; n <= 8; ++n) {
+      fresh->writer.Write(fresh->sample);
+      if (!fresh->WaitFor(n)) break;
+    }
+    return fresh;
   }();
   return *link;
 }
@@ -105,7 +116,10 @@ void BM_DdsVolumeLatency(benchmark::State& state) {
     const long target = link.received + 1;
     link.sample.header().move_id(static_cast<std::uint32_t>(target));
     link.writer.Write(link.sample);
-    link.WaitFor(target);
+    if (!link.WaitFor(target)) {
+      state.SkipWithError("a volume was lost");
+      return;
+    }
   }
   if (!link.bytes_ok) state.SkipWithError("a volume arrived with the wrong size");
 }
@@ -123,7 +137,10 @@ void BM_DdsVolumeStream(benchmark::State& state) {
       while (!link.writer.TryWrite(link.sample)) std::this_thread::sleep_for(std::chrono::microseconds(200));
       ++sent;
     }
-    link.WaitFor(first + 40);
+    if (!link.WaitFor(first + 40)) {
+      state.SkipWithError("volumes were lost");
+      return;
+    }
   }
   state.counters["volumes_per_s"] = benchmark::Counter(static_cast<double>(sent), benchmark::Counter::kIsRate);
   state.counters["rss_growth_MiB"] = RssMiB() - rss_before;

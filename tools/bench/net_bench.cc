@@ -34,6 +34,7 @@
 
 #include "octcalPubSubTypes.h"
 #include "services/support/node.h"
+#include "services/support/topic_types.h"
 #include "services/support/topics.h"
 
 namespace octcal {
@@ -124,7 +125,7 @@ void DdsReceive(const Args& a) {
   std::condition_variable cv;
   int received = 0;
   Clock::time_point first, last;
-  dds::Reader<msg::OctVolumePubSubType> reader(node, dds::kVolume, [&](std::shared_ptr<const msg::OctVolume> v) {
+  dds::Reader<dds::OctVolumeTypeSupport> reader(node, dds::kVolume, [&](std::shared_ptr<const msg::OctVolume> v) {
     std::lock_guard<std::mutex> lock(mutex);
     if (v->data().size() != kVolumeBytes) return;
     last = Clock::now();
@@ -138,7 +139,7 @@ void DdsReceive(const Args& a) {
 
 void DdsSend(const Args& a) {
   dds::Node node(a.node);
-  dds::Writer<msg::OctVolumePubSubType> writer(node, dds::kVolume);
+  dds::Writer<dds::OctVolumeTypeSupport> writer(node, dds::kVolume);
   if (!writer.WaitForReaders(1, std::chrono::milliseconds(static_cast<long>(1000 * a.timeout_s)))) {
     throw std::runtime_error("no reader of " + std::string(dds::kVolume.name) + " matched");
   }
