@@ -3,8 +3,9 @@
 # by a veth pair stand for the OCT workstation and the detection workstation. Measures, with
 # the same program (octcal_net_bench), the raw TCP throughput of the link and the DDS volume
 # throughput over UDPv4 through deploy/fastdds_profiles.xml's volume profile (its participant
-# switched to UDP only with the peer as initial peer, since the two namespaces share /dev/shm and
-# would otherwise talk through shared memory), and prints their ratio.
+# switched to UDP only with the peer as initial peer and data sharing off, since the two
+# namespaces share /dev/shm and would otherwise talk through shared memory), and prints their
+# ratio.
 #
 #   sudo tools/bench/netns-bench.sh [VOLUMES] [RATE]
 #
@@ -42,9 +43,10 @@ for ns in "$a" "$b"; do
     echo "(socket buffers capped at $(ip netns exec "$ns" sysctl -n net.core.rmem_max) bytes in $ns)"
 done
 
-# The project's profiles with a UDP-only participant that knows its peer ($1).
+# The project's profiles with a UDP-only participant that knows its peer ($1), data sharing off.
 profile() {
   awk -v peer="$1" '
+      { sub(/<data_sharing><kind>AUTOMATIC<\/kind><\/data_sharing>/, "<data_sharing><kind>OFF</kind></data_sharing>") }
       /<participant profile_name="octcal_participant"/ { in_p = 1 }
       in_p && /<transport_id>octcal_shm<\/transport_id>/ { next }
       in_p && /<rtps>/ { print; print "        <builtin><initialPeersList><locator><udpv4><address>" peer "</address></udpv4></locator></initialPeersList></builtin>"; next }
