@@ -15,9 +15,9 @@
   - across hosts through UDPv4, fragmented by Fast DDS, with large socket buffers and an
     asynchronous writer, unpaced (Fast DDS 2.9's XML cannot declare flow controllers;
     tools/bench/netns-bench.sh measures what that costs);
-  - writer and reader histories hold at most 2 volumes each (KEEP_ALL, bounded), reused from
-    sample to sample (PREALLOCATED_WITH_REALLOC), so memory stays flat; a slow detector holds
-    the acquisition back instead of losing volumes (see the volume profiles).
+  - writer and reader histories hold 1 volume each (KEEP_ALL, bounded), reused from sample to
+    sample (PREALLOCATED_WITH_REALLOC), so memory stays flat; a slow detector holds the
+    acquisition back instead of losing volumes (see the volume profiles).
   The calibration and the distortion model are reliable and transient-local with depth 1: a
   late joiner gets the latest at once.
 -->
@@ -87,17 +87,19 @@
       </topic>
     </data_reader>
 
-    <!-- OCT volumes: reliable and KEEP_ALL with at most 2 in each history (one being
-         processed, one waiting). The tip detection
+    <!-- OCT volumes: reliable and KEEP_ALL with 1 in each history (one being processed, taken
+         out of the reader's history, one waiting in it, one in the writer's). The tip detection
          takes a volume only when it is ready for it, so a full reader history withholds its
          acknowledgements, the writer's history fills, and write() blocks (up to
          max_blocking_time) until a slot frees: the acquisition is paced by the detection
-         through the protocol itself, nothing is dropped and memory stays bounded. -->
-    <!-- Data sharing: the writer's pool holds max_samples + extra_samples volumes. A pool slot
-         is reused once the writer's history lets go of it, which is when the readers have the
-         volume in their histories, not when they have taken it: the extra slots cover the 2 in
-         a reader's history and the one being written (with 1 extra, 5 of 40 back-to-back
-         volumes were overwritten before they were taken and lost; with 3, none of 120). -->
+         through the protocol itself, nothing is dropped and memory stays bounded.
+         Data sharing: the writer's pool holds max_samples + extra_samples volumes, mapped by
+         every reader on the host (its pages count in their RSS). A pool slot is reused once the
+         writer's history lets go of it, which is when the readers have the volume in their
+         histories, not when they have taken it: the extra slots cover the one in a reader's
+         history and the one being written (histories of 2 with 1 extra slot lost 5 of 40
+         back-to-back volumes, overwritten before they were taken; with 3 extra none of 120;
+         histories of 1 with 2 extra none of 120, at 64 instead of 127 volumes/s). -->
     <data_writer profile_name="octcal_volumes">
       <qos>
         <reliability>
@@ -111,10 +113,10 @@
       <topic>
         <historyQos><kind>KEEP_ALL</kind></historyQos>
         <resourceLimitsQos>
-          <max_samples>2</max_samples>
+          <max_samples>1</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>2</max_samples_per_instance>
-          <extra_samples>3</extra_samples>
+          <max_samples_per_instance>1</max_samples_per_instance>
+          <extra_samples>2</extra_samples>
         </resourceLimitsQos>
       </topic>
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
@@ -128,9 +130,9 @@
       <topic>
         <historyQos><kind>KEEP_ALL</kind></historyQos>
         <resourceLimitsQos>
-          <max_samples>2</max_samples>
+          <max_samples>1</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>2</max_samples_per_instance>
+          <max_samples_per_instance>1</max_samples_per_instance>
         </resourceLimitsQos>
       </topic>
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>

@@ -72,7 +72,7 @@ TEST_F(DeployProfilesTest, OnlyVolumeWritersGetALargeSharedMemorySegment) {
   EXPECT_LE(small, 16u * 1024u * 1024u);
 }
 
-// Volumes are never dropped (KEEP_ALL, reliable) and never pile up (2 per history): a slow
+// Volumes are never dropped (KEEP_ALL, reliable) and never pile up (1 per history): a slow
 // reader blocks the writer instead.
 TEST_F(DeployProfilesTest, VolumesAreLosslessAndBounded) {
   eprosima::fastdds::dds::DataWriterQos w;
@@ -83,8 +83,8 @@ TEST_F(DeployProfilesTest, VolumesAreLosslessAndBounded) {
   EXPECT_EQ(w.reliability().kind, eprosima::fastdds::dds::RELIABLE_RELIABILITY_QOS);
   EXPECT_EQ(w.history().kind, eprosima::fastdds::dds::KEEP_ALL_HISTORY_QOS);
   EXPECT_EQ(r.history().kind, eprosima::fastdds::dds::KEEP_ALL_HISTORY_QOS);
-  EXPECT_EQ(w.resource_limits().max_samples, 2);
-  EXPECT_EQ(r.resource_limits().max_samples, 2);
+  EXPECT_EQ(w.resource_limits().max_samples, 1);
+  EXPECT_EQ(r.resource_limits().max_samples, 1);
   EXPECT_EQ(w.reliability().max_blocking_time.seconds, 60);
   // On one host by data sharing, with pool slots beyond the writer's history for the volumes a
   // reader holds in its history and the one being written (a slot reused earlier loses a volume).

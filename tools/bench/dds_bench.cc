@@ -1,6 +1,6 @@
 // DDS volume transport (issue #4, benchmark 3): full-size volumes (512 × 128 × 1024 uint8,
 // 64 MiB) from a writer to a reader on one host, through deploy/fastdds_profiles.xml's volume
-// profile (reliable, KEEP_ALL of 2, data sharing). Reported as ratios to a 64 MiB memcpy
+// profile (reliable, KEEP_ALL of 1, data sharing). Reported as ratios to a 64 MiB memcpy
 // measured in the same run, with the reader's sustained rate and the process's RSS growth.
 //
 // Writer and reader live in one process, with Fast DDS's intra-process shortcut switched off
