@@ -254,7 +254,9 @@ LazyForeground::LazyForeground(const Volume& volume, const VolumeScan& scan, std
   const std::size_t a_scans = static_cast<std::size_t>(nx_) * static_cast<std::size_t>(ny_);
   const std::size_t n = a_scans * static_cast<std::size_t>(words_);
   if (ws_.capacity < n) {
-    ws_.words.reset(AllocatePages<Workspace::Words>(n));
+    ws_.raw.reset(AllocatePages<std::uint64_t>(n));
+    ws_.median.reset(AllocatePages<std::uint64_t>(n));
+    ws_.filtered.reset(AllocatePages<std::uint64_t>(n));
     ws_.state.reset(AllocatePages<std::uint8_t>(n));
     ws_.capacity = n;
   }
@@ -270,7 +272,7 @@ std::uint64_t LazyForeground::ComputeRaw(int i, int j, int w, std::size_t index)
   const int level = level_[static_cast<std::size_t>(j)];
   const int begin = w * kChunkSamples, count = std::min(kChunkSamples, nz_ - begin);
   std::uint64_t bits = 0;
-  if (level < 255 && scan_.chunk_max[index] > level) {
+  if (level < 255 && scan_.chunk_max[ChunkIndex(i, j, w)] > level) {
     const std::uint8_t* p = data_ + volume_.Offset(i, j, begin);
 #if defined(__SSE2__)
     if (count == kChunkSamples) {
@@ -290,7 +292,7 @@ std::uint64_t LazyForeground::ComputeRaw(int i, int j, int w, std::size_t index)
     bits &= allowed_[static_cast<std::size_t>(w)];
   }
   if (count < kChunkSamples && ((bits >> (count - 1)) & 1u)) bits |= ~std::uint64_t{0} << count;
-  ws_.words[index].raw = bits;
+  ws_.raw[index] = bits;
   ws_.state[index] |= kRawSet;
   return bits;
 }
@@ -315,7 +317,7 @@ std::uint64_t LazyForeground::ComputeMedian(int i, int j, int w, std::size_t ind
     count_after += static_cast<int>((c >> 63) + (next & 1u) + ((next >> 1) & 1u));
   }
   const std::uint64_t m = AtLeastFiveOfNine(in);
-  ws_.words[index].median = m;
+  ws_.median[index] = m;
   ws_.state[index] |= static_cast<std::uint8_t>(kMedianSet | (w > 0 && count_before >= 5 ? kMedianBefore : 0) |
                                                 (w + 1 < words_ && count_after >= 5 ? kMedianAfter : 0));
   return m;
@@ -341,7 +343,7 @@ std::uint64_t LazyForeground::ComputeFiltered(int i, int j, int w, std::size_t i
   }
   std::uint64_t f = AtLeastEightOfSixteen(rows[0], rows[1], rows[2]);
   if (last < kChunkSamples - 1) f &= (std::uint64_t{1} << (last + 1)) - 1;
-  ws_.words[index].filtered = f;
+  ws_.filtered[index] = f;
   ws_.state[index] |= kFilteredSet;
   return f;
 }
@@ -351,7 +353,7 @@ int LazyForeground::FirstRaw(int i, int j) {
   if (cached > 0) return cached - 1;
   int first = nz_;
   const int level = level_[static_cast<std::size_t>(j)];
-  const std::uint8_t* chunk_max = scan_.chunk_max.data() + Index(i, j, 0);
+  const std::uint8_t* chunk_max = scan_.chunk_max.data() + ChunkIndex(i, j, 0);
   for (int w = 0; w < words_ && first == nz_; ++w) {
     if (chunk_max[w] <= level) continue;
     const std::uint64_t bits = Raw(i, j, w);

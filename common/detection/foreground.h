@@ -66,11 +66,10 @@ class LazyForeground {
   class Workspace {
    private:
     friend class LazyForeground;
-    struct Words {
-      std::uint64_t raw, median, filtered;
-    };
     std::size_t capacity = 0, a_scan_capacity = 0;
-    Buffer<Words> words;
+    // Indexed by LazyForeground::Index: the words of neighbouring A-scans at one depth share a
+    // cache line, as the 3×3 filters read them.
+    Buffer<std::uint64_t> raw, median, filtered;
     Buffer<std::uint8_t> state;        // which of the three words are set
     Buffer<std::int16_t> first_raw;    // per A-scan: 0 = unknown, else first raw sample + 1
   };
@@ -84,12 +83,12 @@ class LazyForeground {
   /// The thresholded (unfiltered) word; bits at k ≥ Nz repeat the sample Nz − 1.
   std::uint64_t Raw(int i, int j, int w) {
     const std::size_t index = Index(i, j, w);
-    return (ws_.state[index] & kRawSet) ? ws_.words[index].raw : ComputeRaw(i, j, w, index);
+    return (ws_.state[index] & kRawSet) ? ws_.raw[index] : ComputeRaw(i, j, w, index);
   }
   /// The filtered word.
   std::uint64_t Filtered(int i, int j, int w) {
     const std::size_t index = Index(i, j, w);
-    return (ws_.state[index] & kFilteredSet) ? ws_.words[index].filtered : ComputeFiltered(i, j, w, index);
+    return (ws_.state[index] & kFilteredSet) ? ws_.filtered[index] : ComputeFiltered(i, j, w, index);
   }
   bool IsForeground(int i, int j, int k) { return (Filtered(i, j, k / kChunkSamples) >> (k % kChunkSamples)) & 1u; }
   /// Calls fn(k) for every foreground sample k of A-scan (i, j) in [k_begin, k_end), in order.
@@ -109,13 +108,19 @@ class LazyForeground {
   int FirstForeground(int i, int j);
 
  private:
+  // Word w of A-scan (i, j) in the workspace: A-scans fastest.
   std::size_t Index(int i, int j, int w) const {
+    return (static_cast<std::size_t>(j) * static_cast<std::size_t>(words_) + static_cast<std::size_t>(w)) *
+               static_cast<std::size_t>(nx_) + static_cast<std::size_t>(i);
+  }
+  // Chunk w of A-scan (i, j) in VolumeScan::chunk_max: chunks fastest.
+  std::size_t ChunkIndex(int i, int j, int w) const {
     return (static_cast<std::size_t>(j) * static_cast<std::size_t>(nx_) + static_cast<std::size_t>(i)) *
                static_cast<std::size_t>(words_) + static_cast<std::size_t>(w);
   }
   std::uint64_t MedianWord(int i, int j, int w) {
     const std::size_t index = Index(i, j, w);
-    return (ws_.state[index] & kMedianSet) ? ws_.words[index].median : ComputeMedian(i, j, w, index);
+    return (ws_.state[index] & kMedianSet) ? ws_.median[index] : ComputeMedian(i, j, w, index);
   }
   // The words' computations, on first use; `index` = Index(i, j, w).
   std::uint64_t ComputeRaw(int i, int j, int w, std::size_t index);
