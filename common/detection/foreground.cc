@@ -148,6 +148,18 @@ VolumeScan ScanVolume(const Volume& volume, double artifact_fraction, double art
 }
 
 void ScanVolume(const Volume& volume, double artifact_fraction, double artifact_level, int threads, VolumeScan* out) {
+  ScanVolume(volume, artifact_fraction, artifact_level, threads, out, nullptr);
+}
+
+void BScanMeanStd(std::uint64_t sum, std::uint64_t sum_sq, std::size_t samples, double* mean, double* stddev) {
+  // As cv::meanStdDev: mean = Σv·(1/N), std = √max(Σv²·(1/N) − mean², 0).
+  const double scale = 1.0 / static_cast<double>(samples);
+  *mean = static_cast<double>(sum) * scale;
+  *stddev = std::sqrt(std::max(static_cast<double>(sum_sq) * scale - *mean * *mean, 0.0));
+}
+
+void ScanVolume(const Volume& volume, double artifact_fraction, double artifact_level, int threads, VolumeScan* out,
+                const BScanScanned& after_bscan) {
   if (volume.type() != VoxelType::kUint8) {
     throw std::invalid_argument("ScanVolume: volume is " + ToString(volume.type()) + ", not uint8");
   }
@@ -175,6 +187,7 @@ void ScanVolume(const Volume& volume, double artifact_fraction, double artifact_
     }
     sum[j] = s;
     sum_sq[j] = q;
+    if (after_bscan) after_bscan(jj, s, q);
   });
 
   scan.artifact_row.assign(nz, false);
@@ -194,8 +207,6 @@ void ScanVolume(const Volume& volume, double artifact_fraction, double artifact_
   for (std::size_t k = 0; k < nz; ++k) {
     if (scan.artifact_row[k]) artifact_rows.push_back(k);
   }
-  // As cv::meanStdDev: mean = Σv·(1/N), std = √max(Σv²·(1/N) − mean², 0).
-  const double scale = 1.0 / static_cast<double>(nx * nz);
   scan.mean.resize(ny);
   scan.stddev.resize(ny);
   ParallelFor(g.ny, threads, [&](int jj) {
@@ -208,9 +219,7 @@ void ScanVolume(const Volume& volume, double artifact_fraction, double artifact_
         q -= static_cast<std::uint64_t>(a[k]) * a[k];
       }
     }
-    const double mean = static_cast<double>(s) * scale;
-    scan.mean[j] = mean;
-    scan.stddev[j] = std::sqrt(std::max(static_cast<double>(q) * scale - mean * mean, 0.0));
+    BScanMeanStd(s, q, nx * nz, &scan.mean[j], &scan.stddev[j]);
   });
 }
 

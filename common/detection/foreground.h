@@ -20,6 +20,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <cstdlib>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -46,6 +47,17 @@ struct VolumeScan {
 /// Fills *scan, reusing its memory (a stream of volumes then costs no page faults).
 void ScanVolume(const Volume& volume, double artifact_fraction, double artifact_level, int threads, VolumeScan* scan);
 VolumeScan ScanVolume(const Volume& volume, double artifact_fraction, double artifact_level, int threads);
+
+/// The same, calling `after_bscan(j, sum, sum_sq)` on the scanning thread as soon as B-scan j is
+/// scanned, while its bytes are still in cache: Σv and Σv² over the whole B-scan, artefact rows
+/// included (they are only known once the volume is scanned). scan->chunk_max is filled in place.
+using BScanScanned = std::function<void(int j, std::uint64_t sum, std::uint64_t sum_sq)>;
+void ScanVolume(const Volume& volume, double artifact_fraction, double artifact_level, int threads, VolumeScan* scan,
+                const BScanScanned& after_bscan);
+
+/// A B-scan's mean and standard deviation as ScanVolume computes them (cv::meanStdDev's
+/// arithmetic) from Σv and Σv² over its `samples` samples, the artefact rows' share taken out.
+void BScanMeanStd(std::uint64_t sum, std::uint64_t sum_sq, std::size_t samples, double* mean, double* stddev);
 
 /// The binary foreground of every B-scan j — v > level[j] outside artefact rows, then the 3×3
 /// median and the 3×3 Gaussian > 127 — as 64-bit words along depth: bit b of word w of A-scan
@@ -80,6 +92,8 @@ class LazyForeground {
   LazyForeground(const Volume& volume, const VolumeScan& scan, std::vector<int> level, Workspace* workspace);
 
   int words() const { return words_; }
+  /// Sets B-scan j's level; only before any word of B-scan j is computed.
+  void SetLevel(int j, int level) { level_[static_cast<std::size_t>(j)] = level; }
   /// The thresholded (unfiltered) word; bits at k ≥ Nz repeat the sample Nz − 1.
   std::uint64_t Raw(int i, int j, int w) {
     const std::size_t index = Index(i, j, w);

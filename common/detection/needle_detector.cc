@@ -7,6 +7,7 @@
 #include <cmath>
 #include <map>
 #include <numeric>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <stdexcept>
@@ -119,15 +120,24 @@ struct VoteEllipse {
   }
 };
 
-// Step 1 for every B-scan: the artefact rows and T_j = max(min_threshold_grey, mean_j + k·std_j)
-// from the pass over the volume (its mean and deviation are cv::meanStdDev's to the bit), into
-// *scan (its memory reused) and seg.
+// Step 1: T_j = max(min_threshold_grey, mean_j + k·std_j), and the integer level that
+// cv::threshold compares with (v > ⌊T_j⌋).
+double BScanThreshold(const NeedleDetectorOptions& o, double mean, double stddev) {
+  return std::max(o.min_threshold_grey, mean + o.threshold_k * stddev);
+}
+int ThresholdLevel(double threshold) { return static_cast<int>(std::min(255.0, std::floor(threshold))); }
+
+// The artefact rows and every B-scan's T_j from the scan (its mean and deviation are
+// cv::meanStdDev's to the bit) into seg.
+void ThresholdsFromScan(const VolumeScan& scan, const NeedleDetectorOptions& o, Segmentation* seg) {
+  seg->artifact_row = scan.artifact_row;
+  for (std::size_t j = 0; j < scan.mean.size(); ++j) seg->bscan_threshold[j] = BScanThreshold(o, scan.mean[j], scan.stddev[j]);
+}
+
+// Step 1 for every B-scan from one pass over the volume, into *scan (its memory reused) and seg.
 void ScanAndThreshold(const Volume& volume, const NeedleDetectorOptions& o, VolumeScan* scan, Segmentation* seg) {
   ScanVolume(volume, o.artifact_row_fraction, kArtifactLevel, o.threads, scan);
-  seg->artifact_row = scan->artifact_row;
-  for (std::size_t j = 0; j < scan->mean.size(); ++j) {
-    seg->bscan_threshold[j] = std::max(o.min_threshold_grey, scan->mean[j] + o.threshold_k * scan->stddev[j]);
-  }
+  ThresholdsFromScan(*scan, o, seg);
 }
 
 // m_e: the largest minor axis of a needle ellipse.
@@ -566,25 +576,78 @@ struct GrownWorkspace {
   VolumeScan scan;
   LazyForeground::Workspace foreground;
   std::vector<std::int32_t> lattice;  // all 0 between volumes
+  std::vector<bool> artifact_rows;    // the previous volume's
 };
+
+// Steps 1–3 up to the first filtered foreground sample of every A-scan (top[j·Nx + i], −1:
+// none), fused with the pass over the volume: B-scan j's tops are found as soon as it is
+// scanned, while its bytes and their pages are in the caches (found afterwards, most of their
+// time went to fetching them again). Its level needs its statistics without the artefact rows,
+// which are only known once the whole volume is scanned, so it is taken with the previous
+// volume's rows (fixed-pattern rows stay from volume to volume); when this volume's rows or any
+// level come out different, the tops are found again at the right levels. Returns the
+// foreground at the right levels: *speculative, or *refound.
+LazyForeground& ScanAndFindTops(const Volume& volume, const NeedleDetectorOptions& o, GrownWorkspace* ws,
+                                std::optional<LazyForeground>* speculative, std::optional<LazyForeground>* refound,
+                                Segmentation* seg, std::vector<int>* top) {
+  const VolumeGeometry& g = volume.geometry();
+  const auto nx = static_cast<std::size_t>(g.nx), ny = static_cast<std::size_t>(g.ny), nz = static_cast<std::size_t>(g.nz);
+  VolumeScan& scan = ws->scan;
+  if (ws->artifact_rows.size() != nz) ws->artifact_rows.assign(nz, false);
+  std::vector<std::size_t> rows;
+  for (std::size_t k = 0; k < nz; ++k) {
+    if (ws->artifact_rows[k]) rows.push_back(k);
+  }
+  // The scan's shape before it runs, as the foreground checks it; the scan fills it in place.
+  scan.chunks = (g.nz + kChunkSamples - 1) / kChunkSamples;
+  scan.chunk_max.resize(nx * ny * static_cast<std::size_t>(scan.chunks));
+  scan.artifact_row = ws->artifact_rows;
+  speculative->emplace(volume, scan, std::vector<int>(ny, 255), &ws->foreground);
+  top->assign(nx * ny, -1);
+  std::vector<int> level(ny);
+  const std::uint8_t* data = volume.data<std::uint8_t>();
+  auto find_tops = [&](LazyForeground& foreground, int j) {
+    for (int i = 0; i < g.nx; ++i) (*top)[static_cast<std::size_t>(j) * nx + static_cast<std::size_t>(i)] = foreground.FirstForeground(i, j);
+  };
+  ScanVolume(volume, o.artifact_row_fraction, kArtifactLevel, o.threads, &scan,
+             [&](int j, std::uint64_t sum, std::uint64_t sum_sq) {
+               for (int i = 0; i < g.nx && !rows.empty(); ++i) {
+                 const std::uint8_t* a = data + volume.Offset(i, j, 0);
+                 for (std::size_t k : rows) {
+                   sum -= a[k];
+                   sum_sq -= static_cast<std::uint64_t>(a[k]) * a[k];
+                 }
+               }
+               double mean = 0.0, stddev = 0.0;
+               BScanMeanStd(sum, sum_sq, nx * nz, &mean, &stddev);
+               level[static_cast<std::size_t>(j)] = ThresholdLevel(BScanThreshold(o, mean, stddev));
+               (*speculative)->SetLevel(j, level[static_cast<std::size_t>(j)]);
+               find_tops(**speculative, j);
+             });
+  ThresholdsFromScan(scan, o, seg);
+  bool held = scan.artifact_row == ws->artifact_rows;
+  for (std::size_t j = 0; j < ny; ++j) {
+    const int right = ThresholdLevel(seg->bscan_threshold[j]);
+    held = held && right == level[j];
+    level[j] = right;
+  }
+  ws->artifact_rows = scan.artifact_row;
+  if (held) return **speculative;
+  refound->emplace(volume, scan, std::move(level), &ws->foreground);  // starts from no words
+  ParallelFor(g.ny, o.threads, [&](int j) { find_tops(**refound, j); });
+  return **refound;
+}
 
 void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmentation* seg, DetectionTimings* t) {
   thread_local GrownWorkspace workspace;
   const VolumeGeometry& g = volume.geometry();
   NeighbourReach(o, g);  // before anything is allocated
   const auto t0 = Clock::now();
-  ScanAndThreshold(volume, o, &workspace.scan, seg);
-  const VolumeScan& scan = workspace.scan;
-  std::vector<int> level;
-  for (double threshold : seg->bscan_threshold) level.push_back(static_cast<int>(std::min(255.0, std::floor(threshold))));  // as cv::threshold
-  LazyForeground foreground(volume, scan, std::move(level), &workspace.foreground);
+  std::vector<int> top;
+  std::optional<LazyForeground> speculative, refound;
+  LazyForeground& foreground = ScanAndFindTops(volume, o, &workspace, &speculative, &refound, seg, &top);
   const auto t1 = Clock::now();
 
-  const auto nx = static_cast<std::size_t>(g.nx);
-  std::vector<int> top(nx * static_cast<std::size_t>(g.ny));
-  ParallelFor(g.ny, o.threads, [&](int j) {
-    for (int i = 0; i < g.nx; ++i) top[static_cast<std::size_t>(j) * nx + static_cast<std::size_t>(i)] = foreground.FirstForeground(i, j);
-  });
   const SectionEllipses ellipses = FindNeedleEllipses(top, g, o, seg);
   // Voted pixels: every foreground pixel in the box of a needle ellipse that passes its test.
   std::vector<std::array<int, 3>> voted;  // (j, i, k)

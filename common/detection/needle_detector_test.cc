@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include "common/detection/foreground.h"
 #include "common/io/dataset.h"
 #include "common/io/nrrd.h"
 #include "common/simulation/oct_renderer.h"
@@ -346,6 +347,32 @@ TEST(NeedleDetectorClusteringTest, SameClustersAsPclOnSimulatedVolumes) {
 TEST(NeedleDetectorClusteringTest, SameClustersAsPclWhenDetectionFails) {
   ExpectSameClusters(Render(TwoNeedlesScene()), FanModel::Paper(), NeedleDetectorOptions{}, "two needles");
   ExpectSameClusters(Render(NeedleInRetinaScene()), FanModel::Paper(), NeedleDetectorOptions{}, "needle in the retina");
+}
+
+// The fused pass finds each B-scan's tops at levels taken with the previous volume's artefact
+// rows; a stream whose rows come and go must still give the lattice's clusters every time
+// (rows appear: found again; stay: kept; go or move: found again).
+TEST(NeedleDetectorClusteringTest, SameClustersWhenTheArtefactRowsChangeBetweenVolumes) {
+  SimulatedWorldOptions w;
+  w.geometry = PaperGeometry(VolumeSize::kSmall);
+  const SimulatedWorld world(w);
+  const Volume clean = world.Acquire(Eigen::Vector3d::Zero(), 0).volume;
+  auto with_rows = [&](int k0) {
+    Volume v = clean;
+    const VolumeGeometry& g = v.geometry();
+    for (int j = 0; j < g.ny; ++j) {
+      for (int i = 0; i < g.nx; ++i) {
+        for (int k = k0; k < k0 + 2; ++k) v.data<std::uint8_t>()[v.Offset(i, j, k)] = 200;
+      }
+    }
+    return v;
+  };
+  const Volume rows_a = with_rows(40), rows_b = with_rows(70);
+  ASSERT_TRUE(ScanVolume(rows_a, NeedleDetectorOptions{}.artifact_row_fraction, 128.0, 1).artifact_row[40]);
+  int n = 0;
+  for (const Volume* v : {&clean, &rows_a, &rows_a, &clean, &rows_b, &rows_a}) {
+    ExpectSameClusters(*v, w.distortion, NeedleDetectorOptions{}, "volume " + std::to_string(n++) + " of the stream");
+  }
 }
 
 TEST(NeedleDetectorClusteringTest, SameClustersAsPclOnRealVolumes) {
