@@ -788,6 +788,10 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
       }
     }
   }
+  std::vector<std::ptrdiff_t> reach_step;  // each offset as a step of the lattice's linear index
+  for (const Eigen::Vector3i& d : reach) {
+    reach_step.push_back((static_cast<std::ptrdiff_t>(d.z()) * static_cast<std::ptrdiff_t>(sy) + d.y()) * static_cast<std::ptrdiff_t>(sx) + d.x());
+  }
   std::vector<int> component_size;
   std::vector<std::size_t> component_first;  // smallest linear index, PCL's tie order
   for (int seed : seeds) {
@@ -800,12 +804,23 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
     for (std::size_t head = 0; head < queue.size(); ++head) {
       const int a = queue[head];
       const Eigen::Vector3i ca = cells[static_cast<std::size_t>(a)].c;
+      const std::size_t a_linear = cells[static_cast<std::size_t>(a)].linear;
       ++component_size.back();
-      component_first.back() = std::min(component_first.back(), cells[static_cast<std::size_t>(a)].linear);
-      for (const Eigen::Vector3i& d : reach) {
-        const Eigen::Vector3i cb = ca + d;
-        if ((cb.array() < 0).any() || (cb.array() >= lattice_size.array()).any()) continue;
-        const int b = cell_at(cb);
+      component_first.back() = std::min(component_first.back(), a_linear);
+      // A cell at least r cells from every face reaches its neighbours by a step of the linear
+      // index, without bounds checks; most are already known (empty or a cell).
+      const bool interior = (ca.array() >= r).all() && (ca.array() < lattice_size.array() - r).all();
+      for (std::size_t n = 0; n < reach.size(); ++n) {
+        int b = -1;
+        if (interior) {
+          const std::int32_t state = lattice[static_cast<std::size_t>(static_cast<std::ptrdiff_t>(a_linear) + reach_step[n])];
+          if (state < 0) continue;
+          b = state > 0 ? state - 1 : cell_at(ca + reach[n]);
+        } else {
+          const Eigen::Vector3i cb = ca + reach[n];
+          if ((cb.array() < 0).any() || (cb.array() >= lattice_size.array()).any()) continue;
+          b = cell_at(cb);
+        }
         if (b < 0 || cells[static_cast<std::size_t>(b)].component >= 0) continue;
         const pcl::PointXYZI& pa = cells[static_cast<std::size_t>(a)].centroid;
         const pcl::PointXYZI& pb = cells[static_cast<std::size_t>(b)].centroid;
