@@ -16,6 +16,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "common/parallel/process_memory.h"
 #include "services/support/node.h"
 
 namespace octcal::dds {
@@ -52,6 +53,7 @@ void AddNodeOptions(CLI::App& app, NodeOptions* options);
 /// after parsing (throwing on failure, which is reported in one line with exit code 1).
 template <typename Service>
 int ServiceMain(CLI::App& app, int argc, char** argv, const std::function<std::unique_ptr<Service>()>& make) {
+  KeepFreedMemoryMapped();
   BlockStopSignals();
   UseStderrLog(app.get_name());
   try {

@@ -82,10 +82,17 @@ void BM_DetectBallFast(benchmark::State& s) { Detect(s, TipMethod::kAxis, Cluste
 BENCHMARK(BM_DetectTipPaperPipeline)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_DetectTipAxisPcl)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_DetectTipAxisLattice)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_DetectTipFast)->Unit(benchmark::kMillisecond)->Iterations(20);
-BENCHMARK(BM_DetectTipFast2Threads)->Unit(benchmark::kMillisecond)->Iterations(20)->UseRealTime();
+// The fast pipelines: the median of 21 single detections (the first fills the per-thread
+// working memory, as the first volume of a stream does).
+BENCHMARK(BM_DetectTipFast)->Unit(benchmark::kMillisecond)->Iterations(1)->Repetitions(21)->ReportAggregatesOnly(true);
+BENCHMARK(BM_DetectTipFast2Threads)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1)
+    ->Repetitions(21)
+    ->ReportAggregatesOnly(true)
+    ->UseRealTime();
 BENCHMARK(BM_DetectBallPcl)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_DetectBallFast)->Unit(benchmark::kMillisecond)->Iterations(20);
+BENCHMARK(BM_DetectBallFast)->Unit(benchmark::kMillisecond)->Iterations(1)->Repetitions(21)->ReportAggregatesOnly(true);
 
 void Registration(benchmark::State& state, RegistrationMethod method) {
   std::vector<PointPair> pairs;

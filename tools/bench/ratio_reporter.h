@@ -11,13 +11,16 @@
 #include <map>
 #include <string>
 
+#include "common/parallel/process_memory.h"
+
 namespace octcal {
 
 class RatioReporter : public benchmark::ConsoleReporter {
  public:
   void ReportRuns(const std::vector<Run>& runs) override {
     for (const Run& r : runs) {
-      if (r.error_occurred) continue;
+      // A repeated benchmark counts by its median (its first repetition pays the warm-up).
+      if (r.error_occurred || (r.run_type == Run::RT_Aggregate && r.aggregate_name != "median")) continue;
       seconds_[r.run_name.function_name] = r.GetAdjustedRealTime() / 1e3;  // ms → s
       for (const auto& [name, counter] : r.counters) counters_[name] = counter.value;
     }
@@ -35,8 +38,10 @@ class RatioReporter : public benchmark::ConsoleReporter {
   std::map<std::string, double> seconds_, counters_;
 };
 
-/// A benchmark binary's main: runs what the command line selects, then `print_ratios`.
+/// A benchmark binary's main: runs what the command line selects, then `print_ratios`. The
+/// process keeps its freed memory, as the services and the command line do.
 inline int RunBenchmarksWithRatios(int argc, char** argv, const std::function<void(const RatioReporter&)>& print_ratios) {
+  KeepFreedMemoryMapped();
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   RatioReporter reporter;

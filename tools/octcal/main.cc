@@ -2,9 +2,11 @@
 
 #include <CLI/CLI.hpp>
 
+#include "common/parallel/process_memory.h"
 #include "tools/octcal/cli_common.h"
 
 int main(int argc, char** argv) {
+  octcal::KeepFreedMemoryMapped();
   CLI::App app{
       "octcal — marker-free, online hand-eye calibration of a surgical robot against a "
       "microscope-integrated OCT (Zhou, Hamad et al., RA-L 2018). Units: mm and s."};
