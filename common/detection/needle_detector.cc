@@ -933,17 +933,27 @@ struct SurfaceSample {
 std::vector<SurfaceSample> NeedleSurface(const Volume& volume, const Segmentation& seg, int needle,
                                          const std::optional<FanModel>& fan) {
   const VolumeGeometry& g = volume.geometry();
-  std::map<std::pair<int, int>, int> top;  // (i, j) → topmost needle pixel
+  // The topmost needle pixel of every A-scan, in (i, j) order. The pixels come in (j, i, k)
+  // order, so each A-scan's first one is its topmost.
+  std::vector<std::array<int, 3>> top;  // (i, j, k)
+  int last_i = -1, last_j = -1;
   for (std::size_t n = 0; n < seg.pixels.size(); ++n) {
     if (seg.pixel_cluster[n] != needle) continue;
     const ForegroundPixel& p = seg.pixels[n];
-    auto [it, inserted] = top.emplace(std::make_pair(p.i, p.j), p.k);
-    if (!inserted) it->second = std::min<int>(it->second, p.k);
+    if (p.i == last_i && p.j == last_j) {
+      top.back()[2] = std::min<int>(top.back()[2], p.k);
+      continue;
+    }
+    top.push_back({p.i, p.j, p.k});
+    last_i = p.i;
+    last_j = p.j;
   }
+  std::sort(top.begin(), top.end());
+  top.erase(std::unique(top.begin(), top.end(), [](const auto& a, const auto& b) { return a[0] == b[0] && a[1] == b[1]; }),
+            top.end());
   std::vector<SurfaceSample> out;
   out.reserve(top.size());
-  for (const auto& [ij, k_top] : top) {
-    const auto [i, j] = ij;
+  for (const auto& [i, j, k_top] : top) {
     const std::uint8_t* a = volume.data<std::uint8_t>() + volume.Offset(i, j, 0);
     const double threshold = seg.bscan_threshold[static_cast<std::size_t>(j)];
     // The filtered mask may sit a sample off the raw threshold crossing.
