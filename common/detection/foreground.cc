@@ -378,12 +378,27 @@ int LazyForeground::FirstRaw(int i, int j) {
 int LazyForeground::FirstForeground(int i, int j) {
   int start = nz_;
   for (int q = std::max(0, i - 2); q <= std::min(nx_ - 1, i + 2); ++q) start = std::min(start, FirstRaw(q, j));
+  return FirstForegroundFrom(i, j, start);
+}
+
+int LazyForeground::FirstForegroundFrom(int i, int j, int start) {
   if (start == nz_) return -1;
   for (int w = std::max(0, start - 2) / kChunkSamples; w < words_; ++w) {
     const std::uint64_t f = Filtered(i, j, w);
     if (f) return w * kChunkSamples + __builtin_ctzll(f);
   }
   return -1;
+}
+
+// FirstForeground along the B-scan, each A-scan's first thresholded sample found once.
+void LazyForeground::FirstForegroundOfBScan(int j, int* top) {
+  std::vector<int> first(static_cast<std::size_t>(nx_));
+  for (int i = 0; i < nx_; ++i) first[static_cast<std::size_t>(i)] = FirstRaw(i, j);
+  for (int i = 0; i < nx_; ++i) {
+    int start = nz_;
+    for (int q = std::max(0, i - 2); q <= std::min(nx_ - 1, i + 2); ++q) start = std::min(start, first[static_cast<std::size_t>(q)]);
+    top[i] = FirstForegroundFrom(i, j, start);
+  }
 }
 
 }  // namespace octcal

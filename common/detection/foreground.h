@@ -120,6 +120,8 @@ class LazyForeground {
   }
   /// The first foreground depth sample of A-scan (i, j), or −1.
   int FirstForeground(int i, int j);
+  /// The same for every A-scan of B-scan j: top[i] for i in [0, Nx).
+  void FirstForegroundOfBScan(int j, int* top);
 
  private:
   // Word w of A-scan (i, j) in the workspace: A-scans fastest.
@@ -141,6 +143,7 @@ class LazyForeground {
   std::uint64_t ComputeMedian(int i, int j, int w, std::size_t index);
   std::uint64_t ComputeFiltered(int i, int j, int w, std::size_t index);
   int FirstRaw(int i, int j);  // first thresholded sample, or Nz
+  int FirstForegroundFrom(int i, int j, int start);  // the search from the neighbours' first raw
 
   // state bits: which words are set; with the median, its value just before and after the word.
   static constexpr std::uint8_t kRawSet = 1, kMedianSet = 2, kFilteredSet = 4, kMedianBefore = 8, kMedianAfter = 16;

@@ -73,8 +73,10 @@ void ExpectSameAsOpenCv(const Volume& v, const std::string& what, LazyForeground
   }
   LazyForeground lazy(v, scan, level, workspace);
   int mismatches = 0, foreground = 0;
+  std::vector<int> row(static_cast<std::size_t>(g.nx));
   for (int j = 0; j < g.ny; ++j) {
     const cv::Mat& f = reference[static_cast<std::size_t>(j)].filtered;
+    lazy.FirstForegroundOfBScan(j, row.data());
     for (int i = 0; i < g.nx; ++i) {
       int first = -1;
       for (int k = 0; k < g.nz; ++k) {
@@ -86,6 +88,7 @@ void ExpectSameAsOpenCv(const Volume& v, const std::string& what, LazyForeground
                         << " here and " << expected << " in OpenCV";
         }
       }
+      EXPECT_EQ(row[static_cast<std::size_t>(i)], first) << what << ", A-scan (" << i << ", " << j << "), along the B-scan";
       EXPECT_EQ(lazy.FirstForeground(i, j), first) << what << ", A-scan (" << i << ", " << j << ")";
     }
   }

@@ -607,7 +607,7 @@ LazyForeground& ScanAndFindTops(const Volume& volume, const NeedleDetectorOption
   std::vector<int> level(ny);
   const std::uint8_t* data = volume.data<std::uint8_t>();
   auto find_tops = [&](LazyForeground& foreground, int j) {
-    for (int i = 0; i < g.nx; ++i) (*top)[static_cast<std::size_t>(j) * nx + static_cast<std::size_t>(i)] = foreground.FirstForeground(i, j);
+    foreground.FirstForegroundOfBScan(j, top->data() + static_cast<std::size_t>(j) * nx);
   };
   ScanVolume(volume, o.artifact_row_fraction, kArtifactLevel, o.threads, &scan,
              [&](int j, std::uint64_t sum, std::uint64_t sum_sq) {
