@@ -139,8 +139,8 @@ void ScanAScan(const std::uint8_t* a, std::size_t nz, std::size_t chunks, bool c
 
 // Per A-scan, ScanAScan: Σv and Σv² for the B-scan, the bright count per depth row, the largest
 // sample per chunk. The artefact rows are only known once every A-scan has been counted, so the
-// B-scans' sums are taken over all rows and the artefact rows' share is subtracted afterwards
-// (one strided read of those few rows).
+// B-scans' sums are taken over all rows, the expected rows' share is subtracted while each B-scan
+// is in cache, and when the rows turn out different the sums are corrected afterwards.
 VolumeScan ScanVolume(const Volume& volume, double artifact_fraction, double artifact_level, int threads) {
   VolumeScan scan;
   ScanVolume(volume, artifact_fraction, artifact_level, threads, &scan);
@@ -148,7 +148,8 @@ VolumeScan ScanVolume(const Volume& volume, double artifact_fraction, double art
 }
 
 void ScanVolume(const Volume& volume, double artifact_fraction, double artifact_level, int threads, VolumeScan* out) {
-  ScanVolume(volume, artifact_fraction, artifact_level, threads, out, nullptr);
+  ScanVolume(volume, artifact_fraction, artifact_level, threads, out,
+             std::vector<bool>(static_cast<std::size_t>(volume.geometry().nz), false), nullptr);
 }
 
 void BScanMeanStd(std::uint64_t sum, std::uint64_t sum_sq, std::size_t samples, double* mean, double* stddev) {
@@ -158,18 +159,53 @@ void BScanMeanStd(std::uint64_t sum, std::uint64_t sum_sq, std::size_t samples, 
   *stddev = std::sqrt(std::max(static_cast<double>(sum_sq) * scale - *mean * *mean, 0.0));
 }
 
-void ScanVolume(const Volume& volume, double artifact_fraction, double artifact_level, int threads, VolumeScan* out,
-                const BScanScanned& after_bscan) {
+void ShapeScan(const VolumeGeometry& g, VolumeScan* scan) {
+  scan->chunks = static_cast<int>(ChunkCount(g.nz));
+  scan->chunk_max.resize(static_cast<std::size_t>(g.nx) * static_cast<std::size_t>(g.ny) * static_cast<std::size_t>(scan->chunks));
+  scan->mean.resize(static_cast<std::size_t>(g.ny));
+  scan->stddev.resize(static_cast<std::size_t>(g.ny));
+}
+
+namespace {
+
+std::vector<std::size_t> RowList(const std::vector<bool>& rows) {
+  std::vector<std::size_t> list;
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    if (rows[k]) list.push_back(k);
+  }
+  return list;
+}
+
+// The share of the listed rows taken out of B-scan j's Σv and Σv² (one strided read of them).
+void SubtractRows(const std::uint8_t* bscan, std::size_t nx, std::size_t nz, const std::vector<std::size_t>& rows,
+                  std::uint64_t* sum, std::uint64_t* sum_sq) {
+  for (std::size_t i = 0; i < nx && !rows.empty(); ++i) {
+    const std::uint8_t* a = bscan + i * nz;
+    for (std::size_t k : rows) {
+      *sum -= a[k];
+      *sum_sq -= static_cast<std::uint64_t>(a[k]) * a[k];
+    }
+  }
+}
+
+}  // namespace
+
+bool ScanVolume(const Volume& volume, double artifact_fraction, double artifact_level, int threads, VolumeScan* out,
+                const std::vector<bool>& expected_rows, const BScanScanned& after_bscan) {
   if (volume.type() != VoxelType::kUint8) {
     throw std::invalid_argument("ScanVolume: volume is " + ToString(volume.type()) + ", not uint8");
   }
   const VolumeGeometry& g = volume.geometry();
   const std::size_t nx = static_cast<std::size_t>(g.nx), ny = static_cast<std::size_t>(g.ny),
                     nz = static_cast<std::size_t>(g.nz);
+  if (expected_rows.size() != nz) {
+    throw std::invalid_argument("ScanVolume: " + std::to_string(expected_rows.size()) + " expected artefact-row flags for " +
+                                std::to_string(nz) + " depth samples");
+  }
   VolumeScan& scan = *out;
-  scan.chunks = static_cast<int>(ChunkCount(g.nz));
+  ShapeScan(g, &scan);
   const std::size_t chunks = static_cast<std::size_t>(scan.chunks);
-  scan.chunk_max.resize(nx * ny * chunks);
+  const std::vector<std::size_t> expected = RowList(expected_rows);
   std::vector<std::uint64_t> sum(ny), sum_sq(ny);
   std::vector<std::uint16_t>& bright = scan.bright;  // per B-scan and row; Nx ≤ 16384 fits
   bright.assign(ny * nz, 0);
@@ -179,15 +215,18 @@ void ScanVolume(const Volume& volume, double artifact_fraction, double artifact_
   const std::uint8_t* data = volume.data<std::uint8_t>();
   ParallelFor(g.ny, threads, [&](int jj) {
     const std::size_t j = static_cast<std::size_t>(jj);
+    const std::uint8_t* bscan = data + j * nx * nz;
     std::uint16_t* rows = bright.data() + j * nz;
     std::uint64_t s = 0, q = 0;
     for (std::size_t i = 0; i < nx; ++i) {
-      ScanAScan(data + (j * nx + i) * nz, nz, chunks, count_bright, bright_level, rows,
-                scan.chunk_max.data() + (j * nx + i) * chunks, &s, &q);
+      ScanAScan(bscan + i * nz, nz, chunks, count_bright, bright_level, rows, scan.chunk_max.data() + (j * nx + i) * chunks,
+                &s, &q);
     }
     sum[j] = s;
     sum_sq[j] = q;
-    if (after_bscan) after_bscan(jj, s, q);
+    SubtractRows(bscan, nx, nz, expected, &s, &q);  // while the B-scan is in cache
+    BScanMeanStd(s, q, nx * nz, &scan.mean[j], &scan.stddev[j]);
+    if (after_bscan) after_bscan(jj, scan.mean[j], scan.stddev[j]);
   });
 
   scan.artifact_row.assign(nz, false);
@@ -203,24 +242,15 @@ void ScanVolume(const Volume& volume, double artifact_fraction, double artifact_
       for (std::size_t kk = k >= 2 ? k - 2 : 0; kk <= std::min(nz - 1, k + 2); ++kk) scan.artifact_row[kk] = true;
     }
   }
-  std::vector<std::size_t> artifact_rows;
-  for (std::size_t k = 0; k < nz; ++k) {
-    if (scan.artifact_row[k]) artifact_rows.push_back(k);
-  }
-  scan.mean.resize(ny);
-  scan.stddev.resize(ny);
+  if (scan.artifact_row == expected_rows) return true;
+  const std::vector<std::size_t> artifact_rows = RowList(scan.artifact_row);
   ParallelFor(g.ny, threads, [&](int jj) {
     const std::size_t j = static_cast<std::size_t>(jj);
     std::uint64_t s = sum[j], q = sum_sq[j];
-    for (std::size_t i = 0; i < nx && !artifact_rows.empty(); ++i) {
-      const std::uint8_t* a = data + (j * nx + i) * nz;
-      for (std::size_t k : artifact_rows) {
-        s -= a[k];
-        q -= static_cast<std::uint64_t>(a[k]) * a[k];
-      }
-    }
+    SubtractRows(data + j * nx * nz, nx, nz, artifact_rows, &s, &q);
     BScanMeanStd(s, q, nx * nz, &scan.mean[j], &scan.stddev[j]);
   });
+  return false;
 }
 
 namespace {

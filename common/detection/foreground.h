@@ -48,15 +48,23 @@ struct VolumeScan {
 void ScanVolume(const Volume& volume, double artifact_fraction, double artifact_level, int threads, VolumeScan* scan);
 VolumeScan ScanVolume(const Volume& volume, double artifact_fraction, double artifact_level, int threads);
 
-/// The same, calling `after_bscan(j, sum, sum_sq)` on the scanning thread as soon as B-scan j is
-/// scanned, while its bytes are still in cache: Σv and Σv² over the whole B-scan, artefact rows
-/// included (they are only known once the volume is scanned). scan->chunk_max is filled in place.
-using BScanScanned = std::function<void(int j, std::uint64_t sum, std::uint64_t sum_sq)>;
-void ScanVolume(const Volume& volume, double artifact_fraction, double artifact_level, int threads, VolumeScan* scan,
-                const BScanScanned& after_bscan);
+/// The same, with the artefact rows expected to be `expected_rows` (one flag per depth sample;
+/// e.g. the previous volume's: fixed-pattern rows persist), which lets every B-scan's statistics
+/// be final as soon as it is read: `after_bscan(j, mean_j, stddev_j)` (may be empty) is called
+/// on the scanning thread then, while the B-scan's bytes are still in cache, with its statistics
+/// without the expected rows. Returns true when the volume's artefact rows are the expected ones
+/// (the statistics passed are the scan's); false when they differ (the scan's statistics are
+/// then computed again with the volume's rows). Throws std::invalid_argument like the above, or
+/// when expected_rows does not have Nz flags.
+using BScanScanned = std::function<void(int j, double mean, double stddev)>;
+bool ScanVolume(const Volume& volume, double artifact_fraction, double artifact_level, int threads, VolumeScan* scan,
+                const std::vector<bool>& expected_rows, const BScanScanned& after_bscan);
 
-/// A B-scan's mean and standard deviation as ScanVolume computes them (cv::meanStdDev's
-/// arithmetic) from Σv and Σv² over its `samples` samples, the artefact rows' share taken out.
+/// Sizes *scan for a volume of geometry g (chunks, chunk maxima, statistics), as ScanVolume does
+/// before its pass: a LazyForeground can be built on it, and the pass then fills it in place.
+void ShapeScan(const VolumeGeometry& g, VolumeScan* scan);
+
+/// cv::meanStdDev's arithmetic on Σv and Σv² over `samples` samples.
 void BScanMeanStd(std::uint64_t sum, std::uint64_t sum_sq, std::size_t samples, double* mean, double* stddev);
 
 /// The binary foreground of every B-scan j — v > level[j] outside artefact rows, then the 3×3

@@ -583,56 +583,34 @@ struct GrownWorkspace {
 // none), fused with the pass over the volume: B-scan j's tops are found as soon as it is
 // scanned, while its bytes and their pages are in the caches (found afterwards, most of their
 // time went to fetching them again). Its level needs its statistics without the artefact rows,
-// which are only known once the whole volume is scanned, so it is taken with the previous
-// volume's rows (fixed-pattern rows stay from volume to volume); when this volume's rows or any
-// level come out different, the tops are found again at the right levels. Returns the
-// foreground at the right levels: *speculative, or *refound.
+// which are only known once the whole volume is scanned, so the pass takes them to be the
+// previous volume's (fixed-pattern rows stay from volume to volume); when this volume's rows
+// come out different, the tops are found again at the right levels. Returns the foreground at
+// the right levels: *speculative, or *refound.
 LazyForeground& ScanAndFindTops(const Volume& volume, const NeedleDetectorOptions& o, GrownWorkspace* ws,
                                 std::optional<LazyForeground>* speculative, std::optional<LazyForeground>* refound,
                                 Segmentation* seg, std::vector<int>* top) {
   const VolumeGeometry& g = volume.geometry();
-  const auto nx = static_cast<std::size_t>(g.nx), ny = static_cast<std::size_t>(g.ny), nz = static_cast<std::size_t>(g.nz);
+  const auto nx = static_cast<std::size_t>(g.nx), ny = static_cast<std::size_t>(g.ny);
   VolumeScan& scan = ws->scan;
-  if (ws->artifact_rows.size() != nz) ws->artifact_rows.assign(nz, false);
-  std::vector<std::size_t> rows;
-  for (std::size_t k = 0; k < nz; ++k) {
-    if (ws->artifact_rows[k]) rows.push_back(k);
-  }
-  // The scan's shape before it runs, as the foreground checks it; the scan fills it in place.
-  scan.chunks = (g.nz + kChunkSamples - 1) / kChunkSamples;
-  scan.chunk_max.resize(nx * ny * static_cast<std::size_t>(scan.chunks));
-  scan.artifact_row = ws->artifact_rows;
+  if (ws->artifact_rows.size() != static_cast<std::size_t>(g.nz)) ws->artifact_rows.assign(static_cast<std::size_t>(g.nz), false);
+  ShapeScan(g, &scan);
+  scan.artifact_row = ws->artifact_rows;  // the speculative foreground's mask
   speculative->emplace(volume, scan, std::vector<int>(ny, 255), &ws->foreground);
   top->assign(nx * ny, -1);
-  std::vector<int> level(ny);
-  const std::uint8_t* data = volume.data<std::uint8_t>();
   auto find_tops = [&](LazyForeground& foreground, int j) {
     foreground.FirstForegroundOfBScan(j, top->data() + static_cast<std::size_t>(j) * nx);
   };
-  ScanVolume(volume, o.artifact_row_fraction, kArtifactLevel, o.threads, &scan,
-             [&](int j, std::uint64_t sum, std::uint64_t sum_sq) {
-               for (int i = 0; i < g.nx && !rows.empty(); ++i) {
-                 const std::uint8_t* a = data + volume.Offset(i, j, 0);
-                 for (std::size_t k : rows) {
-                   sum -= a[k];
-                   sum_sq -= static_cast<std::uint64_t>(a[k]) * a[k];
-                 }
-               }
-               double mean = 0.0, stddev = 0.0;
-               BScanMeanStd(sum, sum_sq, nx * nz, &mean, &stddev);
-               level[static_cast<std::size_t>(j)] = ThresholdLevel(BScanThreshold(o, mean, stddev));
-               (*speculative)->SetLevel(j, level[static_cast<std::size_t>(j)]);
-               find_tops(**speculative, j);
-             });
+  const bool held = ScanVolume(volume, o.artifact_row_fraction, kArtifactLevel, o.threads, &scan, ws->artifact_rows,
+                               [&](int j, double mean, double stddev) {
+                                 (*speculative)->SetLevel(j, ThresholdLevel(BScanThreshold(o, mean, stddev)));
+                                 find_tops(**speculative, j);
+                               });
   ThresholdsFromScan(scan, o, seg);
-  bool held = scan.artifact_row == ws->artifact_rows;
-  for (std::size_t j = 0; j < ny; ++j) {
-    const int right = ThresholdLevel(seg->bscan_threshold[j]);
-    held = held && right == level[j];
-    level[j] = right;
-  }
   ws->artifact_rows = scan.artifact_row;
   if (held) return **speculative;
+  std::vector<int> level;
+  for (double threshold : seg->bscan_threshold) level.push_back(ThresholdLevel(threshold));
   refound->emplace(volume, scan, std::move(level), &ws->foreground);  // starts from no words
   ParallelFor(g.ny, o.threads, [&](int j) { find_tops(**refound, j); });
   return **refound;
