@@ -82,15 +82,24 @@ Volume TakeVoxels(msg::OctVolume* s) {
 
 void ReturnVoxels(Volume* volume, msg::OctVolume* sample) { sample->data() = volume->ReleaseBytes(); }
 
-msg::OctVolume ToMsg(const Volume& v, const msg::SampleHeader& header, bool flat_slide) {
-  return ToMsg(Volume(v), header, flat_slide);
-}
+namespace {
 
-msg::OctVolume ToMsg(Volume&& v, const msg::SampleHeader& header, bool flat_slide) {
+void RequireFitsOctVolume(const Volume& v) {
   if (v.byte_size() > kMaxVolumeBytes) {
     throw std::invalid_argument("volume of " + std::to_string(v.byte_size()) + " bytes is larger than an OctVolume carries (" +
                                 std::to_string(kMaxVolumeBytes) + " bytes, 256 MiB)");
   }
+}
+
+}  // namespace
+
+msg::OctVolume ToMsg(const Volume& v, const msg::SampleHeader& header, bool flat_slide) {
+  RequireFitsOctVolume(v);  // before the copy
+  return ToMsg(Volume(v), header, flat_slide);
+}
+
+msg::OctVolume ToMsg(Volume&& v, const msg::SampleHeader& header, bool flat_slide) {
+  RequireFitsOctVolume(v);
   msg::OctVolume s;
   s.header(header);
   const VolumeGeometry& g = v.geometry();

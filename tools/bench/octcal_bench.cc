@@ -84,15 +84,13 @@ BENCHMARK(BM_DetectTipAxisPcl)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_DetectTipAxisLattice)->Unit(benchmark::kMillisecond)->Iterations(3);
 // The fast pipelines: the median of 21 single detections (the first fills the per-thread
 // working memory, as the first volume of a stream does).
-BENCHMARK(BM_DetectTipFast)->Unit(benchmark::kMillisecond)->Iterations(1)->Repetitions(21)->ReportAggregatesOnly(true);
-BENCHMARK(BM_DetectTipFast2Threads)
-    ->Unit(benchmark::kMillisecond)
-    ->Iterations(1)
-    ->Repetitions(21)
-    ->ReportAggregatesOnly(true)
-    ->UseRealTime();
+void MedianOf21(benchmark::internal::Benchmark* b) {
+  b->Unit(benchmark::kMillisecond)->Iterations(1)->Repetitions(21)->ReportAggregatesOnly(true);
+}
+BENCHMARK(BM_DetectTipFast)->Apply(MedianOf21);
+BENCHMARK(BM_DetectTipFast2Threads)->Apply(MedianOf21)->UseRealTime();
 BENCHMARK(BM_DetectBallPcl)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_DetectBallFast)->Unit(benchmark::kMillisecond)->Iterations(1)->Repetitions(21)->ReportAggregatesOnly(true);
+BENCHMARK(BM_DetectBallFast)->Apply(MedianOf21);
 
 void Registration(benchmark::State& state, RegistrationMethod method) {
   std::vector<PointPair> pairs;
