@@ -26,6 +26,7 @@
 #include <pcl/segmentation/extract_clusters.h>
 #include <pcl/segmentation/sac_segmentation.h>
 
+#include "common/detection/ellipse_fit.h"
 #include "common/detection/foreground.h"
 #include "common/parallel/parallel_for.h"
 #include "common/volume/surface_peak.h"
@@ -165,8 +166,8 @@ cv::Mat ThresholdBScan(const Volume& volume, int j, const NeedleDetectorOptions&
 }
 
 // Whether a run of A-scans [begin, end) is too wide for any ellipse the needle test accepts to
-// fit it, so that cv::fitEllipse (two SVDs of a tall matrix: most of the contour step on the
-// long tissue runs) can be skipped without changing any result. An accepted ellipse has
+// fit it, so that the fit (two least-squares solves over the run's points: most of the contour
+// step on the long tissue runs) can be skipped without changing any result. An accepted ellipse has
 // semi-axes p ≤ q ≤ A = R·m_e / 2 (R = ellipse_max_axis_ratio) with q / p ≤ R, so the test's
 // distance D = |ρ − 1|·p of a point at distance r from its centre, ρ ≥ r / q, is at least
 // (r − A) / R. The run's points lie one per A-scan at lateral positions x_n, so for any centre c
@@ -202,8 +203,10 @@ std::vector<cv::RotatedRect> NeedleEllipses(const std::vector<int>& top, double 
     for (int a = begin; a < end; ++a) {
       points.emplace_back(static_cast<float>(a * pitch_mm), static_cast<float>(top[static_cast<std::size_t>(a)] * dz_mm));
     }
-    const cv::RotatedRect e = cv::fitEllipse(points);
+    const std::optional<cv::RotatedRect> fitted = FitEllipse(points);
     ++tally->fitted;
+    if (!fitted) return;
+    const cv::RotatedRect& e = *fitted;
     const double minor = std::min(e.size.width, e.size.height);
     const double major = std::max(e.size.width, e.size.height);
     if (!std::isfinite(minor) || !std::isfinite(major)) return;

@@ -11,7 +11,8 @@
 ///   2. median filter, then Gaussian filter, of the binary image (kernels ≪ the needle);
 ///   3. topmost contours: the first foreground pixel of every A-scan, grouped into runs of
 ///      neighbouring A-scans whose depths differ by less than `contour_max_jump_mm`;
-///   4. an ellipse fitted to every run (cv::fitEllipse, in mm); it is a needle cross-section
+///   4. an ellipse fitted to every run (cv::fitEllipse's least squares by FitEllipse, in mm;
+///      a run on one line has none); it is a needle cross-section
 ///      if its minor axis is at most m_e (`ellipse_max_minor_mm`) — and, beyond the paper,
 ///      at least half the diameter, the run at least `min_run_width_fraction` of the
 ///      diameter wide and fitted to `ellipse_max_rms_mm` (speckled tissue makes short,
