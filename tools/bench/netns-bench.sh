@@ -2,20 +2,25 @@
 # Volume transport across two network namespaces (issue #4, benchmark 3): two namespaces joined
 # by a veth pair stand for the OCT workstation and the detection workstation. Measures, with
 # the same program (octcal_net_bench), the raw TCP throughput of the link and the DDS volume
-# throughput over UDPv4 through deploy/fastdds_profiles.xml's volume profile (its participant
-# switched to UDP only with the peer as initial peer and data sharing off, since the two
+# throughput through deploy/fastdds_profiles.xml's volume profile (its participant switched to
+# one network transport with the peer as initial peer and data sharing off, since the two
 # namespaces share /dev/shm and would otherwise talk through shared memory), and prints their
 # ratio.
 #
-#   sudo tools/bench/netns-bench.sh [VOLUMES] [RATE]
+#   sudo tools/bench/netns-bench.sh [VOLUMES] [RATE] [TRANSPORT]
 #
-# RATE (optional, e.g. 1gbit) shapes the link with tc's token bucket, as an OR's 1 GbE network.
-# Needs root (ip netns, tc) and a build (tools/build.sh).
+# RATE (optional, e.g. 1gbit; "-" for none) shapes the link with tc's token bucket, as an OR's
+# 1 GbE network. TRANSPORT is udp (default: Fast DDS's UDPv4, as the profiles deploy it) or tcp
+# (Fast DDS's TCPv4: the receiver listens on port 5100, the sender connects to it; no CRC,
+# since TCP checks its segments itself). Needs root (ip netns, tc) and a build (tools/build.sh).
 set -euo pipefail
 here="$(cd "$(dirname "$0")/../.." && pwd)"
 bench="$here/build/tools/bench/octcal_net_bench"
 volumes="${1:-20}"
 rate="${2:-}"
+[[ "$rate" == "-" ]] && rate=""
+transport="${3:-udp}"
+[[ "$transport" == udp || "$transport" == tcp ]] || { echo "netns-bench: TRANSPORT must be udp or tcp, not '$transport'" >&2; exit 1; }
 [[ -x "$bench" ]] || { echo "netns-bench: $bench not built (run tools/build.sh)" >&2; exit 1; }
 [[ $EUID -eq 0 ]] || { echo "netns-bench: needs root for ip netns" >&2; exit 1; }
 
@@ -43,18 +48,39 @@ for ns in "$a" "$b"; do
     echo "(socket buffers capped at $(ip netns exec "$ns" sysctl -n net.core.rmem_max) bytes in $ns)"
 done
 
-# The project's profiles with a UDP-only participant that knows its peer ($1), data sharing off.
+# The project's profiles with a participant on one network transport ($transport) that knows
+# its peer, data sharing off. $1: the peer's address, or "listen" for the TCP receiver (its
+# participant is the server the sender connects to).
+tcp_port=5100
 profile() {
-  awk -v peer="$1" '
+  awk -v peer="$1" -v transport="$transport" -v port="$tcp_port" '
       { sub(/<data_sharing><kind>AUTOMATIC<\/kind><\/data_sharing>/, "<data_sharing><kind>OFF</kind></data_sharing>") }
+      transport == "tcp" && /<\/transport_descriptors>/ {
+        print "      <transport_descriptor>"
+        print "        <transport_id>octcal_tcp</transport_id>"
+        print "        <type>TCPv4</type>"
+        print "        <sendBufferSize>8388608</sendBufferSize>"
+        print "        <receiveBufferSize>8388608</receiveBufferSize>"
+        print "        <calculate_crc>false</calculate_crc>"
+        print "        <check_crc>false</check_crc>"
+        print "        <enable_tcp_nodelay>true</enable_tcp_nodelay>"
+        if (peer == "listen") print "        <listening_ports><port>" port "</port></listening_ports>"
+        print "      </transport_descriptor>"
+      }
       /<participant profile_name="octcal_participant"/ { in_p = 1 }
       in_p && /<transport_id>octcal_shm<\/transport_id>/ { next }
-      in_p && /<rtps>/ { print; print "        <builtin><initialPeersList><locator><udpv4><address>" peer "</address></udpv4></locator></initialPeersList></builtin>"; next }
+      in_p && transport == "tcp" && /<transport_id>octcal_udp<\/transport_id>/ { print "          <transport_id>octcal_tcp</transport_id>"; next }
+      in_p && /<rtps>/ {
+        print
+        if (transport == "udp") print "        <builtin><initialPeersList><locator><udpv4><address>" peer "</address></udpv4></locator></initialPeersList></builtin>"
+        else if (peer != "listen") print "        <builtin><initialPeersList><locator><tcpv4><address>" peer "</address><physical_port>" port "</physical_port></tcpv4></locator></initialPeersList></builtin>"
+        next
+      }
       in_p && /<\/participant>/ { in_p = 0 }
       { print }' "$here/deploy/fastdds_profiles.xml"
 }
 profile 10.77.0.2 > "$work/a.xml"
-profile 10.77.0.1 > "$work/b.xml"
+if [[ "$transport" == tcp ]]; then profile listen > "$work/b.xml"; else profile 10.77.0.1 > "$work/b.xml"; fi
 
 echo "== raw TCP, $volumes × 64 MiB, namespace $a → $b${rate:+, shaped to $rate}"
 ip netns exec "$b" "$bench" tcp-receive --volumes "$volumes" > "$work/tcp.json" &
@@ -63,9 +89,13 @@ ip netns exec "$a" "$bench" tcp-send --peer 10.77.0.2 --volumes "$volumes"
 wait "$receiver"
 cat "$work/tcp.json"
 
-echo "== DDS over UDPv4 (volume profile), $volumes × 64 MiB"
+echo "== DDS over ${transport^^}v4 (volume profile), $volumes × 64 MiB"
 ip netns exec "$b" "$bench" dds-receive --profile "$work/b.xml" --volumes "$volumes" > "$work/dds.json" &
 receiver=$!
+# Fast DDS 2.9's TCP client does not come back to a server that was not listening yet.
+if [[ "$transport" == tcp ]]; then
+  for _ in $(seq 200); do ip netns exec "$b" ss -ltn | grep -q ":$tcp_port " && break; sleep 0.05; done
+fi
 ip netns exec "$a" "$bench" dds-send --profile "$work/a.xml" --volumes "$volumes" --timeout 30
 wait "$receiver"
 cat "$work/dds.json"
