@@ -66,6 +66,18 @@ struct Link {
     o.writes_volumes = writes_volumes;
     return o;
   }
+  // Writes the sample, retrying while Fast DDS refuses it; false after 30 s. Fast DDS 2.9 at
+  // times refuses a write to the full KEEP_ALL history (RETCODE_TIMEOUT after 4–200 ms, far
+  // inside the profile's 60 s max_blocking_time) while the previous volume's acknowledgement
+  // is on its way; the acquisition service retries likewise.
+  bool Send() {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    while (!writer.TryWrite(sample)) {
+      if (std::chrono::steady_clock::now() > deadline) return false;
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    }
+    return true;
+  }
   // False when the reader has not got `count` volumes within 30 s: some were lost.
   bool WaitFor(long count) {
     std::unique_lock<std::mutex> lock(mutex);
@@ -91,8 +103,7 @@ Link& TheLink() {
     // (~0.2 s per 64 MiB on this VM); a stream of volumes pays it once, so the runs below start
     // after it.
     for (long n = 1; n <= 8; ++n) {
-      fresh->writer.Write(fresh->sample);
-      if (!fresh->WaitFor(n)) break;
+      if (!fresh->Send() || !fresh->WaitFor(n)) break;
     }
     return fresh;
   }();
@@ -115,7 +126,10 @@ void BM_DdsVolumeLatency(benchmark::State& state) {
   for (auto _ : state) {
     const long target = link.received + 1;
     link.sample.header().move_id(static_cast<std::uint32_t>(target));
-    link.writer.Write(link.sample);
+    if (!link.Send()) {
+      state.SkipWithError("the writer refused a volume for 30 s");
+      return;
+    }
     if (!link.WaitFor(target)) {
       state.SkipWithError("a volume was lost");
       return;
@@ -134,7 +148,10 @@ void BM_DdsVolumeStream(benchmark::State& state) {
   for (auto _ : state) {
     const long first = link.received;
     for (int n = 0; n < 40; ++n) {
-      while (!link.writer.TryWrite(link.sample)) std::this_thread::sleep_for(std::chrono::microseconds(200));
+      if (!link.Send()) {
+        state.SkipWithError("the writer refused a volume for 30 s");
+        return;
+      }
       ++sent;
     }
     if (!link.WaitFor(first + 40)) {
@@ -153,9 +170,9 @@ void PrintRatios(const RatioReporter& r) {
     if (get("BM_Memcpy64MiB") > 0 && get("BM_DdsVolumeLatency") > 0) {
       std::printf("  64 MiB volume latency ÷ 64 MiB memcpy = %6.1f  (≤ 2)\n", get("BM_DdsVolumeLatency") / get("BM_Memcpy64MiB"));
     }
-    if (r.has_counter("volumes_per_s")) {
-      std::printf("  sustained volumes per second          = %6.1f  (≥ 10, no loss)\n", r.counter("volumes_per_s"));
-      std::printf("  RSS growth over 3 × 40 volumes        = %6.1f MiB (flat)\n", r.counter("rss_growth_MiB"));
+    if (r.has_counter("BM_DdsVolumeStream", "volumes_per_s")) {
+      std::printf("  sustained volumes per second          = %6.1f  (≥ 10, no loss)\n", r.counter("BM_DdsVolumeStream", "volumes_per_s"));
+      std::printf("  RSS growth over 3 × 40 volumes        = %6.1f MiB (flat)\n", r.counter("BM_DdsVolumeStream", "rss_growth_MiB"));
     }
 }
 

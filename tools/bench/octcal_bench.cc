@@ -5,6 +5,8 @@
 //   build/tools/bench/octcal_bench            (all; a few minutes on 2 cores)
 //   build/tools/bench/octcal_bench --benchmark_filter=Registration
 
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <map>
@@ -35,12 +37,10 @@ const SimulatedFrame& FullSizeFrame(bool ball) {
 }
 
 // The floor: one streaming pass over the volume's bytes.
+std::uint64_t SumOfBytes(const Volume& v) { return std::accumulate(v.bytes(), v.bytes() + v.byte_size(), std::uint64_t{0}); }
 void BM_StreamingPass(benchmark::State& state) {
   const Volume& v = FullSizeFrame(false).volume;
-  for (auto _ : state) {
-    std::uint64_t sum = std::accumulate(v.bytes(), v.bytes() + v.byte_size(), std::uint64_t{0});
-    benchmark::DoNotOptimize(sum);
-  }
+  for (auto _ : state) benchmark::DoNotOptimize(SumOfBytes(v));
   state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) * static_cast<std::int64_t>(v.byte_size()));
 }
 BENCHMARK(BM_StreamingPass)->Unit(benchmark::kMillisecond)->MinTime(1.0);
@@ -61,8 +61,21 @@ void Detect(benchmark::State& state, TipMethod method, Clustering clustering, bo
   o.ball = ball;
   o.insertion_direction = InsertionDirection::kPlusY;
   NeedleDetection d;
-  for (auto _ : state) d = DetectNeedle(f.volume, FanModel::Paper(), o);
+  std::vector<double> pass_s;
+  for (auto _ : state) {
+    // One streaming pass just before each detection, untimed by the framework: this VM's speed
+    // drifts by tens of per cent within minutes, so a ratio to a pass timed minutes earlier
+    // (BM_StreamingPass) drifts too; the median of these passes sits in the detections' minutes.
+    state.PauseTiming();
+    const auto pass_start = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(SumOfBytes(f.volume));
+    pass_s.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - pass_start).count());
+    state.ResumeTiming();
+    d = DetectNeedle(f.volume, FanModel::Paper(), o);
+  }
   if (!d.ok()) state.SkipWithError(d.status.c_str());
+  std::nth_element(pass_s.begin(), pass_s.begin() + static_cast<std::ptrdiff_t>(pass_s.size() / 2), pass_s.end());
+  state.counters["pass_s"] = pass_s[pass_s.size() / 2];
   state.counters["threshold_filter_s"] = d.timings.threshold_filter_s;
   state.counters["contours_ellipses_s"] = d.timings.contours_ellipses_s;
   state.counters["cloud_voxel_grid_s"] = d.timings.cloud_voxel_grid_s;
@@ -147,13 +160,17 @@ BENCHMARK(BM_Zstd3Decompress)->Unit(benchmark::kMillisecond)->Iterations(5);
 void PrintRatios(const RatioReporter& r) {
   const auto get = [&](const char* n) { return r.seconds(n); };
     const double pass = get("BM_StreamingPass");
-    if (pass > 0.0) {
-      for (const char* n : {"BM_DetectTipFast", "BM_DetectTipFast2Threads", "BM_DetectTipAxisLattice", "BM_DetectTipAxisPcl", "BM_DetectTipPaperPipeline", "BM_DetectBallFast",
-                            "BM_DetectBallPcl", "BM_RenderFullSize"}) {
-        if (get(n) > 0.0) std::printf("  %-28s ÷ streaming pass = %8.1f\n", n, get(n) / pass);
+    for (const char* n : {"BM_DetectTipFast", "BM_DetectTipFast2Threads", "BM_DetectTipAxisLattice", "BM_DetectTipAxisPcl", "BM_DetectTipPaperPipeline", "BM_DetectBallFast",
+                          "BM_DetectBallPcl", "BM_RenderFullSize"}) {
+      if (get(n) <= 0.0) continue;
+      if (r.has_counter(n, "pass_s") && r.counter(n, "pass_s") > 0.0) {
+        std::printf("  %-28s ÷ streaming pass = %8.1f  (÷ the median pass beside its detections; %.1f ÷ BM_StreamingPass)\n", n,
+                    get(n) / r.counter(n, "pass_s"), pass > 0.0 ? get(n) / pass : 0.0);
+      } else if (pass > 0.0) {
+        std::printf("  %-28s ÷ streaming pass = %8.1f\n", n, get(n) / pass);
       }
-      std::printf("  (tip and ball detection ÷ streaming pass: target ≤ 3)\n");
     }
+    std::printf("  (tip and ball detection ÷ streaming pass: target ≤ 3)\n");
     const auto ratio = [&](const char* label, const char* slow, const char* fast) {
       if (get(slow) > 0.0 && get(fast) > 0.0) std::printf("  %-40s = %8.2f  (target ≥ 30)\n", label, get(slow) / get(fast));
     };
@@ -164,10 +181,11 @@ void PrintRatios(const RatioReporter& r) {
     for (const int level : {1, 3}) {
       const std::string n = std::to_string(level), ratio_key = "zstd" + n + "_ratio";
       const double pack = get(("BM_Zstd" + n + "Compress").c_str()), unpack = get(("BM_Zstd" + n + "Decompress").c_str());
-      if (!r.has_counter(ratio_key) || pack <= 0.0 || unpack <= 0.0) continue;
+      const std::string compress = "BM_Zstd" + n + "Compress";
+      if (!r.has_counter(compress, ratio_key) || pack <= 0.0 || unpack <= 0.0) continue;
       const double wire_s = 64.0 / 112.0;
       std::printf("  zstd -%d: volume ÷ compressed = %.2f; pack %.0f ms, unpack %.0f ms; over 1 GbE %.2f s instead of %.2f s\n",
-                  level, r.counter(ratio_key), 1e3 * pack, 1e3 * unpack, wire_s / r.counter(ratio_key) + pack + unpack, wire_s);
+                  level, r.counter(compress, ratio_key), 1e3 * pack, 1e3 * unpack, wire_s / r.counter(compress, ratio_key) + pack + unpack, wire_s);
     }
 }
 

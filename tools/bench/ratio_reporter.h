@@ -10,6 +10,7 @@
 #include <functional>
 #include <map>
 #include <string>
+#include <utility>
 
 #include "common/parallel/process_memory.h"
 
@@ -22,7 +23,7 @@ class RatioReporter : public benchmark::ConsoleReporter {
       // A repeated benchmark counts by its median (its first repetition pays the warm-up).
       if (r.error_occurred || (r.run_type == Run::RT_Aggregate && r.aggregate_name != "median")) continue;
       seconds_[r.run_name.function_name] = r.GetAdjustedRealTime() / 1e3;  // ms → s
-      for (const auto& [name, counter] : r.counters) counters_[name] = counter.value;
+      for (const auto& [name, counter] : r.counters) counters_[{r.run_name.function_name, name}] = counter.value;
     }
     ConsoleReporter::ReportRuns(runs);
   }
@@ -31,11 +32,15 @@ class RatioReporter : public benchmark::ConsoleReporter {
     const auto it = seconds_.find(function);
     return it == seconds_.end() ? 0.0 : it->second;
   }
-  bool has_counter(const std::string& name) const { return counters_.count(name) > 0; }
-  double counter(const std::string& name) const { return counters_.at(name); }
+  /// A counter of a benchmark function (of its median run when repeated).
+  bool has_counter(const std::string& function, const std::string& name) const {
+    return counters_.count({function, name}) > 0;
+  }
+  double counter(const std::string& function, const std::string& name) const { return counters_.at({function, name}); }
 
  private:
-  std::map<std::string, double> seconds_, counters_;
+  std::map<std::string, double> seconds_;
+  std::map<std::pair<std::string, std::string>, double> counters_;
 };
 
 /// A benchmark binary's main: runs what the command line selects, then `print_ratios`. The
