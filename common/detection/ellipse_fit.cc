@@ -12,6 +12,9 @@
 namespace octcal {
 namespace {
 
+template <int C>
+using Vector = Eigen::Matrix<double, C, 1>;
+
 // min ‖M x − b·1‖ over x for the tall rows×C matrix M (overwritten by its QR factors), or
 // nullopt when σ_min(M) < FLT_EPSILON·σ_max(M), cv::fitEllipse's test of a singular design
 // matrix. With M = QR the C×C factor R has M's singular values. Since σ_max ≤ ‖R‖_F and
@@ -19,16 +22,43 @@ namespace {
 // bound exceeds the condition number by at most a factor C, so R's SVD (three times the cost of
 // the rest of the fit) decides only the sets within a factor C of singular.
 template <int C>
-std::optional<Eigen::Matrix<double, C, 1>> LeastSquares(Eigen::Ref<Eigen::MatrixXd> m, double b) {
+std::optional<Vector<C>> LeastSquaresByQr(Eigen::Ref<Eigen::MatrixXd> m, double b) {
   using Square = Eigen::Matrix<double, C, C>;
   const Eigen::HouseholderQR<Eigen::Ref<Eigen::MatrixXd>> qr(m);
   const Square r = qr.matrixQR().template topRows<C>().template triangularView<Eigen::Upper>();
   const Square r_inverse = r.template triangularView<Eigen::Upper>().solve(Square::Identity());
   if (!(r.norm() * r_inverse.norm() < 1.0 / FLT_EPSILON)) {
-    const Eigen::Matrix<double, C, 1> sigma = Eigen::JacobiSVD<Square>(r).singularValues();
+    const Vector<C> sigma = Eigen::JacobiSVD<Square>(r).singularValues();
     if (!(sigma(C - 1) >= FLT_EPSILON * sigma(0))) return std::nullopt;
   }
-  return Eigen::Matrix<double, C, 1>(qr.solve(Eigen::VectorXd::Constant(m.rows(), b)));
+  return Vector<C>(qr.solve(Eigen::VectorXd::Constant(m.rows(), b)));
+}
+
+// min ‖M x − b·1‖ over x for the n×C matrix M whose row i is row(i). First by the normal
+// equations MᵀM x = b·Mᵀ1, in one pass and a C×C Cholesky factorisation: their error grows as
+// κ(M)² ε, so they are used only when ‖MᵀM‖_F·‖(MᵀM)⁻¹‖_F (≥ κ(M)²) is below 10⁶, where it is
+// below 10⁻¹⁰ relative, far under the float result's resolution (the needle's and the tissue's
+// runs have κ(M) ≈ 6–40, the singularity test's threshold is 8·10⁶). Otherwise by QR, in
+// *buffer, with cv::fitEllipse's singularity test.
+template <int C, typename Row>
+std::optional<Vector<C>> LeastSquares(int n, double b, const Row& row, std::vector<double>* buffer) {
+  using Square = Eigen::Matrix<double, C, C>;
+  Square normal = Square::Zero();
+  Vector<C> sum = Vector<C>::Zero();
+  for (int i = 0; i < n; ++i) {
+    const Vector<C> a = row(i);
+    normal.noalias() += a * a.transpose();
+    sum += a;
+  }
+  const Eigen::LLT<Square> cholesky(normal);
+  if (cholesky.info() == Eigen::Success) {
+    const Square inverse = cholesky.solve(Square::Identity());
+    if (normal.norm() * inverse.norm() < 1e6) return Vector<C>(cholesky.solve(b * sum));
+  }
+  buffer->resize(static_cast<std::size_t>(n) * C);
+  Eigen::Map<Eigen::MatrixXd> m(buffer->data(), n, C);
+  for (int i = 0; i < n; ++i) m.row(i) = row(i).transpose();
+  return LeastSquaresByQr<C>(m, b);
 }
 
 }  // namespace
@@ -58,9 +88,9 @@ std::optional<cv::RotatedRect> FitEllipse(const std::vector<cv::Point2f>& points
   for (const cv::Point2f& p : points) s += std::fabs(p.x - c.x) + std::fabs(p.y - c.y);
   const double scale = 100.0 / (s > FLT_EPSILON ? s : FLT_EPSILON);
 
-  // The design matrices, column-major, in memory kept per thread (no allocation per fit).
+  // The centred, scaled points, and the QR's design matrices, in memory kept per thread (no
+  // allocation per fit).
   thread_local std::vector<double> buffer, u, v;
-  buffer.resize(static_cast<std::size_t>(n) * 5);
   u.resize(static_cast<std::size_t>(n));
   v.resize(static_cast<std::size_t>(n));
   for (int i = 0; i < n; ++i) {
@@ -69,16 +99,10 @@ std::optional<cv::RotatedRect> FitEllipse(const std::vector<cv::Point2f>& points
     v[static_cast<std::size_t>(i)] = d.y * scale;
   }
 
-  Eigen::Map<Eigen::MatrixXd> m5(buffer.data(), n, 5);
-  for (int i = 0; i < n; ++i) {
+  const std::optional<Vector<5>> g = LeastSquares<5>(n, 10000.0, [&](int i) {
     const double x = u[static_cast<std::size_t>(i)], y = v[static_cast<std::size_t>(i)];
-    m5(i, 0) = -x * x;
-    m5(i, 1) = -y * y;
-    m5(i, 2) = -x * y;
-    m5(i, 3) = x;
-    m5(i, 4) = y;
-  }
-  const std::optional<Eigen::Matrix<double, 5, 1>> g = LeastSquares<5>(m5, 10000.0);
+    return Vector<5>(-x * x, -y * y, -x * y, x, y);
+  }, &buffer);
   if (!g) return std::nullopt;
 
   Eigen::Matrix2d centre_system;
@@ -86,14 +110,10 @@ std::optional<cv::RotatedRect> FitEllipse(const std::vector<cv::Point2f>& points
   const Eigen::Vector2d r = Eigen::JacobiSVD<Eigen::Matrix2d>(centre_system, Eigen::ComputeFullU | Eigen::ComputeFullV)
                                 .solve(Eigen::Vector2d((*g)(3), (*g)(4)));
 
-  Eigen::Map<Eigen::MatrixXd> m3(buffer.data(), n, 3);
-  for (int i = 0; i < n; ++i) {
+  const std::optional<Vector<3>> h = LeastSquares<3>(n, 1.0, [&](int i) {
     const double x = u[static_cast<std::size_t>(i)] - r(0), y = v[static_cast<std::size_t>(i)] - r(1);
-    m3(i, 0) = x * x;
-    m3(i, 1) = y * y;
-    m3(i, 2) = x * y;
-  }
-  const std::optional<Eigen::Vector3d> h = LeastSquares<3>(m3, 1.0);
+    return Vector<3>(x * x, y * y, x * y);
+  }, &buffer);
   if (!h) return std::nullopt;
 
   const double a = (*h)(0), b = (*h)(1), cross = (*h)(2);

@@ -5,10 +5,12 @@
 ///
 /// The needle detector fits an ellipse to every contour run of every section (hundreds per
 /// volume, ~135 points each); OpenCV spends ~20 µs on one, most of it in two Jacobi SVDs of the
-/// n×5 and n×3 design matrices and their n×n-sized bookkeeping. The same least-squares problems
-/// solved by Householder QR (the small triangular factor has the design matrix's singular
-/// values, so OpenCV's degeneracy test is kept exactly) give the same ellipse to float precision
-/// in a fraction of the time; ellipse_fit_test checks it against cv::fitEllipse.
+/// n×5 and n×3 design matrices. The same least-squares problems solved by the normal equations
+/// where the design matrix is well conditioned (a proven bound keeps their error under 10⁻¹⁰,
+/// and the runs of a volume are all such), by Householder QR otherwise (its small triangular
+/// factor has the design matrix's singular values, so OpenCV's singularity test is kept), give
+/// the same ellipse to float precision in 1/12 of the time; ellipse_fit_test checks it against
+/// cv::fitEllipse.
 
 #include <optional>
 #include <vector>

@@ -1,11 +1,14 @@
 #include "common/detection/ellipse_fit.h"
 
 #include <algorithm>
+#include <cfloat>
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include <Eigen/Dense>
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
@@ -96,6 +99,40 @@ TEST(FitEllipse, SameAsOpenCvOnScatteredPoints) {
     std::vector<cv::Point2f> points(6 + static_cast<std::size_t>(rng.Uniform() * 60));
     for (cv::Point2f& p : points) p = cv::Point2f(static_cast<float>(10.0 * rng.Uniform()), static_cast<float>(3.0 * rng.Uniform()));
     ExpectSameAsOpenCv(points, "scattered", i);
+  }
+}
+
+// The condition number of cv::fitEllipse's first design matrix for these points (its
+// normalisation replicated).
+double DesignConditionNumber(const std::vector<cv::Point2f>& points) {
+  cv::Point2f c(0.0f, 0.0f);
+  for (const cv::Point2f& p : points) c += p;
+  c.x /= static_cast<float>(points.size());
+  c.y /= static_cast<float>(points.size());
+  double s = 0.0;
+  for (const cv::Point2f& p : points) s += std::fabs(p.x - c.x) + std::fabs(p.y - c.y);
+  Eigen::MatrixXd a(static_cast<Eigen::Index>(points.size()), 5);
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const double x = (points[i].x - c.x) * 100.0 / s, y = (points[i].y - c.y) * 100.0 / s;
+    a.row(static_cast<Eigen::Index>(i)) << -x * x, -y * y, -x * y, x, y;
+  }
+  const Eigen::VectorXd sigma = Eigen::JacobiSVD<Eigen::MatrixXd>(a).singularValues();
+  return sigma(0) / sigma(4);
+}
+
+// Nearly flat arcs: condition numbers of 10⁴–10⁷, where FitEllipse leaves the normal equations
+// (κ² ≥ 10⁶) for QR, and OpenCV does not yet find the matrix singular (κ < 8·10⁶).
+TEST(FitEllipse, SameAsOpenCvOnIllConditionedArcs) {
+  for (const auto& [curvature, n] : {std::pair{0.1, 40}, std::pair{0.01, 40}, std::pair{0.01, 200}}) {
+    std::vector<cv::Point2f> points;
+    for (int a = 0; a < n; ++a) {
+      const double x = 0.0059 * a, d = x - 0.0059 * n / 2;
+      points.emplace_back(static_cast<float>(x), static_cast<float>(1.0 + curvature * d * d));
+    }
+    const double kappa = DesignConditionNumber(points);
+    ASSERT_GT(kappa, 1e3) << curvature << " " << n;
+    ASSERT_LT(kappa, 1.0 / FLT_EPSILON) << curvature << " " << n;
+    ExpectSameAsOpenCv(points, "ill-conditioned arc", n);
   }
 }
 
