@@ -120,12 +120,9 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
   if (sample) {
     // A refused write means the readers' histories are full (the detection is behind): wait for
     // it, which paces the robot, up to the subscriber wait.
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(options_.subscriber_wait_s);
-    bool written = volume_writer_.TryWrite(*sample);
-    while (!written && !queue_.stopped() && std::chrono::steady_clock::now() < deadline) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-      written = volume_writer_.TryWrite(*sample);
-    }
+    const bool written = volume_writer_.WriteWithin(
+        *sample, std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(options_.subscriber_wait_s)),
+        std::chrono::milliseconds(20), queue_.stop_flag());
     if (written) {
       status.status("ok");
     } else {

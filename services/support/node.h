@@ -96,6 +96,20 @@ class Writer {
   }
   /// False when Fast DDS refuses the sample (e.g. a full KEEP_ALL history: readers are behind).
   bool TryWrite(Sample& sample) { return writer_->write(&sample); }
+  /// Writes the sample, trying again every `retry` while Fast DDS refuses it, for up to
+  /// `timeout` or until *stop turns true; false then. Fast DDS refuses a write to a full
+  /// KEEP_ALL history (the readers are behind: this paces the writer), and Fast DDS 2.9 at times
+  /// also after 4–200 ms (RETCODE_TIMEOUT), long before the profile's max_blocking_time, while
+  /// the previous sample's acknowledgement is on its way.
+  bool WriteWithin(Sample& sample, std::chrono::steady_clock::duration timeout, std::chrono::steady_clock::duration retry,
+                   const std::atomic<bool>* stop = nullptr) {
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    while (!TryWrite(sample)) {
+      if (std::chrono::steady_clock::now() > deadline || (stop && *stop)) return false;
+      std::this_thread::sleep_for(retry);
+    }
+    return true;
+  }
   int matched_readers() const {
     eprosima::fastdds::dds::PublicationMatchedStatus status;
     writer_->get_publication_matched_status(status);

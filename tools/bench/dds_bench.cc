@@ -66,18 +66,8 @@ struct Link {
     o.writes_volumes = writes_volumes;
     return o;
   }
-  // Writes the sample, retrying while Fast DDS refuses it; false after 30 s. Fast DDS 2.9 at
-  // times refuses a write to the full KEEP_ALL history (RETCODE_TIMEOUT after 4–200 ms, far
-  // inside the profile's 60 s max_blocking_time) while the previous volume's acknowledgement
-  // is on its way; the acquisition service retries likewise.
-  bool Send() {
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-    while (!writer.TryWrite(sample)) {
-      if (std::chrono::steady_clock::now() > deadline) return false;
-      std::this_thread::sleep_for(std::chrono::microseconds(200));
-    }
-    return true;
-  }
+  // Writes the sample, trying again every 200 µs while Fast DDS refuses it; false after 30 s.
+  bool Send() { return writer.WriteWithin(sample, std::chrono::seconds(30), std::chrono::microseconds(200)); }
   // False when the reader has not got `count` volumes within 30 s: some were lost.
   bool WaitFor(long count) {
     std::unique_lock<std::mutex> lock(mutex);

@@ -150,7 +150,10 @@ void DdsSend(const Args& a) {
   sample.data().assign(kVolumeBytes, 7);
   for (int v = 0; v < a.volumes; ++v) {
     sample.header().move_id(static_cast<std::uint32_t>(v));
-    while (!writer.TryWrite(sample)) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    if (!writer.WriteWithin(sample, std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(a.timeout_s)),
+                            std::chrono::milliseconds(1))) {
+      throw std::runtime_error("the reader took no volume for " + std::to_string(a.timeout_s) + " s");
+    }
   }
   writer.WaitForAcknowledgments(std::chrono::milliseconds(static_cast<long>(1000 * a.timeout_s)));
 }
