@@ -65,7 +65,7 @@ struct EllipseTally {
 };
 
 struct Segmentation {
-  std::vector<ForegroundPixel> pixels;
+  std::vector<ForegroundPixel> pixels;  // in (j, i, k) order, every pipeline
   std::vector<int> pixel_cluster;        // per pixel, −1 = none
   std::vector<double> bscan_threshold;   // T_j
   std::vector<bool> artifact_row;        // per depth sample
@@ -914,24 +914,19 @@ struct SurfaceSample {
 std::vector<SurfaceSample> NeedleSurface(const Volume& volume, const Segmentation& seg, int needle,
                                          const std::optional<FanModel>& fan) {
   const VolumeGeometry& g = volume.geometry();
-  // The topmost needle pixel of every A-scan, in (i, j) order. The pixels come in (j, i, k)
-  // order, so each A-scan's first one is its topmost.
+  // The topmost needle pixel of every A-scan, in (i, j) order. Every pipeline lists the pixels
+  // in (j, i, k) order, so an A-scan's needle pixels are consecutive and its first is its topmost.
   std::vector<std::array<int, 3>> top;  // (i, j, k)
   int last_i = -1, last_j = -1;
   for (std::size_t n = 0; n < seg.pixels.size(); ++n) {
     if (seg.pixel_cluster[n] != needle) continue;
     const ForegroundPixel& p = seg.pixels[n];
-    if (p.i == last_i && p.j == last_j) {
-      top.back()[2] = std::min<int>(top.back()[2], p.k);
-      continue;
-    }
+    if (p.i == last_i && p.j == last_j) continue;
     top.push_back({p.i, p.j, p.k});
     last_i = p.i;
     last_j = p.j;
   }
   std::sort(top.begin(), top.end());
-  top.erase(std::unique(top.begin(), top.end(), [](const auto& a, const auto& b) { return a[0] == b[0] && a[1] == b[1]; }),
-            top.end());
   std::vector<SurfaceSample> out;
   out.reserve(top.size());
   for (const auto& [i, j, k_top] : top) {

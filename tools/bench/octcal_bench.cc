@@ -180,8 +180,8 @@ void PrintRatios(const RatioReporter& r) {
     // raw 0.57 s; compressed: its share of the bytes plus the time to pack and unpack it.
     for (const int level : {1, 3}) {
       const std::string n = std::to_string(level), ratio_key = "zstd" + n + "_ratio";
-      const double pack = get(("BM_Zstd" + n + "Compress").c_str()), unpack = get(("BM_Zstd" + n + "Decompress").c_str());
-      const std::string compress = "BM_Zstd" + n + "Compress";
+      const std::string compress = "BM_Zstd" + n + "Compress", decompress = "BM_Zstd" + n + "Decompress";
+      const double pack = r.seconds(compress), unpack = r.seconds(decompress);
       if (!r.has_counter(compress, ratio_key) || pack <= 0.0 || unpack <= 0.0) continue;
       const double wire_s = 64.0 / 112.0;
       std::printf("  zstd -%d: volume ÷ compressed = %.2f; pack %.0f ms, unpack %.0f ms; over 1 GbE %.2f s instead of %.2f s\n",
