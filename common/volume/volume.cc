@@ -72,22 +72,60 @@ Volume::Volume(VoxelType type, const VolumeGeometry& geometry) : type_(type), ge
   bytes_.assign(geometry.voxel_count() * BytesPerVoxel(type), 0);
 }
 
-Volume::Volume(VoxelType type, const VolumeGeometry& geometry, std::vector<std::uint8_t>&& bytes)
-    : type_(type), geometry_(geometry) {
+namespace {
+
+// Throws std::invalid_argument unless `geometry` is valid and holds `byte_count` bytes of `type`.
+void RequireBytesFor(VoxelType type, const VolumeGeometry& geometry, std::size_t byte_count) {
   std::string error;
   if (!geometry.IsValid(&error)) throw std::invalid_argument("invalid volume geometry: " + error);
   const std::size_t needed = geometry.voxel_count() * BytesPerVoxel(type);
-  if (bytes.size() != needed) {
-    throw std::invalid_argument("volume data has " + std::to_string(bytes.size()) + " bytes, " + std::to_string(geometry.nx) +
+  if (byte_count != needed) {
+    throw std::invalid_argument("volume data has " + std::to_string(byte_count) + " bytes, " + std::to_string(geometry.nx) +
                                 "×" + std::to_string(geometry.ny) + "×" + std::to_string(geometry.nz) + " " +
                                 ToString(type) + " needs " + std::to_string(needed));
   }
+}
+
+}  // namespace
+
+Volume::Volume(VoxelType type, const VolumeGeometry& geometry, std::vector<std::uint8_t>&& bytes)
+    : type_(type), geometry_(geometry) {
+  RequireBytesFor(type, geometry, bytes.size());
   bytes_ = std::move(bytes);
 }
 
+Volume Volume::View(VoxelType type, const VolumeGeometry& geometry, const std::uint8_t* bytes, std::size_t byte_count) {
+  RequireBytesFor(type, geometry, byte_count);
+  if (bytes == nullptr) throw std::invalid_argument("a volume view needs voxels, got a null pointer");
+  Volume view;
+  view.type_ = type;
+  view.geometry_ = geometry;
+  view.view_ = bytes;
+  view.view_size_ = byte_count;
+  return view;
+}
+
+Volume::Volume(const Volume& other)
+    : type_(other.type_), geometry_(other.geometry_), bytes_(other.bytes(), other.bytes() + other.byte_size()) {}
+
+Volume& Volume::operator=(const Volume& other) {
+  if (this != &other) *this = Volume(other);
+  return *this;
+}
+
 std::vector<std::uint8_t> Volume::ReleaseBytes() {
+  CheckOwned();
   geometry_ = VolumeGeometry{};
   return std::move(bytes_);
+}
+
+std::uint8_t* Volume::bytes() {
+  CheckOwned();
+  return bytes_.data();
+}
+
+void Volume::CheckOwned() const {
+  if (view_) throw std::logic_error("this volume is a read-only view of voxels it does not own");
 }
 
 void Volume::CheckType(VoxelType requested) const {
@@ -98,24 +136,28 @@ void Volume::CheckType(VoxelType requested) const {
 }
 
 double Volume::ValueAtOffset(std::size_t o) const {
+  const std::uint8_t* b = bytes();
   switch (type_) {
-    case VoxelType::kUint8: return bytes_[o];
-    case VoxelType::kUint16: return reinterpret_cast<const std::uint16_t*>(bytes_.data())[o];
-    case VoxelType::kFloat32: return reinterpret_cast<const float*>(bytes_.data())[o];
+    case VoxelType::kUint8: return b[o];
+    case VoxelType::kUint16: return reinterpret_cast<const std::uint16_t*>(b)[o];
+    case VoxelType::kFloat32: return reinterpret_cast<const float*>(b)[o];
   }
   return 0.0;
 }
 
-cv::Mat Volume::BScan(int j) {
+cv::Mat Volume::BScanOver(const std::uint8_t* b, int j) const {
   if (j < 0 || j >= geometry_.ny) {
     throw std::out_of_range("B-scan index " + std::to_string(j) + " is outside [0, " +
                             std::to_string(geometry_.ny) + ")");
   }
+  // OpenCV has no read-only Mat: the const overload hands out the const voxels by contract.
   return cv::Mat(geometry_.nx, geometry_.nz, CV_MAKETYPE(OpenCvDepth(type_), 1),
-                 bytes_.data() + Offset(0, j, 0) * BytesPerVoxel(type_));
+                 const_cast<std::uint8_t*>(b) + Offset(0, j, 0) * BytesPerVoxel(type_));
 }
 
-cv::Mat Volume::BScan(int j) const { return const_cast<Volume*>(this)->BScan(j); }
+cv::Mat Volume::BScan(int j) { return BScanOver(bytes(), j); }
+
+cv::Mat Volume::BScan(int j) const { return BScanOver(bytes(), j); }
 
 Volume Volume::ToUint8(double lo, double hi) const {
   if (!(hi > lo)) throw std::invalid_argument("ToUint8: need hi > lo");

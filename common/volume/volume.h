@@ -63,7 +63,8 @@ struct VolumeGeometry {
   bool operator==(const VolumeGeometry& other) const;
 };
 
-/// A volume of uint8, uint16 or float32 voxels; owns its memory.
+/// A volume of uint8, uint16 or float32 voxels. It owns its memory, or, made by View, reads
+/// voxels that something else owns (e.g. a DDS sample in shared memory) without copying them.
 class Volume {
  public:
   Volume() = default;
@@ -73,26 +74,42 @@ class Volume {
   /// std::invalid_argument if `geometry` is not valid or `bytes` is not its size.
   Volume(VoxelType type, const VolumeGeometry& geometry, std::vector<std::uint8_t>&& bytes);
 
+  /// A read-only volume over `byte_count` bytes at `bytes` (DESIGN §2 layout), which must
+  /// outlive it and every view copied from it; copying it with the copy constructor or
+  /// assignment copies the voxels into an owning volume. Throws std::invalid_argument like the
+  /// constructor above.
+  static Volume View(VoxelType type, const VolumeGeometry& geometry, const std::uint8_t* bytes, std::size_t byte_count);
+
+  Volume(const Volume& other);
+  Volume& operator=(const Volume& other);
+  Volume(Volume&&) = default;
+  Volume& operator=(Volume&&) = default;
+
   /// Hands the voxels back (the volume is empty afterwards), e.g. to a buffer that is reused.
+  /// Throws std::logic_error for a view.
   std::vector<std::uint8_t> ReleaseBytes();
 
   VoxelType type() const { return type_; }
   const VolumeGeometry& geometry() const { return geometry_; }
-  bool empty() const { return bytes_.empty(); }
+  bool empty() const { return byte_size() == 0; }
+  /// True when the volume reads voxels it does not own (made by View).
+  bool is_view() const { return view_ != nullptr; }
   std::size_t voxel_count() const { return geometry_.voxel_count(); }
-  std::size_t byte_size() const { return bytes_.size(); }
+  std::size_t byte_size() const { return view_ ? view_size_ : bytes_.size(); }
 
-  std::uint8_t* bytes() { return bytes_.data(); }
-  const std::uint8_t* bytes() const { return bytes_.data(); }
+  /// Throws std::logic_error for a view (its voxels are read-only).
+  std::uint8_t* bytes();
+  const std::uint8_t* bytes() const { return view_ ? view_ : bytes_.data(); }
 
-  /// Typed access to all voxels. Throws std::logic_error if T is not the voxel type.
+  /// Typed access to all voxels. Throws std::logic_error if T is not the voxel type (or, for
+  /// the non-const one, if the volume is a view).
   template <typename T> T* data() {
     CheckType(VoxelTypeOf<T>());
-    return reinterpret_cast<T*>(bytes_.data());
+    return reinterpret_cast<T*>(bytes());
   }
   template <typename T> const T* data() const {
     CheckType(VoxelTypeOf<T>());
-    return reinterpret_cast<const T*>(bytes_.data());
+    return reinterpret_cast<const T*>(bytes());
   }
 
   std::size_t Offset(int i, int j, int k) const {
@@ -106,7 +123,7 @@ class Volume {
 
   /// B-scan j as an OpenCV matrix that shares this volume's memory: Nx rows (one A-scan per
   /// row, i) by Nz columns (depth k). Transpose it to display depth downward.
-  /// Throws std::out_of_range if j is not in [0, Ny).
+  /// Throws std::out_of_range if j is not in [0, Ny) (and std::logic_error for a view).
   cv::Mat BScan(int j);
   cv::Mat BScan(int j) const;  ///< Read-only by contract (OpenCV has no const Mat).
 
@@ -115,10 +132,14 @@ class Volume {
 
  private:
   void CheckType(VoxelType requested) const;
+  void CheckOwned() const;
+  cv::Mat BScanOver(const std::uint8_t* bytes, int j) const;
 
   VoxelType type_ = VoxelType::kUint8;
   VolumeGeometry geometry_;
   std::vector<std::uint8_t> bytes_;
+  const std::uint8_t* view_ = nullptr;  ///< The voxels of a view; nullptr when owned.
+  std::size_t view_size_ = 0;
 };
 
 /// OpenCV depth (CV_8U, CV_16U, CV_32F) of a voxel type.

@@ -44,6 +44,35 @@ TEST(VolumeTest, AdoptsAndReleasesABufferWithoutCopying) {
   EXPECT_TRUE(v.empty());
 }
 
+// A view reads the caller's voxels in place and refuses to write them; copying it copies the
+// voxels into a volume of its own.
+TEST(VolumeTest, ViewReadsVoxelsInPlaceAndCopiesOwn) {
+  std::vector<std::uint8_t> bytes(4 * 3 * 5 * 2, 0);
+  reinterpret_cast<std::uint16_t*>(bytes.data())[(1 * 4 + 2) * 5 + 3] = 513;
+  EXPECT_THROW(Volume::View(VoxelType::kUint16, Small(), bytes.data(), bytes.size() - 2), std::invalid_argument);
+  EXPECT_THROW(Volume::View(VoxelType::kUint16, Small(), nullptr, bytes.size()), std::invalid_argument);
+  const Volume view = Volume::View(VoxelType::kUint16, Small(), bytes.data(), bytes.size());
+  EXPECT_TRUE(view.is_view());
+  EXPECT_EQ(view.bytes(), bytes.data());
+  EXPECT_EQ(view.byte_size(), bytes.size());
+  EXPECT_EQ(view.ValueAt(2, 1, 3), 513.0);
+  EXPECT_EQ(view.BScan(1).at<std::uint16_t>(2, 3), 513);
+  EXPECT_EQ(view.data<std::uint16_t>(), reinterpret_cast<const std::uint16_t*>(bytes.data()));
+
+  Volume copy = view;
+  EXPECT_FALSE(copy.is_view());
+  EXPECT_NE(copy.bytes(), bytes.data());
+  copy.data<std::uint16_t>()[0] = 7;  // its own voxels
+  EXPECT_EQ(bytes[0], 0);
+  EXPECT_EQ(copy.ValueAt(2, 1, 3), 513.0);
+
+  Volume writable_view = Volume::View(VoxelType::kUint8, Small(), bytes.data(), 4 * 3 * 5);
+  EXPECT_THROW(writable_view.bytes(), std::logic_error);
+  EXPECT_THROW(writable_view.data<std::uint8_t>(), std::logic_error);
+  EXPECT_THROW(writable_view.BScan(0), std::logic_error);
+  EXPECT_THROW(writable_view.ReleaseBytes(), std::logic_error);
+}
+
 TEST(VolumeTest, TypedAccessChecksType) {
   Volume v(VoxelType::kFloat32, Small());
   EXPECT_NO_THROW(v.data<float>());

@@ -80,7 +80,9 @@ Volume TakeVoxels(msg::OctVolume* s) {
   return Volume(FromMsg(s->voxel_type()), GeometryOf(*s), std::move(s->data()));
 }
 
-void ReturnVoxels(Volume* volume, msg::OctVolume* sample) { sample->data() = volume->ReleaseBytes(); }
+Volume ViewOf(const msg::OctVolume& fields, const std::uint8_t* voxels, std::size_t voxel_bytes) {
+  return Volume::View(FromMsg(fields.voxel_type()), GeometryOf(fields), voxels, voxel_bytes);
+}
 
 namespace {
 

@@ -34,11 +34,13 @@ std::array<double, 3> ToArray(const Eigen::Vector3d& v);
 /// Throws std::invalid_argument naming the field when the sample's sizes, spacings or data
 /// length do not describe a volume.
 Volume FromMsg(const msg::OctVolume& sample);
-/// The volume of `sample` without copying its voxels: they move into the Volume, and
-/// ReturnVoxels gives them back so that the reader can reuse the sample's buffer. Throws
+/// The volume of `sample` without copying its voxels: they move into the Volume. Throws
 /// std::invalid_argument like FromMsg (the sample keeps its voxels then).
 Volume TakeVoxels(msg::OctVolume* sample);
-void ReturnVoxels(Volume* volume, msg::OctVolume* sample);
+/// A read-only view (Volume::View) over voxels that are not in the sample's `data`: `fields`
+/// gives the sizes, spacings and voxel type, `voxels` the `voxel_bytes` bytes read in place
+/// (services/support/in_place_volume.h). Throws std::invalid_argument like FromMsg.
+Volume ViewOf(const msg::OctVolume& fields, const std::uint8_t* voxels, std::size_t voxel_bytes);
 /// Throws std::invalid_argument when the voxels exceed dds::kMaxVolumeBytes.
 msg::OctVolume ToMsg(const Volume& volume, const msg::SampleHeader& header, bool flat_slide);
 /// The same, moving the voxels into the sample (the volume is empty afterwards): no 64 MiB copy,

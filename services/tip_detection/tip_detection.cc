@@ -46,9 +46,10 @@ std::optional<FanModel> TipDetection::Model() const {
   return model_;
 }
 
-void TipDetection::Detect(msg::OctVolume& sample) {
-  if (sample.flat_slide()) return;  // for the distortion calibration
-  const auto& h = sample.header();
+void TipDetection::Detect(const dds::LoanedVolume& loan) {
+  const msg::OctVolume& fields = loan.fields();
+  if (fields.flat_slide()) return;  // for the distortion calibration
+  const auto& h = fields.header();
   std::optional<FanModel> model = Model();
   while (!model && !stop_ &&
          std::chrono::steady_clock::now() - started_ < std::chrono::duration<double>(options_.model_wait_s)) {
@@ -57,13 +58,7 @@ void TipDetection::Detect(msg::OctVolume& sample) {
   }
   NeedleDetection detection;
   try {
-    // No copy of the 64 MiB: the voxels move into the volume and back to the reader's buffer.
-    Volume volume = dds::TakeVoxels(&sample);
-    const struct GiveBack {
-      Volume* volume;
-      msg::OctVolume* sample;
-      ~GiveBack() { dds::ReturnVoxels(volume, sample); }
-    } give_back{&volume, &sample};
+    const Volume volume = loan.View();  // the voxels where Fast DDS holds them: no copy
     if (volume.type() == VoxelType::kUint8) {
       detection = DetectNeedle(volume, model, options_.detector);
     } else {
@@ -71,6 +66,10 @@ void TipDetection::Detect(msg::OctVolume& sample) {
     }
   } catch (const std::invalid_argument& e) {
     detection.status = std::string("bad volume: ") + e.what();
+  }
+  if (!loan.StillValid()) {
+    detection = NeedleDetection{};
+    detection.status = "volume overwritten while it was read: the acquisition reused its shared slot";
   }
   msg::TipObservation tip = dds::ToMsg(detection, options_.detector.ball, model.has_value(), h.source_time_ns(),
                                       dds::MakeHeader(h.run_id(), h.move_id(), h.acquisition_id()));
@@ -83,7 +82,7 @@ void TipDetection::Detect(msg::OctVolume& sample) {
 
 int TipDetection::Run() {
   while (!stop_) {
-    if (auto sample = volume_reader_.TakeNext(std::chrono::milliseconds(100))) Detect(*sample);
+    if (auto volume = volume_reader_.TakeNext(std::chrono::milliseconds(100))) Detect(*volume);
   }
   return 0;
 }

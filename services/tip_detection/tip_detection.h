@@ -4,7 +4,9 @@
 /// The tip detection service (the heavy one; it may run on another workstation): takes raw OCT
 /// volumes one at a time, as fast as it can detect (the volumes' KEEP_ALL profile of bounded
 /// depth makes the acquisition wait for it rather than anything piling up), and publishes the
-/// raw needle tip, or the ball centre, with its status and quality figures.
+/// raw needle tip, or the ball centre, with its status and quality figures. It reads each
+/// volume where Fast DDS holds it (services/support/in_place_volume.h): on one host in the
+/// acquisition's shared pool, without a copy.
 ///
 /// The axis method fits the bevel in the corrected frame (where the needle is straight), so
 /// when a distortion model has been published the detector uses it and reports the raw point
@@ -19,6 +21,7 @@
 
 #include "common/detection/needle_detector.h"
 #include "octcalPubSubTypes.h"
+#include "services/support/in_place_volume.h"
 #include "services/support/node.h"
 #include "services/support/service_main.h"
 #include "services/support/topic_types.h"
@@ -42,7 +45,7 @@ class TipDetection {
   void Stop();
 
  private:
-  void Detect(msg::OctVolume& sample);  ///< Borrows the sample's voxels and gives them back.
+  void Detect(const dds::LoanedVolume& volume);
   std::optional<FanModel> Model() const;
 
   TipDetectionOptions options_;
@@ -54,7 +57,7 @@ class TipDetection {
   dds::Node node_;
   dds::Writer<msg::TipObservationPubSubType> tip_writer_;
   dds::Reader<msg::DistortionModelPubSubType> model_reader_;
-  dds::Reader<dds::OctVolumeTypeSupport> volume_reader_;
+  dds::InPlaceVolumeReader volume_reader_;
 };
 
 }  // namespace octcal

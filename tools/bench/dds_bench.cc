@@ -1,7 +1,9 @@
 // DDS volume transport (issue #4, benchmark 3): full-size volumes (512 × 128 × 1024 uint8,
 // 64 MiB) from a writer to a reader on one host, through deploy/fastdds_profiles.xml's volume
-// profile (reliable, KEEP_ALL of 1, data sharing). Reported as ratios to a 64 MiB memcpy
-// measured in the same run, with the reader's sustained rate and the process's RSS growth.
+// profile (reliable, KEEP_ALL of 1, data sharing), read in place as the tip detection reads
+// them (and, to compare, deserialised into the reader's own sample). Reported as ratios to a
+// 64 MiB memcpy measured in the same run, with the reader's sustained rate and the process's
+// RSS growth.
 //
 // Writer and reader live in one process, with Fast DDS's intra-process shortcut switched off
 // so that the samples really go through the writer's shared pool, as between two services
@@ -9,6 +11,7 @@
 //
 //   build/tools/bench/octcal_dds_bench
 
+#include <atomic>
 #include <condition_variable>
 #include <cstdio>
 #include <cstring>
@@ -16,10 +19,12 @@
 #include <map>
 #include <mutex>
 #include <string>
+#include <thread>
 
 #include <fastrtps/xmlparser/XMLProfileManager.h>
 
 #include "octcalPubSubTypes.h"
+#include "services/support/in_place_volume.h"
 #include "services/support/node.h"
 #include "services/support/topic_types.h"
 #include "tools/bench/ratio_reporter.h"
@@ -43,60 +48,107 @@ double RssMiB() {
   return 0.0;
 }
 
-// A writer and a reader of octcal/oct/volume on their own domain, and a counter of what arrived.
-struct Link {
-  Link() : writer_node(Options("bench writer", true)), reader_node(Options("bench reader", false)),
-           writer(writer_node, dds::kVolume),
-           reader(reader_node, dds::kVolume, [this](std::shared_ptr<const msg::OctVolume> v) {
-             std::lock_guard<std::mutex> lock(mutex);
-             ++received;
-             bytes_ok = bytes_ok && v->data().size() == kVolumeBytes;
-             cv.notify_all();
-           }) {
-    writer.WaitForReaders(1, std::chrono::seconds(10));
-    sample.nx(512);
-    sample.ny(128);
-    sample.nz(1024);
-    sample.data().assign(kVolumeBytes, 7);
+// A writer and a reader of octcal/oct/volume on a domain of their own, and a counter of what
+// arrived. The reader reads in place (as the tip detection does) or, to compare, deserialises
+// each volume into its own sample (as the other services do).
+class Link {
+ public:
+  Link(bool in_place, int domain_id)
+      : writer_node_(Options("bench writer", true, domain_id)), reader_node_(Options("bench reader", false, domain_id)),
+        writer_(writer_node_, dds::kVolume) {
+    if (in_place) {
+      in_place_ = std::make_unique<dds::InPlaceVolumeReader>(reader_node_, dds::kVolume);
+      taker_ = std::thread([this] {
+        while (!stop_) {
+          if (auto v = in_place_->TakeNext(std::chrono::milliseconds(100))) {
+            const bool size_ok = v->View().byte_size() == kVolumeBytes;
+            Count(size_ok && v->StillValid());
+          }
+        }
+      });
+    } else {
+      copying_ = std::make_unique<dds::Reader<dds::OctVolumeTypeSupport>>(
+          reader_node_, dds::kVolume, [this](std::shared_ptr<const msg::OctVolume> v) { Count(v->data().size() == kVolumeBytes); });
+    }
+    writer_.WaitForReaders(1, std::chrono::seconds(10));
+    sample_.nx(512);
+    sample_.ny(128);
+    sample_.nz(1024);
+    sample_.dx_mm(0.0059);
+    sample_.dy_mm(0.0244);
+    sample_.dz_mm(0.0025);
+    sample_.data().assign(kVolumeBytes, 7);
+    // The first pass through the writer's pool and the reader's sample faults their pages in
+    // (~0.2 s per 64 MiB on this VM); a stream of volumes pays it once, so the runs start after it.
+    for (long n = 1; n <= 8; ++n) {
+      if (!Send() || !WaitFor(n)) break;
+    }
   }
-  static dds::NodeOptions Options(const std::string& name, bool writes_volumes) {
+  ~Link() {
+    stop_ = true;
+    if (taker_.joinable()) taker_.join();
+  }
+
+  // Writes the volume, trying again every 200 µs while Fast DDS refuses it; false after 30 s.
+  bool Send() {
+    sample_.header().move_id(sample_.header().move_id() + 1);
+    return writer_.WriteWithin(sample_, std::chrono::seconds(30), std::chrono::microseconds(200));
+  }
+  // False when the reader has not got `count` volumes within 30 s: some were lost.
+  bool WaitFor(long count) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    return cv_.wait_for(lock, std::chrono::seconds(30), [&] { return received_ >= count; });
+  }
+  long received() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return received_;
+  }
+  // False once a volume arrived with the wrong size, or overwritten while it was read.
+  bool all_ok() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return all_ok_;
+  }
+
+ private:
+  static dds::NodeOptions Options(const std::string& name, bool writes_volumes, int domain_id) {
     dds::NodeOptions o;
-    o.domain_id = 97;
+    o.domain_id = domain_id;
     o.name = name;
     o.writes_volumes = writes_volumes;
     return o;
   }
-  // Writes the sample, trying again every 200 µs while Fast DDS refuses it; false after 30 s.
-  bool Send() { return writer.WriteWithin(sample, std::chrono::seconds(30), std::chrono::microseconds(200)); }
-  // False when the reader has not got `count` volumes within 30 s: some were lost.
-  bool WaitFor(long count) {
-    std::unique_lock<std::mutex> lock(mutex);
-    return cv.wait_for(lock, std::chrono::seconds(30), [&] { return received >= count; });
+  void Count(bool ok) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++received_;
+    all_ok_ = all_ok_ && ok;
+    cv_.notify_all();
   }
-  dds::Node writer_node, reader_node;
-  dds::Writer<dds::OctVolumeTypeSupport> writer;
-  std::mutex mutex;
-  std::condition_variable cv;
-  long received = 0;
-  bool bytes_ok = true;
-  dds::Reader<dds::OctVolumeTypeSupport> reader;
-  msg::OctVolume sample;
+
+  dds::Node writer_node_, reader_node_;
+  dds::Writer<dds::OctVolumeTypeSupport> writer_;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  long received_ = 0;
+  bool all_ok_ = true;
+  std::atomic<bool> stop_{false};
+  std::unique_ptr<dds::InPlaceVolumeReader> in_place_;
+  std::thread taker_;
+  std::unique_ptr<dds::Reader<dds::OctVolumeTypeSupport>> copying_;
+  msg::OctVolume sample_;
 };
 
-Link& TheLink() {
-  static Link* link = [] {
+Link& TheLink(bool in_place) {
+  static const bool configured = [] {
     eprosima::fastrtps::LibrarySettingsAttributes settings;
     settings.intraprocess_delivery = eprosima::fastrtps::INTRAPROCESS_OFF;
     eprosima::fastrtps::xmlparser::XMLProfileManager::library_settings(settings);
-    auto* fresh = new Link();
-    // The first pass through the writer's pool and the reader's sample faults their pages in
-    // (~0.2 s per 64 MiB on this VM); a stream of volumes pays it once, so the runs below start
-    // after it.
-    for (long n = 1; n <= 8; ++n) {
-      if (!fresh->Send() || !fresh->WaitFor(n)) break;
-    }
-    return fresh;
+    return true;
   }();
+  static_cast<void>(configured);
+  static Link* in_place_link = nullptr;
+  static Link* copying_link = nullptr;
+  Link*& link = in_place ? in_place_link : copying_link;
+  if (!link) link = new Link(in_place, in_place ? 97 : 98);
   return *link;
 }
 
@@ -111,11 +163,10 @@ void BM_Memcpy64MiB(benchmark::State& state) {
 BENCHMARK(BM_Memcpy64MiB)->Unit(benchmark::kMillisecond)->MinTime(1.0);
 
 // One volume at a time: write, then wait until the reader has it (latency).
-void BM_DdsVolumeLatency(benchmark::State& state) {
-  Link& link = TheLink();
+void Latency(benchmark::State& state, bool in_place) {
+  Link& link = TheLink(in_place);
   for (auto _ : state) {
-    const long target = link.received + 1;
-    link.sample.header().move_id(static_cast<std::uint32_t>(target));
+    const long target = link.received() + 1;
     if (!link.Send()) {
       state.SkipWithError("the writer refused a volume for 30 s");
       return;
@@ -125,18 +176,21 @@ void BM_DdsVolumeLatency(benchmark::State& state) {
       return;
     }
   }
-  if (!link.bytes_ok) state.SkipWithError("a volume arrived with the wrong size");
+  if (!link.all_ok()) state.SkipWithError("a volume arrived with the wrong size or was overwritten while read");
 }
-BENCHMARK(BM_DdsVolumeLatency)->Unit(benchmark::kMillisecond)->Iterations(20);
+void BM_DdsVolumeLatencyInPlace(benchmark::State& state) { Latency(state, true); }
+void BM_DdsVolumeLatencyCopying(benchmark::State& state) { Latency(state, false); }
+BENCHMARK(BM_DdsVolumeLatencyInPlace)->Unit(benchmark::kMillisecond)->Iterations(20);
+BENCHMARK(BM_DdsVolumeLatencyCopying)->Unit(benchmark::kMillisecond)->Iterations(20);
 
-// 40 volumes back to back (the history bounds what is in flight): sustained rate, no loss,
-// memory growth over the burst.
+// 40 volumes back to back to the reader that reads in place (the history bounds what is in
+// flight): sustained rate, no loss, memory growth over the burst.
 void BM_DdsVolumeStream(benchmark::State& state) {
-  Link& link = TheLink();
+  Link& link = TheLink(true);
   const double rss_before = RssMiB();
   long sent = 0;
   for (auto _ : state) {
-    const long first = link.received;
+    const long first = link.received();
     for (int n = 0; n < 40; ++n) {
       if (!link.Send()) {
         state.SkipWithError("the writer refused a volume for 30 s");
@@ -151,14 +205,18 @@ void BM_DdsVolumeStream(benchmark::State& state) {
   }
   state.counters["volumes_per_s"] = benchmark::Counter(static_cast<double>(sent), benchmark::Counter::kIsRate);
   state.counters["rss_growth_MiB"] = RssMiB() - rss_before;
-  if (!link.bytes_ok) state.SkipWithError("a volume arrived with the wrong size");
+  if (!link.all_ok()) state.SkipWithError("a volume arrived with the wrong size or was overwritten while read");
 }
 BENCHMARK(BM_DdsVolumeStream)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
 
 void PrintRatios(const RatioReporter& r) {
   const auto get = [&](const char* n) { return r.seconds(n); };
-    if (get("BM_Memcpy64MiB") > 0 && get("BM_DdsVolumeLatency") > 0) {
-      std::printf("  64 MiB volume latency ÷ 64 MiB memcpy = %6.1f  (≤ 2)\n", get("BM_DdsVolumeLatency") / get("BM_Memcpy64MiB"));
+    if (get("BM_Memcpy64MiB") > 0 && get("BM_DdsVolumeLatencyInPlace") > 0) {
+      std::printf("  64 MiB volume latency ÷ 64 MiB memcpy = %6.1f  (≤ 2; read in place)\n",
+                  get("BM_DdsVolumeLatencyInPlace") / get("BM_Memcpy64MiB"));
+    }
+    if (get("BM_Memcpy64MiB") > 0 && get("BM_DdsVolumeLatencyCopying") > 0) {
+      std::printf("  same, deserialised into the reader's sample = %6.1f\n", get("BM_DdsVolumeLatencyCopying") / get("BM_Memcpy64MiB"));
     }
     if (r.has_counter("BM_DdsVolumeStream", "volumes_per_s")) {
       std::printf("  sustained volumes per second          = %6.1f  (≥ 10, no loss)\n", r.counter("BM_DdsVolumeStream", "volumes_per_s"));

@@ -1,0 +1,127 @@
+// Volumes read in place: the fields parsed from the CDR agree with the generated deserialiser,
+// bad bytes are refused with a reason, and volumes written by the ordinary type support arrive
+// through DDS with their voxels read where Fast DDS holds them.
+
+#include "services/support/in_place_volume.h"
+
+#include <gtest/gtest.h>
+
+#include "services/support/conversions.h"
+
+namespace octcal {
+namespace {
+
+msg::OctVolume Sample(std::uint32_t move_id, msg::VoxelType type = msg::VOXEL_UINT8) {
+  msg::OctVolume s;
+  s.header(dds::MakeHeader(4242, move_id, 7 * move_id));
+  s.nx(6);
+  s.ny(5);
+  s.nz(9);
+  s.dx_mm(0.0059);
+  s.dy_mm(0.0244);
+  s.dz_mm(0.0025);
+  s.voxel_type(type);
+  s.flat_slide(move_id % 2 == 1);
+  const std::size_t bytes = 6 * 5 * 9 * (type == msg::VOXEL_UINT8 ? 1 : type == msg::VOXEL_UINT16 ? 2 : 4);
+  for (std::size_t n = 0; n < bytes; ++n) s.data().push_back(static_cast<std::uint8_t>(n * 31 + move_id));
+  return s;
+}
+
+// The serialized bytes of a sample, padded as Fast DDS's buffers are (kInPlaceFieldBytes at least).
+std::string Padded(const msg::OctVolume& s) {
+  std::string bytes = dds::Serialize<dds::OctVolumeTypeSupport>(s);
+  bytes.resize(std::max(bytes.size(), dds::kInPlaceFieldBytes), '\0');
+  return bytes;
+}
+
+void ExpectSameFields(const msg::OctVolume& a, const msg::OctVolume& b) {
+  EXPECT_EQ(a.header().source_time_ns(), b.header().source_time_ns());
+  EXPECT_EQ(a.header().run_id(), b.header().run_id());
+  EXPECT_EQ(a.header().move_id(), b.header().move_id());
+  EXPECT_EQ(a.header().acquisition_id(), b.header().acquisition_id());
+  EXPECT_EQ(a.nx(), b.nx());
+  EXPECT_EQ(a.ny(), b.ny());
+  EXPECT_EQ(a.nz(), b.nz());
+  EXPECT_EQ(a.dx_mm(), b.dx_mm());
+  EXPECT_EQ(a.dy_mm(), b.dy_mm());
+  EXPECT_EQ(a.dz_mm(), b.dz_mm());
+  EXPECT_EQ(a.voxel_type(), b.voxel_type());
+  EXPECT_EQ(a.flat_slide(), b.flat_slide());
+}
+
+TEST(InPlaceVolumeTest, FieldsAndVoxelsAgreeWithTheGeneratedDeserialiser) {
+  for (msg::VoxelType type : {msg::VOXEL_UINT8, msg::VOXEL_UINT16, msg::VOXEL_FLOAT32}) {
+    const msg::OctVolume sent = Sample(3, type);
+    const std::string bytes = Padded(sent);
+    const msg::OctVolume generated = dds::Deserialize<dds::OctVolumeTypeSupport>(bytes);
+    const dds::InPlaceFields parsed = dds::ParseInPlace(reinterpret_cast<const std::uint8_t*>(bytes.data()));
+    ExpectSameFields(parsed.fields, generated);
+    EXPECT_TRUE(parsed.fields.data().empty());
+    ASSERT_EQ(parsed.voxel_bytes, generated.data().size());
+    EXPECT_TRUE(std::equal(generated.data().begin(), generated.data().end(), parsed.voxels));
+    // The voxels are read where they are, inside the serialized bytes.
+    EXPECT_GE(parsed.voxels, reinterpret_cast<const std::uint8_t*>(bytes.data()));
+    EXPECT_LE(parsed.voxels + parsed.voxel_bytes, reinterpret_cast<const std::uint8_t*>(bytes.data()) + bytes.size());
+    const Volume view = dds::ViewOf(parsed.fields, parsed.voxels, parsed.voxel_bytes);
+    EXPECT_TRUE(view.is_view());
+    EXPECT_EQ(view.geometry(), dds::FromMsg(generated).geometry());
+  }
+}
+
+TEST(InPlaceVolumeTest, RefusesBytesThatDoNotDescribeAVolume) {
+  EXPECT_THROW(dds::ParseInPlace(nullptr), std::invalid_argument);
+
+  // A voxel count beyond the type's bound (a corrupt or hostile sample) is refused before
+  // anything is read past the fields.
+  msg::OctVolume sent = Sample(1);
+  std::string bytes = Padded(sent);
+  const dds::InPlaceFields parsed = dds::ParseInPlace(reinterpret_cast<const std::uint8_t*>(bytes.data()));
+  const std::size_t count_at = static_cast<std::size_t>(parsed.voxels - reinterpret_cast<const std::uint8_t*>(bytes.data())) - 4;
+  const std::uint32_t huge = 0xFFFFFFF0u;
+  std::memcpy(&bytes[count_at], &huge, 4);
+  try {
+    dds::ParseInPlace(reinterpret_cast<const std::uint8_t*>(bytes.data()));
+    ADD_FAILURE() << "a voxel count beyond the bound was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("bound"), std::string::npos) << e.what();
+  }
+
+  // Sizes that do not match the voxels: the view names both.
+  sent.nz(10);
+  const std::string mismatched = Padded(sent);
+  const dds::InPlaceFields wrong = dds::ParseInPlace(reinterpret_cast<const std::uint8_t*>(mismatched.data()));
+  try {
+    dds::ViewOf(wrong.fields, wrong.voxels, wrong.voxel_bytes);
+    ADD_FAILURE() << "voxels that do not fill the sizes were accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("270 bytes"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("needs 300"), std::string::npos) << e.what();
+  }
+}
+
+// Through Fast DDS with the project's volume profile: a writer with the ordinary type support,
+// a reader that reads in place, three volumes in order with their own fields and voxels.
+TEST(InPlaceVolumeTest, VolumesWrittenAsUsualArriveReadInPlace) {
+  dds::NodeOptions writer_options, reader_options;
+  writer_options.domain_id = reader_options.domain_id = 91;
+  writer_options.writes_volumes = true;
+  dds::Node writer_node(writer_options), reader_node(reader_options);
+  dds::Writer<dds::OctVolumeTypeSupport> writer(writer_node, dds::kVolume);
+  dds::InPlaceVolumeReader reader(reader_node, dds::kVolume);
+  ASSERT_TRUE(writer.WaitForReaders(1, std::chrono::seconds(10)));
+  for (std::uint32_t move = 1; move <= 3; ++move) {
+    msg::OctVolume sent = Sample(move);
+    ASSERT_TRUE(writer.WriteWithin(sent, std::chrono::seconds(10), std::chrono::milliseconds(1)));
+    std::optional<dds::LoanedVolume> got = reader.TakeNext(std::chrono::seconds(10));
+    ASSERT_TRUE(got.has_value()) << "volume " << move << " did not arrive";
+    ExpectSameFields(got->fields(), sent);
+    const Volume view = got->View();
+    ASSERT_EQ(view.byte_size(), sent.data().size());
+    EXPECT_TRUE(std::equal(sent.data().begin(), sent.data().end(), view.bytes())) << "volume " << move;
+    EXPECT_TRUE(got->StillValid());
+  }
+  EXPECT_FALSE(reader.TakeNext(std::chrono::milliseconds(50)).has_value());
+}
+
+}  // namespace
+}  // namespace octcal
