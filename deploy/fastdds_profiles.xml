@@ -96,10 +96,12 @@
          Data sharing: the writer's pool holds max_samples + extra_samples volumes, mapped by
          every reader on the host (its pages count in their RSS). A pool slot is reused once the
          writer's history lets go of it, which is when the readers have the volume in their
-         histories, not when they have taken it: the extra slots cover the one in a reader's
-         history and the one being written (histories of 2 with 1 extra slot lost 5 of 40
-         back-to-back volumes, overwritten before they were taken; with 3 extra none of 120;
-         histories of 1 with 2 extra none of 120, at 64 instead of 127 volumes/s). -->
+         histories, not when they are done with it. The tip detection reads each volume in
+         place in the pool, so the slot it reads must outlive two more writes: with 2 extra
+         slots, volumes held for 25 ms while 40 were written back to back were overwritten by
+         the one two after them in 37 of 40; with 3 extra none of 120 (in_place_volume_test
+         holds volumes while a stream is written). Readers that copied each volume out at once
+         lost none of 120 with 2 extra; histories of 2 with 1 extra lost 5 of 40. -->
     <data_writer profile_name="octcal_volumes">
       <qos>
         <reliability>
@@ -116,7 +118,7 @@
           <max_samples>1</max_samples>
           <max_instances>1</max_instances>
           <max_samples_per_instance>1</max_samples_per_instance>
-          <extra_samples>2</extra_samples>
+          <extra_samples>3</extra_samples>
         </resourceLimitsQos>
       </topic>
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>

@@ -86,11 +86,12 @@ TEST_F(DeployProfilesTest, VolumesAreLosslessAndBounded) {
   EXPECT_EQ(w.resource_limits().max_samples, 1);
   EXPECT_EQ(r.resource_limits().max_samples, 1);
   EXPECT_EQ(w.reliability().max_blocking_time.seconds, 60);
-  // On one host by data sharing, with pool slots beyond the writer's history for the volumes a
-  // reader holds in its history and the one being written (a slot reused earlier loses a volume).
+  // On one host by data sharing, with pool slots beyond the writer's history for the volume the
+  // tip detection reads in place, the one in its history and the one being written (a slot
+  // reused earlier overwrites a volume while it is read: in_place_volume_test).
   EXPECT_EQ(w.data_sharing().kind(), eprosima::fastdds::dds::AUTO);
   EXPECT_EQ(r.data_sharing().kind(), eprosima::fastdds::dds::AUTO);
-  EXPECT_GE(w.resource_limits().extra_samples, r.resource_limits().max_samples + 1);
+  EXPECT_GE(w.resource_limits().extra_samples, r.resource_limits().max_samples + 2);
 }
 
 TEST_F(DeployProfilesTest, StreamsKeepARunForLateJoiners) {

@@ -4,6 +4,10 @@
 
 #include "services/support/in_place_volume.h"
 
+#include <atomic>
+#include <thread>
+
+#include <fastrtps/xmlparser/XMLProfileManager.h>
 #include <gtest/gtest.h>
 
 #include "services/support/conversions.h"
@@ -99,16 +103,42 @@ TEST(InPlaceVolumeTest, RefusesBytesThatDoNotDescribeAVolume) {
   }
 }
 
-// Through Fast DDS with the project's volume profile: a writer with the ordinary type support,
-// a reader that reads in place, three volumes in order with their own fields and voxels.
-TEST(InPlaceVolumeTest, VolumesWrittenAsUsualArriveReadInPlace) {
-  dds::NodeOptions writer_options, reader_options;
-  writer_options.domain_id = reader_options.domain_id = 91;
-  writer_options.writes_volumes = true;
-  dds::Node writer_node(writer_options), reader_node(reader_options);
+// Through Fast DDS with the project's volume profile (deploy/fastdds_profiles.xml, or the file
+// in FASTRTPS_DEFAULT_PROFILES_FILE), between participants as between two processes: Fast DDS's
+// intra-process shortcut is off.
+class InPlaceVolumeDdsTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    eprosima::fastrtps::LibrarySettingsAttributes settings;
+    settings.intraprocess_delivery = eprosima::fastrtps::INTRAPROCESS_OFF;
+    eprosima::fastrtps::xmlparser::XMLProfileManager::library_settings(settings);
+  }
+  // Both ends matched: a volatile volume written before the reader knows the writer is not
+  // delivered to it.
+  static bool Matched(const dds::Writer<dds::OctVolumeTypeSupport>& writer, const dds::InPlaceVolumeReader& reader) {
+    if (!writer.WaitForReaders(1, std::chrono::seconds(10))) return false;
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    while (reader.matched_writers() < 1) {
+      if (std::chrono::steady_clock::now() > deadline) return false;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return true;
+  }
+  static dds::NodeOptions Options(int domain_id, bool writes_volumes) {
+    dds::NodeOptions o;
+    o.domain_id = domain_id;
+    o.writes_volumes = writes_volumes;
+    return o;
+  }
+};
+
+// A writer with the ordinary type support, a reader that reads in place: three volumes in
+// order with their own fields and voxels.
+TEST_F(InPlaceVolumeDdsTest, VolumesWrittenAsUsualArriveReadInPlace) {
+  dds::Node writer_node(Options(91, true)), reader_node(Options(91, false));
   dds::Writer<dds::OctVolumeTypeSupport> writer(writer_node, dds::kVolume);
   dds::InPlaceVolumeReader reader(reader_node, dds::kVolume);
-  ASSERT_TRUE(writer.WaitForReaders(1, std::chrono::seconds(10)));
+  ASSERT_TRUE(Matched(writer, reader));
   for (std::uint32_t move = 1; move <= 3; ++move) {
     msg::OctVolume sent = Sample(move);
     ASSERT_TRUE(writer.WriteWithin(sent, std::chrono::seconds(10), std::chrono::milliseconds(1)));
@@ -121,6 +151,40 @@ TEST(InPlaceVolumeTest, VolumesWrittenAsUsualArriveReadInPlace) {
     EXPECT_TRUE(got->StillValid());
   }
   EXPECT_FALSE(reader.TakeNext(std::chrono::milliseconds(50)).has_value());
+}
+
+// The writer streams volumes back to back while the reader holds each for 20 ms (a detection's
+// time): the profile's pool must keep the slot being read from being reused. With one slot too
+// few, 37 of 40 volumes were overwritten by the one two after them while they were read.
+TEST_F(InPlaceVolumeDdsTest, AVolumeReadInPlaceIsNotOverwrittenByTheStream) {
+  dds::Node writer_node(Options(92, true)), reader_node(Options(92, false));
+  dds::Writer<dds::OctVolumeTypeSupport> writer(writer_node, dds::kVolume);
+  dds::InPlaceVolumeReader reader(reader_node, dds::kVolume);
+  ASSERT_TRUE(Matched(writer, reader));
+  constexpr std::uint32_t kVolumes = 24;
+  std::atomic<bool> refused{false};
+  std::thread stream([&] {
+    for (std::uint32_t move = 1; move <= kVolumes; ++move) {
+      msg::OctVolume sent = Sample(move);
+      if (!writer.WriteWithin(sent, std::chrono::seconds(10), std::chrono::microseconds(200))) refused = true;
+    }
+  });
+  int intact = 0, overwritten = 0;
+  for (std::uint32_t move = 1; move <= kVolumes; ++move) {
+    std::optional<dds::LoanedVolume> got = reader.TakeNext(std::chrono::seconds(10));
+    if (!got) break;
+    EXPECT_EQ(got->fields().header().move_id(), move);
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    const msg::OctVolume expected = Sample(got->fields().header().move_id());
+    const Volume view = got->View();
+    const bool same = std::equal(expected.data().begin(), expected.data().end(), view.bytes());
+    EXPECT_EQ(same, got->StillValid()) << "the slot check disagrees with the voxels, volume " << move;
+    (same ? intact : overwritten) += 1;
+  }
+  stream.join();
+  EXPECT_FALSE(refused);
+  EXPECT_EQ(intact, static_cast<int>(kVolumes));
+  EXPECT_EQ(overwritten, 0);
 }
 
 }  // namespace

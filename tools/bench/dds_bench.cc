@@ -1,7 +1,8 @@
 // DDS volume transport (issue #4, benchmark 3): full-size volumes (512 × 128 × 1024 uint8,
 // 64 MiB) from a writer to a reader on one host, through deploy/fastdds_profiles.xml's volume
 // profile (reliable, KEEP_ALL of 1, data sharing), read in place as the tip detection reads
-// them (and, to compare, deserialised into the reader's own sample). Reported as ratios to a
+// them, then read through and checked (and, to compare, deserialised into the reader's own
+// sample). The latency ends when the reader can read the volume. Reported as ratios to a
 // 64 MiB memcpy measured in the same run, with the reader's sustained rate and the process's
 // RSS growth.
 //
@@ -61,14 +62,21 @@ class Link {
       taker_ = std::thread([this] {
         while (!stop_) {
           if (auto v = in_place_->TakeNext(std::chrono::milliseconds(100))) {
-            const bool size_ok = v->View().byte_size() == kVolumeBytes;
-            Count(size_ok && v->StillValid());
+            const Volume view = v->View();
+            Arrived(view.byte_size() == kVolumeBytes);
+            // Then read it all, as a detection would, and check that its slot was not reused.
+            std::uint64_t sum = 0;
+            for (std::size_t n = 0; n < view.byte_size(); n += 8) sum += view.bytes()[n];
+            benchmark::DoNotOptimize(sum);
+            Check(StampOf(view.bytes()) == v->fields().header().move_id() && v->StillValid());
           }
         }
       });
     } else {
       copying_ = std::make_unique<dds::Reader<dds::OctVolumeTypeSupport>>(
-          reader_node_, dds::kVolume, [this](std::shared_ptr<const msg::OctVolume> v) { Count(v->data().size() == kVolumeBytes); });
+          reader_node_, dds::kVolume, [this](std::shared_ptr<const msg::OctVolume> v) {
+            Arrived(v->data().size() == kVolumeBytes && StampOf(v->data().data()) == v->header().move_id());
+          });
     }
     writer_.WaitForReaders(1, std::chrono::seconds(10));
     sample_.nx(512);
@@ -91,7 +99,9 @@ class Link {
 
   // Writes the volume, trying again every 200 µs while Fast DDS refuses it; false after 30 s.
   bool Send() {
-    sample_.header().move_id(sample_.header().move_id() + 1);
+    const std::uint32_t move = sample_.header().move_id() + 1;
+    sample_.header().move_id(move);
+    std::memcpy(sample_.data().data() + kVolumeBytes - 4, &move, 4);  // the last voxels say which volume
     return writer_.WriteWithin(sample_, std::chrono::seconds(30), std::chrono::microseconds(200));
   }
   // False when the reader has not got `count` volumes within 30 s: some were lost.
@@ -103,7 +113,7 @@ class Link {
     std::lock_guard<std::mutex> lock(mutex_);
     return received_;
   }
-  // False once a volume arrived with the wrong size, or overwritten while it was read.
+  // False once a volume arrived with the wrong size or voxels, or was overwritten while read.
   bool all_ok() {
     std::lock_guard<std::mutex> lock(mutex_);
     return all_ok_;
@@ -117,11 +127,20 @@ class Link {
     o.writes_volumes = writes_volumes;
     return o;
   }
-  void Count(bool ok) {
+  static std::uint32_t StampOf(const std::uint8_t* voxels) {
+    std::uint32_t move = 0;
+    std::memcpy(&move, voxels + kVolumeBytes - 4, 4);
+    return move;
+  }
+  void Arrived(bool ok) {
     std::lock_guard<std::mutex> lock(mutex_);
     ++received_;
     all_ok_ = all_ok_ && ok;
     cv_.notify_all();
+  }
+  void Check(bool ok) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    all_ok_ = all_ok_ && ok;
   }
 
   dds::Node writer_node_, reader_node_;
@@ -176,7 +195,7 @@ void Latency(benchmark::State& state, bool in_place) {
       return;
     }
   }
-  if (!link.all_ok()) state.SkipWithError("a volume arrived with the wrong size or was overwritten while read");
+  if (!link.all_ok()) state.SkipWithError("a volume arrived with the wrong voxels or was overwritten while read");
 }
 void BM_DdsVolumeLatencyInPlace(benchmark::State& state) { Latency(state, true); }
 void BM_DdsVolumeLatencyCopying(benchmark::State& state) { Latency(state, false); }
@@ -205,7 +224,7 @@ void BM_DdsVolumeStream(benchmark::State& state) {
   }
   state.counters["volumes_per_s"] = benchmark::Counter(static_cast<double>(sent), benchmark::Counter::kIsRate);
   state.counters["rss_growth_MiB"] = RssMiB() - rss_before;
-  if (!link.all_ok()) state.SkipWithError("a volume arrived with the wrong size or was overwritten while read");
+  if (!link.all_ok()) state.SkipWithError("a volume arrived with the wrong voxels or was overwritten while read");
 }
 BENCHMARK(BM_DdsVolumeStream)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
 
