@@ -20,19 +20,17 @@
 
 #include <cerrno>
 #include <chrono>
-#include <condition_variable>
 #include <cstdio>
 #include <cstring>
-#include <mutex>
 #include <stdexcept>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include "octcalPubSubTypes.h"
+#include "services/support/in_place_volume.h"
 #include "services/support/node.h"
 #include "services/support/topic_types.h"
 #include "services/support/topics.h"
@@ -119,21 +117,19 @@ void TcpSend(const Args& a) {
   close(s);
 }
 
+// Reads the volumes in place in the reader's history, as the tip detection does.
 void DdsReceive(const Args& a) {
   dds::Node node(a.node);
-  std::mutex mutex;
-  std::condition_variable cv;
+  dds::InPlaceVolumeReader reader(node, dds::kVolume);
   int received = 0;
   Clock::time_point first, last;
-  dds::Reader<dds::OctVolumeTypeSupport> reader(node, dds::kVolume, [&](std::shared_ptr<const msg::OctVolume> v) {
-    std::lock_guard<std::mutex> lock(mutex);
-    if (v->data().size() != kVolumeBytes) return;
+  const auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(a.timeout_s));
+  while (received < a.volumes && Clock::now() < deadline) {
+    const auto v = reader.TakeNext(std::chrono::milliseconds(100));
+    if (!v || v->View().byte_size() != kVolumeBytes) continue;
     last = Clock::now();
     if (received++ == 0) first = last;
-    cv.notify_all();
-  });
-  std::unique_lock<std::mutex> lock(mutex);
-  cv.wait_for(lock, std::chrono::duration<double>(a.timeout_s), [&] { return received >= a.volumes; });
+  }
   Report("dds", received, a.volumes, first, last);
 }
 
@@ -147,6 +143,9 @@ void DdsSend(const Args& a) {
   sample.nx(512);
   sample.ny(128);
   sample.nz(1024);
+  sample.dx_mm(0.0059);
+  sample.dy_mm(0.0244);
+  sample.dz_mm(0.0025);
   sample.data().assign(kVolumeBytes, 7);
   for (int v = 0; v < a.volumes; ++v) {
     sample.header().move_id(static_cast<std::uint32_t>(v));
