@@ -1386,6 +1386,9 @@ bool RansacSphere(const std::vector<Eigen::Vector3d>& points, const NeedleDetect
   sac.setRadiusLimits(o.ball_radius_mm - o.ball_radius_tolerance_mm, o.ball_radius_mm + o.ball_radius_tolerance_mm);
   sac.setMaxIterations(5000);
   sac.setProbability(0.999);
+  // PCL's own least-squares refinement of the sphere, and the inliers selected again by it:
+  // the paper's method. octcal's refines the cap's inliers itself (LocateBall).
+  sac.setOptimizeCoefficients(o.method == TipMethod::kPaper);
   sac.setInputCloud(cloud);
   pcl::PointIndices found;
   pcl::ModelCoefficients coefficients;
