@@ -114,18 +114,15 @@ void AddSums(const std::uint8_t* a, std::size_t n, std::uint64_t* sum, std::uint
 }
 #endif
 
-// Σv and Σv² added to *sum and *sum_sq, rows[k] += (v_k ≥ bright_level), and the largest sample
-// of every chunk, for one A-scan: three loops over the same cache-resident kilobyte, the last
-// two simple enough for the compiler to vectorise. The one pass that reads the whole volume, so on x86-64
-// it is also compiled for AVX2 (twice SSE2's width), chosen when the program loads.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-__attribute__((target_clones("avx2", "default")))
-#endif
-void ScanAScan(const std::uint8_t* a, std::size_t nz, std::size_t chunks, bool count_bright, std::uint8_t bright_level,
-               std::uint16_t* rows, std::uint8_t* chunk_max, std::uint64_t* sum, std::uint64_t* sum_sq) {
+// Σv and Σv² added to *sum and *sum_sq, counts[k] += (v_k ≥ bright_level) when count_bright
+// (8-bit counters: the caller adds them to its totals every 255 A-scans at most), and the largest
+// sample of every chunk, for one A-scan: three loops over the same cache-resident kilobyte.
+void ScanAScanPortable(const std::uint8_t* a, std::size_t nz, std::size_t chunks, bool count_bright,
+                       std::uint8_t bright_level, std::uint8_t* counts, std::uint8_t* chunk_max, std::uint64_t* sum,
+                       std::uint64_t* sum_sq) {
   AddSums(a, nz, sum, sum_sq);
   if (count_bright) {
-    for (std::size_t k = 0; k < nz; ++k) rows[k] = static_cast<std::uint16_t>(rows[k] + (a[k] >= bright_level ? 1 : 0));
+    for (std::size_t k = 0; k < nz; ++k) counts[k] = static_cast<std::uint8_t>(counts[k] + (a[k] >= bright_level ? 1 : 0));
   }
   for (std::size_t c = 0; c < chunks; ++c) {
     const std::size_t end = std::min(nz, (c + 1) * kChunkSamples);
@@ -134,6 +131,70 @@ void ScanAScan(const std::uint8_t* a, std::size_t nz, std::size_t chunks, bool c
     chunk_max[c] = largest;
   }
 }
+
+#if defined(__x86_64__) && defined(__GNUC__)
+// The same in one loop over the A-scan, 64 samples (a chunk) at a time: the pass that reads the
+// whole volume, so each sample is loaded once (a third of the loads of the loops above, which
+// the compiler vectorises separately) and counted in bytes. The last partial chunk goes the
+// portable way.
+// Σv² of 32 samples in eight 32-bit lanes.
+__attribute__((target("avx2"), always_inline)) inline __m256i SquaresAvx2(__m256i v) {
+  const __m256i zero = _mm256_setzero_si256();
+  const __m256i low = _mm256_unpacklo_epi8(v, zero), high = _mm256_unpackhi_epi8(v, zero);
+  return _mm256_add_epi32(_mm256_madd_epi16(low, low), _mm256_madd_epi16(high, high));
+}
+
+// counts[n] += (v_n ≥ level) for 32 samples: v ≥ level ⇔ max(v, level) = v, a mask of −1.
+__attribute__((target("avx2"), always_inline)) inline void CountBrightAvx2(__m256i v, __m256i level, std::uint8_t* counts) {
+  const __m256i bright = _mm256_cmpeq_epi8(_mm256_max_epu8(v, level), v);
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(counts),
+                      _mm256_sub_epi8(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(counts)), bright));
+}
+
+__attribute__((target("avx2"))) void ScanAScanAvx2(const std::uint8_t* a, std::size_t nz, std::size_t chunks,
+                                                   bool count_bright, std::uint8_t bright_level, std::uint8_t* counts,
+                                                   std::uint8_t* chunk_max, std::uint64_t* sum, std::uint64_t* sum_sq) {
+  const __m256i zero = _mm256_setzero_si256(), level = _mm256_set1_epi8(static_cast<char>(bright_level));
+  __m256i s = zero, q = zero;  // q: 32-bit lanes, ≤ 8·255²·(nz / 64) < 2³¹ for nz ≤ 16384
+  std::size_t k = 0, c = 0;
+  for (; k + kChunkSamples <= nz; k += kChunkSamples, ++c) {
+    const __m256i v0 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(a + k));
+    const __m256i v1 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(a + k + 32));
+    s = _mm256_add_epi64(s, _mm256_add_epi64(_mm256_sad_epu8(v0, zero), _mm256_sad_epu8(v1, zero)));
+    q = _mm256_add_epi32(q, _mm256_add_epi32(SquaresAvx2(v0), SquaresAvx2(v1)));
+    if (count_bright) {
+      CountBrightAvx2(v0, level, counts + k);
+      CountBrightAvx2(v1, level, counts + k + 32);
+    }
+    const __m256i m32 = _mm256_max_epu8(v0, v1);
+    __m128i m = _mm_max_epu8(_mm256_castsi256_si128(m32), _mm256_extracti128_si256(m32, 1));
+    m = _mm_max_epu8(m, _mm_srli_si128(m, 8));
+    m = _mm_max_epu8(m, _mm_srli_si128(m, 4));
+    m = _mm_max_epu8(m, _mm_srli_si128(m, 2));
+    m = _mm_max_epu8(m, _mm_srli_si128(m, 1));
+    chunk_max[c] = static_cast<std::uint8_t>(_mm_cvtsi128_si32(m));
+  }
+  alignas(32) std::uint64_t s4[4];
+  alignas(32) std::uint32_t q8[8];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(s4), s);
+  _mm256_store_si256(reinterpret_cast<__m256i*>(q8), q);
+  *sum += s4[0] + s4[1] + s4[2] + s4[3];
+  for (std::uint32_t lane : q8) *sum_sq += lane;
+  if (k < nz) ScanAScanPortable(a + k, nz - k, chunks - c, count_bright, bright_level, counts + k, chunk_max + c, sum, sum_sq);
+}
+
+void ScanAScan(const std::uint8_t* a, std::size_t nz, std::size_t chunks, bool count_bright, std::uint8_t bright_level,
+               std::uint8_t* counts, std::uint8_t* chunk_max, std::uint64_t* sum, std::uint64_t* sum_sq) {
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  if (avx2) ScanAScanAvx2(a, nz, chunks, count_bright, bright_level, counts, chunk_max, sum, sum_sq);
+  else ScanAScanPortable(a, nz, chunks, count_bright, bright_level, counts, chunk_max, sum, sum_sq);
+}
+#else
+void ScanAScan(const std::uint8_t* a, std::size_t nz, std::size_t chunks, bool count_bright, std::uint8_t bright_level,
+               std::uint8_t* counts, std::uint8_t* chunk_max, std::uint64_t* sum, std::uint64_t* sum_sq) {
+  ScanAScanPortable(a, nz, chunks, count_bright, bright_level, counts, chunk_max, sum, sum_sq);
+}
+#endif
 
 }  // namespace
 
@@ -217,10 +278,15 @@ bool ScanVolume(const Volume& volume, double artifact_fraction, double artifact_
     const std::size_t j = static_cast<std::size_t>(jj);
     const std::uint8_t* bscan = data + j * nx * nz;
     std::uint16_t* rows = bright.data() + j * nz;
+    std::vector<std::uint8_t> counts(count_bright ? nz : 0, 0);  // at most 255 A-scans' worth
     std::uint64_t s = 0, q = 0;
     for (std::size_t i = 0; i < nx; ++i) {
-      ScanAScan(bscan + i * nz, nz, chunks, count_bright, bright_level, rows, scan.chunk_max.data() + (j * nx + i) * chunks,
-                &s, &q);
+      ScanAScan(bscan + i * nz, nz, chunks, count_bright, bright_level, counts.data(),
+                scan.chunk_max.data() + (j * nx + i) * chunks, &s, &q);
+      if (count_bright && ((i + 1) % 255 == 0 || i + 1 == nx)) {
+        for (std::size_t k = 0; k < nz; ++k) rows[k] = static_cast<std::uint16_t>(rows[k] + counts[k]);
+        std::fill(counts.begin(), counts.end(), std::uint8_t{0});
+      }
     }
     sum[j] = s;
     sum_sq[j] = q;

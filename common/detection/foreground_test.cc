@@ -128,6 +128,8 @@ TEST(ForegroundTest, IsOpenCvsPipelineOnBlobs) {
   ExpectSameAsOpenCv(BlobVolume(64, 2, 128, 2), "blobs 64×2×128 (whole words)", &workspace);
   ExpectSameAsOpenCv(BlobVolume(5, 2, 65, 3), "blobs 5×2×65 (one sample in the last word)", &workspace);
   ExpectSameAsOpenCv(BlobVolume(40, 4, 190, 4), "blobs on two threads", &workspace, 2);
+  // More A-scans per B-scan than the scan's 8-bit bright counters hold (255) between flushes.
+  ExpectSameAsOpenCv(BlobVolume(600, 2, 97, 5), "blobs 600×2×97 (bright counts past 255)", &workspace);
 }
 
 TEST(ForegroundTest, IsOpenCvsPipelineOnSimulatedVolumes) {
