@@ -678,8 +678,11 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
   const std::size_t sx = static_cast<std::size_t>(ax.cells()), sy = static_cast<std::size_t>(ay.cells()),
                     sz = static_cast<std::size_t>(az.cells());
   RequireLatticeFits(sx * sy * sz, o.voxel_leaf_mm);
-  // Lattice of cell states: 0 = not yet computed, −1 = no foreground pixel, n + 1 = cell n. Only
-  // the cells around the clusters are touched, and set back to 0 at the end.
+  // Lattice of cell states: 0 = not yet computed, −1 = no foreground pixel, n + 1 = cell n,
+  // kInComponent = a cell the growth below has already put in a component (it skips such a cell
+  // as it skips an empty one, without reading the cell). Only the cells around the clusters are
+  // touched, and set back to 0 at the end.
+  constexpr std::int32_t kInComponent = -2;
   std::vector<std::int32_t>& lattice = workspace.lattice;
   if (lattice.size() < sx * sy * sz) lattice.resize(sx * sy * sz, 0);
   std::vector<std::size_t> touched;
@@ -706,7 +709,7 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
       }
     }
   };
-  auto cell_at = [&](const Eigen::Vector3i& c) -> int {  // index into cells, or −1
+  auto cell_at = [&](const Eigen::Vector3i& c) -> int {  // index into cells; −1: empty, or already in a component
     const std::size_t linear = (static_cast<std::size_t>(c.z()) * sy + static_cast<std::size_t>(c.y())) * sx + static_cast<std::size_t>(c.x());
     std::int32_t& state = lattice[linear];
     if (state != 0) return state < 0 ? -1 : state - 1;
@@ -782,6 +785,7 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
     component_first.push_back(std::numeric_limits<std::size_t>::max());
     std::vector<int> queue{seed};
     cells[static_cast<std::size_t>(seed)].component = id;
+    lattice[cells[static_cast<std::size_t>(seed)].linear] = kInComponent;
     for (std::size_t head = 0; head < queue.size(); ++head) {
       const int a = queue[head];
       const Eigen::Vector3i ca = cells[static_cast<std::size_t>(a)].c;
@@ -795,7 +799,7 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
         int b = -1;
         if (interior) {
           const std::int32_t state = lattice[static_cast<std::size_t>(static_cast<std::ptrdiff_t>(a_linear) + reach_step[n])];
-          if (state < 0) continue;
+          if (state < 0) continue;  // empty, or already in a component
           b = state > 0 ? state - 1 : cell_at(ca + reach[n]);
         } else {
           const Eigen::Vector3i cb = ca + reach[n];
@@ -808,6 +812,7 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
         const float ex = pa.x - pb.x, ey = pa.y - pb.y, ez = pa.z - pb.z;
         if (ex * ex + ey * ey + ez * ez > tolerance_sq) continue;
         cells[static_cast<std::size_t>(b)].component = id;
+        lattice[cells[static_cast<std::size_t>(b)].linear] = kInComponent;
         queue.push_back(b);
       }
     }
