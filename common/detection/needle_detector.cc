@@ -630,14 +630,15 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
   const auto t1 = Clock::now();
 
   const SectionEllipses ellipses = FindNeedleEllipses(top, g, o, seg);
-  // Voted pixels: every foreground pixel in the box of a needle ellipse that passes its test.
-  std::vector<std::array<int, 3>> voted;  // (j, i, k)
+  // Voted pixels: every foreground pixel in the box of a needle ellipse that passes its test,
+  // as its memory offset (j·Nx + i)·Nz + k, so that sorting orders them (j, i, k).
+  std::vector<std::size_t> voted;
   auto collect = [&](int i0, int i1, int j0, int j1, double z_lo, double z_hi, auto&& passes) {
     const int k0 = static_cast<int>(std::floor(z_lo / g.dz_mm)), k1 = static_cast<int>(std::ceil(z_hi / g.dz_mm));
     for (int j = std::max(0, j0); j <= std::min(g.ny - 1, j1); ++j) {
       for (int i = std::max(0, i0); i <= std::min(g.nx - 1, i1); ++i) {
         foreground.ForEachForeground(i, j, k0, k1 + 1, [&](int k) {
-          if (passes(i, j, k)) voted.push_back({j, i, k});
+          if (passes(i, j, k)) voted.push_back(volume.Offset(i, j, k));
         });
       }
     }
@@ -731,9 +732,15 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
     return static_cast<int>(cells.size()) - 1;
   };
   std::vector<int> seeds;
-  for (const auto& [j, i, k] : voted) {
-    const int n = cell_at(Eigen::Vector3i(ax.cell_of[static_cast<std::size_t>(i)], ay.cell_of[static_cast<std::size_t>(j)],
-                                          az.cell_of[static_cast<std::size_t>(k)]));
+  const std::size_t nx = static_cast<std::size_t>(g.nx), nz = static_cast<std::size_t>(g.nz);
+  std::size_t a_scan = std::numeric_limits<std::size_t>::max(), a_scan_i = 0, a_scan_j = 0;  // of the last voted pixel
+  for (const std::size_t offset : voted) {
+    if (offset / nz != a_scan) {  // runs of voted pixels share their A-scan: decode it once per run
+      a_scan = offset / nz;
+      a_scan_i = a_scan % nx;
+      a_scan_j = a_scan / nx;
+    }
+    const int n = cell_at(Eigen::Vector3i(ax.cell_of[a_scan_i], ay.cell_of[a_scan_j], az.cell_of[offset - a_scan * nz]));
     cells[static_cast<std::size_t>(n)].centroid.intensity = 1.0f;  // Algorithm 1: a voxel votes if it holds a voted pixel
     seeds.push_back(n);
   }
@@ -871,7 +878,7 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
   auto next_voted = voted.begin();
   for (const Range& range : ranges) {
     foreground.ForEachForeground(range.i, range.j, range.k_begin, range.k_end, [&](int k) {
-      const std::array<int, 3> pixel{range.j, range.i, k};
+      const std::size_t pixel = volume.Offset(range.i, range.j, k);
       while (next_voted != voted.end() && *next_voted < pixel) ++next_voted;
       const bool is_voted = next_voted != voted.end() && *next_voted == pixel;
       seg->pixels.push_back({static_cast<std::uint16_t>(range.i), static_cast<std::uint16_t>(range.j), static_cast<std::uint16_t>(k), is_voted});
