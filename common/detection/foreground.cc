@@ -70,8 +70,8 @@ std::uint64_t AtLeastEightOfSixteen(const Weighted3& top, const Weighted3& mid, 
   return n3 | n4;
 }
 
-// Σv and Σv² of n samples added to *sum and *sum_sq. The compiler widens v² to 32 bits lane by
-// lane; AVX2's sum of absolute differences and multiply-add do 32 samples in four instructions.
+// Σv and Σv² of n samples added to *sum and *sum_sq; the compiler widens v² to 32 bits lane by
+// lane.
 void AddSumsPortable(const std::uint8_t* a, std::size_t n, std::uint64_t* sum, std::uint64_t* sum_sq) {
   std::uint32_t s = 0, q = 0;  // n ≤ 16384: Σv² ≤ 1.07·10⁹ fits
   for (std::size_t k = 0; k < n; ++k) {
@@ -82,45 +82,13 @@ void AddSumsPortable(const std::uint8_t* a, std::size_t n, std::uint64_t* sum, s
   *sum_sq += q;
 }
 
-#if defined(__x86_64__) && defined(__GNUC__)
-__attribute__((target("avx2"))) void AddSumsAvx2(const std::uint8_t* a, std::size_t n, std::uint64_t* sum,
-                                                 std::uint64_t* sum_sq) {
-  const __m256i zero = _mm256_setzero_si256();
-  __m256i s = zero, q = zero;  // q: 32-bit lanes, ≤ 4·255²·(n / 32) < 2³¹
-  std::size_t k = 0;
-  for (; k + 32 <= n; k += 32) {
-    const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(a + k));
-    s = _mm256_add_epi64(s, _mm256_sad_epu8(v, zero));
-    const __m256i low = _mm256_unpacklo_epi8(v, zero), high = _mm256_unpackhi_epi8(v, zero);
-    q = _mm256_add_epi32(q, _mm256_add_epi32(_mm256_madd_epi16(low, low), _mm256_madd_epi16(high, high)));
-  }
-  alignas(32) std::uint64_t s4[4];
-  alignas(32) std::uint32_t q8[8];
-  _mm256_store_si256(reinterpret_cast<__m256i*>(s4), s);
-  _mm256_store_si256(reinterpret_cast<__m256i*>(q8), q);
-  *sum += s4[0] + s4[1] + s4[2] + s4[3];
-  for (std::uint32_t lane : q8) *sum_sq += lane;
-  AddSumsPortable(a + k, n - k, sum, sum_sq);
-}
-
-void AddSums(const std::uint8_t* a, std::size_t n, std::uint64_t* sum, std::uint64_t* sum_sq) {
-  static const bool avx2 = __builtin_cpu_supports("avx2");
-  if (avx2) AddSumsAvx2(a, n, sum, sum_sq);
-  else AddSumsPortable(a, n, sum, sum_sq);
-}
-#else
-void AddSums(const std::uint8_t* a, std::size_t n, std::uint64_t* sum, std::uint64_t* sum_sq) {
-  AddSumsPortable(a, n, sum, sum_sq);
-}
-#endif
-
 // Σv and Σv² added to *sum and *sum_sq, counts[k] += (v_k ≥ bright_level) when count_bright
 // (8-bit counters: the caller adds them to its totals every 255 A-scans at most), and the largest
 // sample of every chunk, for one A-scan: three loops over the same cache-resident kilobyte.
 void ScanAScanPortable(const std::uint8_t* a, std::size_t nz, std::size_t chunks, bool count_bright,
                        std::uint8_t bright_level, std::uint8_t* counts, std::uint8_t* chunk_max, std::uint64_t* sum,
                        std::uint64_t* sum_sq) {
-  AddSums(a, nz, sum, sum_sq);
+  AddSumsPortable(a, nz, sum, sum_sq);
   if (count_bright) {
     for (std::size_t k = 0; k < nz; ++k) counts[k] = static_cast<std::uint8_t>(counts[k] + (a[k] >= bright_level ? 1 : 0));
   }
@@ -133,10 +101,6 @@ void ScanAScanPortable(const std::uint8_t* a, std::size_t nz, std::size_t chunks
 }
 
 #if defined(__x86_64__) && defined(__GNUC__)
-// The same in one loop over the A-scan, 64 samples (a chunk) at a time: the pass that reads the
-// whole volume, so each sample is loaded once (a third of the loads of the loops above, which
-// the compiler vectorises separately) and counted in bytes. The last partial chunk goes the
-// portable way.
 // Σv² of 32 samples in eight 32-bit lanes.
 __attribute__((target("avx2"), always_inline)) inline __m256i SquaresAvx2(__m256i v) {
   const __m256i zero = _mm256_setzero_si256();
@@ -151,6 +115,11 @@ __attribute__((target("avx2"), always_inline)) inline void CountBrightAvx2(__m25
                       _mm256_sub_epi8(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(counts)), bright));
 }
 
+// ScanAScanPortable in one loop over the A-scan, 64 samples (a chunk) at a time: the pass that
+// reads the whole volume, so each sample is loaded once (a third of the loads of the loops
+// above, which the compiler vectorises separately), summed by AVX2's sum of absolute
+// differences and multiply-add, and counted in bytes. The last partial chunk goes the portable
+// way.
 __attribute__((target("avx2"))) void ScanAScanAvx2(const std::uint8_t* a, std::size_t nz, std::size_t chunks,
                                                    bool count_bright, std::uint8_t bright_level, std::uint8_t* counts,
                                                    std::uint8_t* chunk_max, std::uint64_t* sum, std::uint64_t* sum_sq) {

@@ -733,14 +733,9 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, Segmen
   };
   std::vector<int> seeds;
   const std::size_t nx = static_cast<std::size_t>(g.nx), nz = static_cast<std::size_t>(g.nz);
-  std::size_t a_scan = std::numeric_limits<std::size_t>::max(), a_scan_i = 0, a_scan_j = 0;  // of the last voted pixel
   for (const std::size_t offset : voted) {
-    if (offset / nz != a_scan) {  // runs of voted pixels share their A-scan: decode it once per run
-      a_scan = offset / nz;
-      a_scan_i = a_scan % nx;
-      a_scan_j = a_scan / nx;
-    }
-    const int n = cell_at(Eigen::Vector3i(ax.cell_of[a_scan_i], ay.cell_of[a_scan_j], az.cell_of[offset - a_scan * nz]));
+    const std::size_t a_scan = offset / nz;
+    const int n = cell_at(Eigen::Vector3i(ax.cell_of[a_scan % nx], ay.cell_of[a_scan / nx], az.cell_of[offset % nz]));
     cells[static_cast<std::size_t>(n)].centroid.intensity = 1.0f;  // Algorithm 1: a voxel votes if it holds a voted pixel
     seeds.push_back(n);
   }
