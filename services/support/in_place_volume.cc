@@ -1,7 +1,6 @@
 #include "services/support/in_place_volume.h"
 
 #include <stdexcept>
-#include <thread>
 #include <utility>
 
 #include <fastcdr/Cdr.h>
@@ -83,28 +82,20 @@ InPlaceVolumeReader::InPlaceVolumeReader(Node& node, const TopicSpec& spec) : no
 
 InPlaceVolumeReader::~InPlaceVolumeReader() { node_.DeleteReader(reader_); }
 
-int InPlaceVolumeReader::matched_writers() const {
-  eprosima::fastdds::dds::SubscriptionMatchedStatus status;
-  reader_->get_subscription_matched_status(status);
-  return status.current_count;
-}
+int InPlaceVolumeReader::matched_writers() const { return MatchedWriters(reader_); }
 
 std::optional<LoanedVolume> InPlaceVolumeReader::TakeNext(std::chrono::milliseconds wait) {
   using eprosima::fastrtps::types::ReturnCode_t;
   const auto deadline = std::chrono::steady_clock::now() + wait;
-  for (;;) {
+  do {
     auto samples = std::make_unique<LoanedVolume::Sequence>();
     auto infos = std::make_unique<eprosima::fastdds::dds::SampleInfoSeq>();
     while (reader_->take(*samples, *infos, 1) == ReturnCode_t::RETCODE_OK) {
       if ((*infos)[0].valid_data) return LoanedVolume(reader_, std::move(samples), std::move(infos));
       reader_->return_loan(*samples, *infos);
     }
-    const auto left = deadline - std::chrono::steady_clock::now();
-    if (left <= std::chrono::steady_clock::duration::zero()) return std::nullopt;
-    reader_->wait_for_unread_message(eprosima::fastrtps::Duration_t(
-        std::chrono::duration<double>(std::min<std::chrono::steady_clock::duration>(left, std::chrono::milliseconds(100)))
-            .count()));
-  }
+  } while (WaitForUnread(reader_, deadline));
+  return std::nullopt;
 }
 
 }  // namespace octcal::dds

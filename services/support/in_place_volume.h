@@ -46,9 +46,9 @@ inline constexpr std::size_t kInPlaceFieldBytes = 256;
 
 /// The fields of an OctVolume whose CDR starts at `cdr` (the encapsulation), and where its
 /// voxels are. Reads at most kInPlaceFieldBytes before it knows the voxel count, and checks the
-/// count against dds::kMaxVolumeBytes and the sizes (Fast DDS sizes a volume's buffer for the
-/// type's bound). Throws std::invalid_argument naming what is wrong; uint16 and float32 voxels
-/// of the other byte order cannot be read in place and are refused too.
+/// count against dds::kMaxVolumeBytes (dds::ViewOf then checks it against the sizes). Throws
+/// std::invalid_argument naming what is wrong; uint16 and float32 voxels of the other byte order
+/// cannot be read in place and are refused too.
 struct InPlaceFields {
   msg::OctVolume fields;  ///< Every field but `data`, which stays empty.
   const std::uint8_t* voxels = nullptr;

@@ -76,6 +76,23 @@ class Node {
   std::map<std::string, eprosima::fastdds::dds::Topic*> topics_;
 };
 
+/// Writers matched by `reader` now.
+inline int MatchedWriters(const eprosima::fastdds::dds::DataReader* reader) {
+  eprosima::fastdds::dds::SubscriptionMatchedStatus status;
+  reader->get_subscription_matched_status(status);
+  return status.current_count;
+}
+
+/// Pull mode: waits until `reader` has an unread sample, for at most 100 ms at a time and never
+/// past `deadline`; false once the deadline has passed.
+inline bool WaitForUnread(eprosima::fastdds::dds::DataReader* reader, std::chrono::steady_clock::time_point deadline) {
+  const auto left = deadline - std::chrono::steady_clock::now();
+  if (left <= std::chrono::steady_clock::duration::zero()) return false;
+  reader->wait_for_unread_message(eprosima::fastrtps::Duration_t(
+      std::chrono::duration<double>(std::min<std::chrono::steady_clock::duration>(left, std::chrono::milliseconds(100))).count()));
+  return true;
+}
+
 /// Writes samples of one IDL type (PubSub = the generated …PubSubType) on one topic.
 template <typename PubSub>
 class Writer {
@@ -163,27 +180,19 @@ class Reader : public eprosima::fastdds::dds::DataReaderListener {
   Reader(const Reader&) = delete;
   Reader& operator=(const Reader&) = delete;
 
-  int matched_writers() const {
-    eprosima::fastdds::dds::SubscriptionMatchedStatus status;
-    reader_->get_subscription_matched_status(status);
-    return status.current_count;
-  }
+  int matched_writers() const { return MatchedWriters(reader_); }
 
   /// Pull mode: the next valid sample, waiting up to `wait` for one; nullptr if none came.
   std::shared_ptr<Sample> TakeNext(std::chrono::milliseconds wait) {
     auto sample = Recycled();
     eprosima::fastdds::dds::SampleInfo info;
     const auto deadline = std::chrono::steady_clock::now() + wait;
-    for (;;) {
+    do {
       while (reader_->take_next_sample(sample.get(), &info) == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK) {
         if (info.valid_data) return sample;
       }
-      const auto left = deadline - std::chrono::steady_clock::now();
-      if (left <= std::chrono::steady_clock::duration::zero()) return nullptr;
-      reader_->wait_for_unread_message(eprosima::fastrtps::Duration_t(
-          std::chrono::duration<double>(std::min<std::chrono::steady_clock::duration>(left, std::chrono::milliseconds(100)))
-              .count()));
-    }
+    } while (WaitForUnread(reader_, deadline));
+    return nullptr;
   }
 
   void on_data_available(eprosima::fastdds::dds::DataReader* reader) override {
