@@ -18,6 +18,7 @@
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -28,12 +29,12 @@
 #include "services/support/in_place_volume.h"
 #include "services/support/node.h"
 #include "services/support/topic_types.h"
+#include "tools/bench/volume_sample.h"
 #include "tools/bench/ratio_reporter.h"
 
 namespace octcal {
 namespace {
 
-constexpr std::size_t kVolumeBytes = std::size_t{512} * 128 * 1024;
 
 double RssMiB() {
   std::ifstream status("/proc/self/status");
@@ -79,13 +80,6 @@ class Link {
           });
     }
     writer_.WaitForReaders(1, std::chrono::seconds(10));
-    sample_.nx(512);
-    sample_.ny(128);
-    sample_.nz(1024);
-    sample_.dx_mm(0.0059);
-    sample_.dy_mm(0.0244);
-    sample_.dz_mm(0.0025);
-    sample_.data().assign(kVolumeBytes, 7);
     // The first pass through the writer's pool and the reader's sample faults their pages in
     // (~0.2 s per 64 MiB on this VM); a stream of volumes pays it once, so the runs start after it.
     for (long n = 1; n <= 8; ++n) {
@@ -153,7 +147,7 @@ class Link {
   std::unique_ptr<dds::InPlaceVolumeReader> in_place_;
   std::thread taker_;
   std::unique_ptr<dds::Reader<dds::OctVolumeTypeSupport>> copying_;
-  msg::OctVolume sample_;
+  msg::OctVolume sample_ = FullSizeVolumeSample();
 };
 
 Link& TheLink(bool in_place) {
@@ -164,10 +158,13 @@ Link& TheLink(bool in_place) {
     return true;
   }();
   static_cast<void>(configured);
-  static Link* in_place_link = nullptr;
-  static Link* copying_link = nullptr;
-  Link*& link = in_place ? in_place_link : copying_link;
-  if (!link) link = new Link(in_place, in_place ? 97 : 98);
+  // Each link is a static made once its participants exist, so it is destroyed (its reader
+  // thread stopped, its entities deleted) before Fast DDS's own statics at exit.
+  if (in_place) {
+    static const std::unique_ptr<Link> link = std::make_unique<Link>(true, 97);
+    return *link;
+  }
+  static const std::unique_ptr<Link> link = std::make_unique<Link>(false, 98);
   return *link;
 }
 

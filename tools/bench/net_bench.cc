@@ -33,13 +33,13 @@
 #include "services/support/in_place_volume.h"
 #include "services/support/node.h"
 #include "services/support/topic_types.h"
+#include "tools/bench/volume_sample.h"
 #include "services/support/topics.h"
 
 namespace octcal {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-constexpr std::size_t kVolumeBytes = std::size_t{512} * 128 * 1024;
 
 struct Args {
   std::string peer = "127.0.0.1";
@@ -139,14 +139,7 @@ void DdsSend(const Args& a) {
   if (!writer.WaitForReaders(1, std::chrono::milliseconds(static_cast<long>(1000 * a.timeout_s)))) {
     throw std::runtime_error("no reader of " + std::string(dds::kVolume.name) + " matched");
   }
-  msg::OctVolume sample;
-  sample.nx(512);
-  sample.ny(128);
-  sample.nz(1024);
-  sample.dx_mm(0.0059);
-  sample.dy_mm(0.0244);
-  sample.dz_mm(0.0025);
-  sample.data().assign(kVolumeBytes, 7);
+  msg::OctVolume sample = FullSizeVolumeSample();
   for (int v = 0; v < a.volumes; ++v) {
     sample.header().move_id(static_cast<std::uint32_t>(v));
     if (!writer.WriteWithin(sample, std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(a.timeout_s)),
