@@ -25,11 +25,14 @@
   <profiles>
     <transport_descriptors>
       <!-- Every participant's own segment is resident (Fast DDS fills it when it creates it):
-           small for the participants of small samples, large only where volumes are written. -->
+           small for the participants of small samples (1 MiB: its file, ~1.2 MiB with Fast
+           DDS's bookkeeping, stays under one 2 MiB huge page, so on a /dev/shm with huge
+           pages, deploy/tune-host.sh, the participants that map it in hold 4 KiB pages of it),
+           large only where volumes are written. -->
       <transport_descriptor>
         <transport_id>octcal_shm</transport_id>
         <type>SHM</type>
-        <segment_size>8388608</segment_size>
+        <segment_size>1048576</segment_size>
         <port_queue_capacity>4096</port_queue_capacity>
       </transport_descriptor>
       <transport_descriptor>

@@ -6,8 +6,9 @@
 # shared-memory files).
 #
 # Environment: OCTCAL_SIZE (full | small | tiny; default full), OCTCAL_RENDER_THREADS (the
-# simulated OCT's, default 2), OCTCAL_DETECTION_THREADS (default 1), OCTCAL_DOMAIN (default 42),
-# OCTCAL_OUT (default out/pipeline), OCTCAL_BUILD_DIR.
+# simulated OCT's, default 2), OCTCAL_DETECTION_THREADS (default 1), OCTCAL_PAGE_RELEASE (the
+# tip detection's --release-volume-pages, default auto), OCTCAL_DOMAIN (default 42), OCTCAL_OUT
+# (default out/pipeline), OCTCAL_BUILD_DIR.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 build="${OCTCAL_BUILD_DIR:-$root/build}"
@@ -58,7 +59,8 @@ trap stop_all EXIT
 echo "== services on DDS domain $OCTCAL_DOMAIN ($size volumes; logs in $out/logs)"
 start octcal-estimation --state "$out/estimation_state.json"
 start octcal-distortion --calibrate-slides 3 --model-out "$out/distortion.json"
-start octcal-tip-detection --model-wait 3600 --threads "${OCTCAL_DETECTION_THREADS:-1}"
+start octcal-tip-detection --model-wait 3600 --threads "${OCTCAL_DETECTION_THREADS:-1}" \
+  --release-volume-pages "${OCTCAL_PAGE_RELEASE:-auto}"
 start octcal-acquisition --size "$size" --render-threads "${OCTCAL_RENDER_THREADS:-2}"
 start octcal-robot --size "$size" --slides 3 --truth-out "$out/truth.json"
 "$octcal" topics --wait 2

@@ -2,7 +2,7 @@
 # support library.
 octcal_library(service_support
   SOURCES support/node.cc support/service_main.cc support/conversions.cc support/world_options.cc
-          support/detector_options.cc support/in_place_volume.cc
+          support/detector_options.cc support/in_place_volume.cc support/shared_pages.cc
   DEPS octcal::idl octcal::detection octcal::registration octcal::simulation octcal::io CLI11::CLI11 spdlog::spdlog)
 target_compile_definitions(octcal_service_support PRIVATE
   OCTCAL_DEFAULT_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/fastdds_profiles.xml")
@@ -29,6 +29,7 @@ set_target_properties(OpenIGTLink::OpenIGTLink PROPERTIES IMPORTED_LOCATION "${O
 octcal_service(navigation_bridge octcal-bridge navigation_bridge/navigation_bridge.cc)
 target_link_libraries(octcal_navigation_bridge PUBLIC OpenIGTLink::OpenIGTLink)
 octcal_test(conversions_test SOURCES support/conversions_test.cc DEPS octcal::service_support)
+octcal_test(shared_pages_test SOURCES support/shared_pages_test.cc DEPS octcal::service_support)
 octcal_test(in_place_volume_test SOURCES support/in_place_volume_test.cc DEPS octcal::service_support)
 octcal_test(navigation_bridge_test SOURCES navigation_bridge/navigation_bridge_test.cc DEPS octcal::navigation_bridge)
 octcal_service(recorder octcal-recorder recorder/recorder.cc recorder/session_file.cc)

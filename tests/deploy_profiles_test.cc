@@ -54,7 +54,9 @@ TEST_F(DeployProfilesTest, CalibrationIsReliableAndDurableForLateJoiners) {
 }
 
 // Shared memory: the participant that writes volumes has a segment for three full-size volumes
-// in flight; every other participant a small one (each participant's own segment is resident).
+// in flight; every other participant a small one (each participant's own segment is resident),
+// whose file stays under a 2 MiB huge page (on a /dev/shm mounted huge=within_size a smaller
+// file gets 4 KiB pages, so every participant that maps it in holds only the pages it reads).
 TEST_F(DeployProfilesTest, OnlyVolumeWritersGetALargeSharedMemorySegment) {
   auto segment_of = [](const char* profile) -> std::uint32_t {
     eprosima::fastdds::dds::DomainParticipantQos qos;
@@ -69,7 +71,7 @@ TEST_F(DeployProfilesTest, OnlyVolumeWritersGetALargeSharedMemorySegment) {
   EXPECT_GE(segment_of("octcal_volume_participant"), 3 * kFullVolume);
   const std::uint32_t small = segment_of("octcal_participant");
   EXPECT_GT(small, 0u);
-  EXPECT_LE(small, 16u * 1024u * 1024u);
+  EXPECT_LE(small, 1024u * 1024u) << "with Fast DDS's bookkeeping the file would reach a huge page";
 }
 
 // Volumes are never dropped (KEEP_ALL, reliable) and never pile up (1 per history): a slow

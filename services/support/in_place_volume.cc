@@ -44,9 +44,10 @@ InPlaceFields ParseInPlace(const std::uint8_t* cdr) {
   return out;
 }
 
-LoanedVolume::LoanedVolume(eprosima::fastdds::dds::DataReader* reader, std::unique_ptr<Sequence> samples,
+LoanedVolume::LoanedVolume(eprosima::fastdds::dds::DataReader* reader, SharedPageReleaser* releaser,
+                           std::unique_ptr<Sequence> samples,
                            std::unique_ptr<eprosima::fastdds::dds::SampleInfoSeq> infos)
-    : reader_(reader), samples_(std::move(samples)), infos_(std::move(infos)) {
+    : reader_(reader), releaser_(releaser), samples_(std::move(samples)), infos_(std::move(infos)) {
   // The loaned pointer is just past the encapsulation (Fast DDS's plain-type loans).
   const auto* cdr = static_cast<const std::uint8_t*>(sample()) -
                     eprosima::fastrtps::rtps::SerializedPayload_t::representation_header_size;
@@ -59,13 +60,16 @@ LoanedVolume::LoanedVolume(eprosima::fastdds::dds::DataReader* reader, std::uniq
 
 LoanedVolume::LoanedVolume(LoanedVolume&& other) noexcept
     : reader_(std::exchange(other.reader_, nullptr)),
+      releaser_(other.releaser_),
       samples_(std::move(other.samples_)),
       infos_(std::move(other.infos_)),
       parsed_(std::move(other.parsed_)),
       problem_(std::move(other.problem_)) {}
 
 LoanedVolume::~LoanedVolume() {
-  if (reader_) reader_->return_loan(*samples_, *infos_);
+  if (!reader_) return;
+  if (parsed_.voxels) releaser_->Release(parsed_.voxels, parsed_.voxel_bytes);
+  reader_->return_loan(*samples_, *infos_);
 }
 
 Volume LoanedVolume::View() const {
@@ -75,7 +79,8 @@ Volume LoanedVolume::View() const {
 
 bool LoanedVolume::StillValid() const { return reader_->is_sample_valid(sample(), &(*infos_)[0]); }
 
-InPlaceVolumeReader::InPlaceVolumeReader(Node& node, const TopicSpec& spec) : node_(node) {
+InPlaceVolumeReader::InPlaceVolumeReader(Node& node, const TopicSpec& spec, PageRelease page_release)
+    : node_(node), releaser_(page_release) {
   auto* topic = node.TopicFor(spec, new OctVolumeInPlaceTypeSupport());
   reader_ = node.CreateReader(spec, topic, nullptr);
 }
@@ -91,7 +96,7 @@ std::optional<LoanedVolume> InPlaceVolumeReader::TakeNext(std::chrono::milliseco
     auto samples = std::make_unique<LoanedVolume::Sequence>();
     auto infos = std::make_unique<eprosima::fastdds::dds::SampleInfoSeq>();
     while (reader_->take(*samples, *infos, 1) == ReturnCode_t::RETCODE_OK) {
-      if ((*infos)[0].valid_data) return LoanedVolume(reader_, std::move(samples), std::move(infos));
+      if ((*infos)[0].valid_data) return LoanedVolume(reader_, &releaser_, std::move(samples), std::move(infos));
       reader_->return_loan(*samples, *infos);
     }
   } while (WaitForUnread(reader_, deadline));

@@ -28,6 +28,7 @@
 #include "common/volume/volume.h"
 #include "octcal.h"
 #include "services/support/node.h"
+#include "services/support/shared_pages.h"
 #include "services/support/topic_types.h"
 
 namespace octcal::dds {
@@ -57,7 +58,7 @@ struct InPlaceFields {
 InPlaceFields ParseInPlace(const std::uint8_t* cdr);
 
 /// One volume loaned from an InPlaceVolumeReader, which it must not outlive; returns the loan
-/// when destroyed. Move-only.
+/// when destroyed, after giving back its pages as the reader's PageRelease says. Move-only.
 class LoanedVolume {
  public:
   LoanedVolume(LoanedVolume&& other) noexcept;
@@ -78,11 +79,12 @@ class LoanedVolume {
  private:
   friend class InPlaceVolumeReader;
   using Sequence = eprosima::fastdds::dds::LoanableSequence<msg::OctVolume>;
-  LoanedVolume(eprosima::fastdds::dds::DataReader* reader, std::unique_ptr<Sequence> samples,
-               std::unique_ptr<eprosima::fastdds::dds::SampleInfoSeq> infos);
+  LoanedVolume(eprosima::fastdds::dds::DataReader* reader, SharedPageReleaser* releaser,
+               std::unique_ptr<Sequence> samples, std::unique_ptr<eprosima::fastdds::dds::SampleInfoSeq> infos);
   const void* sample() const { return samples_->buffer()[0]; }
 
   eprosima::fastdds::dds::DataReader* reader_;
+  SharedPageReleaser* releaser_;
   std::unique_ptr<Sequence> samples_;
   std::unique_ptr<eprosima::fastdds::dds::SampleInfoSeq> infos_;
   InPlaceFields parsed_;
@@ -90,11 +92,13 @@ class LoanedVolume {
 };
 
 /// Takes volumes from one topic in place (pull mode, like Reader::TakeNext: with a KEEP_ALL
-/// profile of bounded depth the writer is held back until the detection is ready). Throws
-/// std::runtime_error like Reader when an entity cannot be created.
+/// profile of bounded depth the writer is held back until the detection is ready). A volume in
+/// the writer's shared pool has its pages given back when its loan ends, as `page_release`
+/// says (services/support/shared_pages.h). Throws std::runtime_error like Reader when an
+/// entity cannot be created.
 class InPlaceVolumeReader {
  public:
-  InPlaceVolumeReader(Node& node, const TopicSpec& spec);
+  InPlaceVolumeReader(Node& node, const TopicSpec& spec, PageRelease page_release = PageRelease::kAuto);
   ~InPlaceVolumeReader();
   InPlaceVolumeReader(const InPlaceVolumeReader&) = delete;
   InPlaceVolumeReader& operator=(const InPlaceVolumeReader&) = delete;
@@ -105,6 +109,7 @@ class InPlaceVolumeReader {
 
  private:
   Node& node_;
+  SharedPageReleaser releaser_;
   eprosima::fastdds::dds::DataReader* reader_ = nullptr;
 };
 

@@ -15,19 +15,20 @@
 namespace octcal {
 namespace {
 
-msg::OctVolume Sample(std::uint32_t move_id, msg::VoxelType type = msg::VOXEL_UINT8) {
+msg::OctVolume Sample(std::uint32_t move_id, msg::VoxelType type = msg::VOXEL_UINT8, std::uint32_t nx = 6,
+                      std::uint32_t ny = 5, std::uint32_t nz = 9) {
   msg::OctVolume s;
   s.header(dds::MakeHeader(4242, move_id, 7 * move_id));
-  s.nx(6);
-  s.ny(5);
-  s.nz(9);
+  s.nx(nx);
+  s.ny(ny);
+  s.nz(nz);
   s.dx_mm(0.0059);
   s.dy_mm(0.0244);
   s.dz_mm(0.0025);
   s.voxel_type(type);
   s.flat_slide(move_id % 2 == 1);
-  const std::size_t bytes = 6 * 5 * 9 * (type == msg::VOXEL_UINT8 ? 1 : type == msg::VOXEL_UINT16 ? 2 : 4);
-  for (std::size_t n = 0; n < bytes; ++n) s.data().push_back(static_cast<std::uint8_t>(n * 31 + move_id));
+  s.data().resize(std::size_t{nx} * ny * nz * (type == msg::VOXEL_UINT8 ? 1 : type == msg::VOXEL_UINT16 ? 2 : 4));
+  for (std::size_t n = 0; n < s.data().size(); ++n) s.data()[n] = static_cast<std::uint8_t>(n * 31 + move_id);
   return s;
 }
 
@@ -185,6 +186,45 @@ TEST_F(InPlaceVolumeDdsTest, AVolumeReadInPlaceIsNotOverwrittenByTheStream) {
   EXPECT_FALSE(refused);
   EXPECT_EQ(intact, static_cast<int>(kVolumes));
   EXPECT_EQ(overwritten, 0);
+}
+
+// A volume in the writer's shared pool has its pages given back when its loan ends, so the
+// reader holds about one volume's pages however many slots the pool rotates through; kept
+// (PageRelease::kNever), every slot it has read stays in its resident set.
+TEST_F(InPlaceVolumeDdsTest, GivesBackAVolumesSharedPagesWhenItsLoanEnds) {
+  constexpr std::size_t kVolumeBytes = 128 * 64 * 1024;  // 8 MiB
+  constexpr std::size_t kPoolSlots = 4;                   // deploy/fastdds_profiles.xml's volume writer
+  for (PageRelease policy : {PageRelease::kNever, PageRelease::kAlways}) {
+    SCOPED_TRACE("page release " + ToString(policy));
+    dds::Node writer_node(Options(93, true)), reader_node(Options(93, false));
+    dds::Writer<dds::OctVolumeTypeSupport> writer(writer_node, dds::kVolume);
+    dds::InPlaceVolumeReader reader(reader_node, dds::kVolume, policy);
+    ASSERT_TRUE(Matched(writer, reader));
+    std::optional<MappedRegion> pool;
+    bool huge_pages = false;
+    for (std::uint32_t move = 1; move <= 2 * kPoolSlots; ++move) {
+      msg::OctVolume sent = Sample(move, msg::VOXEL_UINT8, 128, 64, 1024);
+      ASSERT_TRUE(writer.WriteWithin(sent, std::chrono::seconds(10), std::chrono::milliseconds(1)));
+      std::optional<dds::LoanedVolume> got = reader.TakeNext(std::chrono::seconds(10));
+      ASSERT_TRUE(got.has_value()) << "volume " << move << " did not arrive";
+      const Volume view = got->View();
+      ASSERT_EQ(view.byte_size(), kVolumeBytes);
+      EXPECT_TRUE(std::equal(sent.data().begin(), sent.data().end(), view.bytes())) << "volume " << move;
+      pool = MappingOf(view.bytes());
+      ASSERT_TRUE(pool.has_value() && pool->shared) << "on one host the volume is read in the writer's shared pool";
+      if (move == 1) huge_pages = ResidencyOf(*pool).huge_page_bytes > 0;  // while its pages are mapped
+    }
+    const Residency resident = ResidencyOf(*pool);
+    if (policy == PageRelease::kNever) {
+      EXPECT_GE(resident.resident_bytes, (kPoolSlots - 1) * kVolumeBytes);
+    } else {
+      // What stays: at most the page holding each slot's header (Fast DDS reads it when the
+      // slot's next sample comes) and the pool's own bookkeeping (a page was seen; 64 KiB
+      // allowed).
+      const std::size_t page = huge_pages ? std::size_t{2} << 20 : 4096;
+      EXPECT_LE(resident.resident_bytes, kPoolSlots * page + (64 << 10));
+    }
+  }
 }
 
 }  // namespace

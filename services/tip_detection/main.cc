@@ -1,5 +1,7 @@
 // octcal-tip-detection: the tip detection service.
 
+#include <string>
+
 #include "services/support/detector_options.h"
 #include "services/tip_detection/tip_detection.h"
 
@@ -17,7 +19,16 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--model-wait", o.model_wait_s, "Seconds a first volume waits for a distortion model")
       ->capture_default_str();
-  app.parse_complete_callback([&] { octcal::dds::ApplyDetectorOptions(&o.detector, method, direction); });
+  std::string page_release = octcal::ToString(o.volume_page_release);
+  app.add_option("--release-volume-pages", page_release,
+                 "Give back each volume's pages in the acquisition's shared pool once read: auto (where the pool has "
+                 "huge pages, deploy/tune-host.sh), always, never")
+      ->check(CLI::IsMember({"auto", "always", "never"}))
+      ->capture_default_str();
+  app.parse_complete_callback([&] {
+    octcal::dds::ApplyDetectorOptions(&o.detector, method, direction);
+    o.volume_page_release = octcal::ParsePageRelease(page_release);
+  });
   return octcal::dds::ServiceMain<octcal::TipDetection>(app, argc, argv,
                                                         [&] { return std::make_unique<octcal::TipDetection>(o); });
 }

@@ -39,7 +39,7 @@ TipDetection::TipDetection(const TipDetectionOptions& options)
                         spdlog::error("ignoring a distortion model: {}", e.what());
                       }
                     }),
-      volume_reader_(node_, dds::kVolume) {}
+      volume_reader_(node_, dds::kVolume, options.volume_page_release) {}
 
 std::optional<FanModel> TipDetection::Model() const {
   std::lock_guard<std::mutex> lock(model_mutex_);

@@ -6,7 +6,8 @@
 /// depth makes the acquisition wait for it rather than anything piling up), and publishes the
 /// raw needle tip, or the ball centre, with its status and quality figures. It reads each
 /// volume where Fast DDS holds it (services/support/in_place_volume.h): on one host in the
-/// acquisition's shared pool, without a copy.
+/// acquisition's shared pool, without a copy, giving its pages back after it where that is
+/// cheap (`volume_page_release`).
 ///
 /// The axis method fits the bevel in the corrected frame (where the needle is straight), so
 /// when a distortion model has been published the detector uses it and reports the raw point
@@ -34,6 +35,10 @@ struct TipDetectionOptions {
   /// A volume that arrives before any distortion model waits this long for one (the model is
   /// durable: a running distortion service delivers it at once).
   double model_wait_s = 5.0;
+  /// Whether each volume's pages in the acquisition's shared pool are given back once it has
+  /// been read (services/support/shared_pages.h): the default does so where the pool has huge
+  /// pages, holding one volume's pages instead of the pool's four.
+  PageRelease volume_page_release = PageRelease::kAuto;
 
   bool IsValid(std::string* error) const;
 };

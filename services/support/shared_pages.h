@@ -1,0 +1,87 @@
+#pragma once
+
+/// @file
+/// This process's view of memory that another process writes: on one host, the DDS writer's
+/// pool that Fast DDS's data sharing maps into a reader. Which mapping holds an address, how
+/// much of it is resident, and giving back the pages of a range once it has been read.
+///
+/// A reader that reads every slot of a writer's pool in turn ends up with the whole pool in its
+/// resident set (the tip detection: four 64 MiB volumes), although the pages are the writer's:
+/// they stay in the shared file whatever the reader does. madvise(MADV_DONTNEED) on a MAP_SHARED
+/// mapping drops only this process's page-table entries, and the next read maps the same pages
+/// again. That is cheap where the file is backed by huge pages (a tmpfs mounted with
+/// `huge=within_size`, see deploy/tune-host.sh: ~0.7 ms more to read 64 MiB on the project's
+/// VM) and dear where it is not (4 KiB pages: ~45 ms), hence PageRelease::kAuto. On private
+/// memory MADV_DONTNEED would zero the pages, so nothing here ever releases private memory.
+
+#include <cstddef>
+#include <cstdint>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <tuple>
+
+namespace octcal {
+
+/// One mapping of this process, as /proc/self/maps lists it.
+struct MappedRegion {
+  std::uintptr_t begin = 0;  ///< Its first byte.
+  std::uintptr_t end = 0;    ///< One past its last byte.
+  bool shared = false;       ///< MAP_SHARED (an 's' in the permissions).
+  std::string device;        ///< The backing file's device, "major:minor" ("00:00" when anonymous).
+  std::uint64_t inode = 0;   ///< The backing file's inode (0 when anonymous).
+  std::string path;          ///< As /proc/self/maps gives it; empty when anonymous.
+
+  /// Whether [data, data + bytes) lies inside this mapping.
+  bool Holds(const void* data, std::size_t bytes) const;
+};
+
+/// The mapping that holds `address`, or nullopt when none does. Reads /proc/self/maps (no page
+/// walk: cheap enough per volume). Throws std::runtime_error when it cannot be read.
+std::optional<MappedRegion> MappingOf(const void* address);
+
+/// How much of a mapping is resident in this process.
+struct Residency {
+  std::size_t resident_bytes = 0;   ///< Its Rss.
+  std::size_t huge_page_bytes = 0;  ///< Of which mapped by huge pages (ShmemPmdMapped + FilePmdMapped).
+};
+/// From /proc/self/smaps, which makes the kernel walk the page tables of every mapping up to
+/// this one (milliseconds in a service: once per mapping, not per volume). Throws
+/// std::runtime_error when the mapping is not listed there or smaps cannot be read.
+Residency ResidencyOf(const MappedRegion& region);
+
+/// Whether a reader gives back its mapping of a shared volume's pages after reading it.
+enum class PageRelease {
+  kAuto,    ///< When the shared mapping holds huge pages (mapping them again is cheap).
+  kAlways,  ///< Whenever the volume is in shared memory (the least resident memory).
+  kNever,   ///< Keep every page mapped (the fastest re-read on 4 KiB pages).
+};
+/// "auto", "always" or "never"; throws std::invalid_argument naming any other value.
+PageRelease ParsePageRelease(const std::string& name);
+std::string ToString(PageRelease policy);
+
+/// Gives back this process's mapping of ranges of shared memory once they have been read (see
+/// the file comment). Thread-safe.
+class SharedPageReleaser {
+ public:
+  explicit SharedPageReleaser(PageRelease policy) : policy_(policy) {}
+
+  /// Releases every page that [data, data + bytes) touches, whole, when the range lies in one
+  /// shared mapping and the policy allows it; huge-page mappings are released in whole huge
+  /// pages. Returns the bytes released: 0 for private memory, for a range that crosses
+  /// mappings, and when /proc cannot be read (it never throws: readers call it while returning
+  /// a loan).
+  std::size_t Release(const void* data, std::size_t bytes);
+
+  PageRelease policy() const { return policy_; }
+
+ private:
+  using MappingKey = std::tuple<std::uintptr_t, std::uintptr_t, std::string, std::uint64_t>;
+
+  const PageRelease policy_;
+  std::mutex mutex_;
+  std::map<MappingKey, bool> holds_huge_pages_;  ///< Per mapping seen, judged on its first release.
+};
+
+}  // namespace octcal
