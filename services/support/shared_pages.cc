@@ -53,8 +53,11 @@ std::optional<MappedRegion> MappingOf(const void* address) {
   if (!maps) throw std::runtime_error("cannot read /proc/self/maps");
   const auto p = reinterpret_cast<std::uintptr_t>(address);
   for (std::string line; std::getline(maps, line);) {
-    const std::optional<MappedRegion> r = ParseMapsLine(line);
-    if (r && p >= r->begin && p < r->end) return r;
+    // The range first: a service has hundreds of mappings, and only one line is wanted.
+    char* dash = nullptr;
+    const unsigned long long begin = std::strtoull(line.c_str(), &dash, 16);
+    if (*dash != '-' || p < begin || p >= std::strtoull(dash + 1, nullptr, 16)) continue;
+    return ParseMapsLine(line);
   }
   return std::nullopt;
 }

@@ -74,8 +74,6 @@ class SharedPageReleaser {
   /// a loan).
   std::size_t Release(const void* data, std::size_t bytes);
 
-  PageRelease policy() const { return policy_; }
-
  private:
   using MappingKey = std::tuple<std::uintptr_t, std::uintptr_t, std::string, std::uint64_t>;
 
