@@ -20,11 +20,14 @@
 #include <pcl/filters/voxel_grid.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
-#include <pcl/sample_consensus/method_types.h>
-#include <pcl/sample_consensus/model_types.h>
+#include <pcl/sample_consensus/ransac.h>
+#include <pcl/sample_consensus/sac_model_sphere.h>
 #include <pcl/search/kdtree.h>
 #include <pcl/segmentation/extract_clusters.h>
-#include <pcl/segmentation/sac_segmentation.h>
+// EuclideanClusterExtraction instantiated here from PCL's own template: the paper's pipeline is
+// the only user of libpcl_segmentation, which would load libpcl_features and libpcl_ml with it
+// (~24 MiB of their symbol tables resident in every process that links the detector).
+#include <pcl/segmentation/impl/extract_clusters.hpp>
 
 #include "common/detection/ellipse_fit.h"
 #include "common/detection/foreground.h"
@@ -1386,23 +1389,29 @@ bool RansacSphere(const std::vector<Eigen::Vector3d>& points, const NeedleDetect
   for (const auto& p : points) {
     cloud->push_back(pcl::PointXYZ(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z())));
   }
-  pcl::SACSegmentation<pcl::PointXYZ> sac;
-  sac.setModelType(pcl::SACMODEL_SPHERE);
-  sac.setMethodType(pcl::SAC_RANSAC);
-  sac.setDistanceThreshold(o.ransac_distance_mm);
-  sac.setRadiusLimits(o.ball_radius_mm - o.ball_radius_tolerance_mm, o.ball_radius_mm + o.ball_radius_tolerance_mm);
-  sac.setMaxIterations(5000);
-  sac.setProbability(0.999);
+  // PCL's RANSAC over its sphere model, called as pcl::SACSegmentation does (without
+  // libpcl_segmentation, see the includes).
+  auto model = std::make_shared<pcl::SampleConsensusModelSphere<pcl::PointXYZ>>(cloud);
+  model->setRadiusLimits(o.ball_radius_mm - o.ball_radius_tolerance_mm, o.ball_radius_mm + o.ball_radius_tolerance_mm);
+  pcl::RandomSampleConsensus<pcl::PointXYZ> ransac(model, o.ransac_distance_mm);
+  ransac.setMaxIterations(5000);
+  ransac.setProbability(0.999);
+  if (!ransac.computeModel()) return false;
+  pcl::PointIndices found;
+  ransac.getInliers(found.indices);
+  Eigen::VectorXf coefficients;
+  ransac.getModelCoefficients(coefficients);
   // PCL's own least-squares refinement of the sphere, and the inliers selected again by it:
   // the paper's method. octcal's refines the cap's inliers itself (LocateBall).
-  sac.setOptimizeCoefficients(o.method == TipMethod::kPaper);
-  sac.setInputCloud(cloud);
-  pcl::PointIndices found;
-  pcl::ModelCoefficients coefficients;
-  sac.segment(found, coefficients);
-  if (coefficients.values.size() < 4 || found.indices.size() < 30) return false;
-  *centre = Eigen::Vector3d(coefficients.values[0], coefficients.values[1], coefficients.values[2]);
-  *radius = coefficients.values[3];
+  if (o.method == TipMethod::kPaper) {
+    Eigen::VectorXf refined;
+    model->optimizeModelCoefficients(found.indices, coefficients, refined);
+    coefficients = refined;
+    model->selectWithinDistance(coefficients, o.ransac_distance_mm, found.indices);
+  }
+  if (coefficients.size() < 4 || found.indices.size() < 30) return false;
+  *centre = Eigen::Vector3d(coefficients[0], coefficients[1], coefficients[2]);
+  *radius = coefficients[3];
   *inliers = found.indices;
   // A ball shows a cap: its inliers cover a disc seen from above (4σ across ≥ the radius),
   // where a sphere matched to a patch of the needle's cylinder covers only a strip.

@@ -115,7 +115,11 @@ std::size_t SharedPageReleaser::Release(const void* data, std::size_t bytes) {
       const MappingKey key{region->begin, region->end, region->device, region->inode};
       auto it = holds_huge_pages_.find(key);
       if (it == holds_huge_pages_.end()) {
-        it = holds_huge_pages_.emplace(key, ResidencyOf(*region).huge_page_bytes > 0).first;
+        // Judged from pages mapped in; with none yet (a volume that was not read) nothing is
+        // there to give back, and the next volume judges.
+        const Residency residency = ResidencyOf(*region);
+        if (residency.resident_bytes == 0) return 0;
+        it = holds_huge_pages_.emplace(key, residency.huge_page_bytes > 0).first;
         const bool released = it->second || policy_ == PageRelease::kAlways;
         spdlog::info("{} ({} MiB, {} pages): its volumes' pages are {} after each read (page release {})",
                      region->path.empty() ? "a shared mapping" : region->path, (region->end - region->begin) >> 20,

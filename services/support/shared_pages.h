@@ -79,7 +79,7 @@ class SharedPageReleaser {
 
   const PageRelease policy_;
   std::mutex mutex_;
-  std::map<MappingKey, bool> holds_huge_pages_;  ///< Per mapping seen, judged on its first release.
+  std::map<MappingKey, bool> holds_huge_pages_;  ///< Per mapping, judged once it has pages mapped in.
 };
 
 }  // namespace octcal

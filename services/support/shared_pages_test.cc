@@ -102,6 +102,11 @@ TEST(SharedPagesTest, AlwaysGivesBackEveryPageARangeTouchesAndKeepsTheBytes) {
 TEST(SharedPagesTest, NeverKeepsThePagesAndAutoGivesThemBackOnlyOnHugePages) {
   SharedFile file(kBytes);
   file.Write(1);
+  // Nothing of the reader's mapping is mapped in yet: auto has nothing to give back and
+  // nothing to judge the page size from, so it judges at the next release.
+  SharedPageReleaser automatic(PageRelease::kAuto);
+  ASSERT_EQ(file.ReaderResident(), 0u);
+  EXPECT_EQ(automatic.Release(file.reader(), kBytes), 0u);
   ASSERT_TRUE(file.ReadsBack(1));
   const std::size_t resident = file.ReaderResident();
 
@@ -112,7 +117,6 @@ TEST(SharedPagesTest, NeverKeepsThePagesAndAutoGivesThemBackOnlyOnHugePages) {
   // On 4 KiB pages (a default /dev/shm) auto keeps them; on a tmpfs with huge pages
   // (deploy/tune-host.sh) it gives them back. Which one this machine has decides the check.
   const bool huge = HugePages(file.reader());
-  SharedPageReleaser automatic(PageRelease::kAuto);
   const std::size_t released = automatic.Release(file.reader(), kBytes);
   if (huge) {
     EXPECT_EQ(released, kBytes);
