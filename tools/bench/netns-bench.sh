@@ -12,7 +12,8 @@
 # RATE (optional, e.g. 1gbit; "-" for none) shapes the link with tc's token bucket, as an OR's
 # 1 GbE network. TRANSPORT is udp (default: Fast DDS's UDPv4, as the profiles deploy it) or tcp
 # (Fast DDS's TCPv4: the receiver listens on port 5100, the sender connects to it; no CRC,
-# since TCP checks its segments itself). Needs root (ip netns, tc) and a build (tools/build.sh).
+# since TCP checks its segments itself). OCTCAL_MTU sets the link's MTU (default the veth's
+# 1500; 9000 for jumbo frames). Needs root (ip netns, tc) and a build (tools/build.sh).
 set -euo pipefail
 here="$(cd "$(dirname "$0")/../.." && pwd)"
 bench="$here/build/tools/bench/octcal_net_bench"
@@ -20,6 +21,8 @@ volumes="${1:-20}"
 rate="${2:-}"
 [[ "$rate" == "-" ]] && rate=""
 transport="${3:-udp}"
+mtu="${OCTCAL_MTU:-}"
+[[ -z "$mtu" || "$mtu" =~ ^[0-9]+$ ]] || { echo "netns-bench: OCTCAL_MTU must be a number of bytes, not '$mtu'" >&2; exit 1; }
 [[ "$transport" == udp || "$transport" == tcp ]] || { echo "netns-bench: TRANSPORT must be udp or tcp, not '$transport'" >&2; exit 1; }
 [[ -x "$bench" ]] || { echo "netns-bench: $bench not built (run tools/build.sh)" >&2; exit 1; }
 [[ $EUID -eq 0 ]] || { echo "netns-bench: needs root for ip netns" >&2; exit 1; }
@@ -27,7 +30,9 @@ transport="${3:-udp}"
 a=octcal_bench_a b=octcal_bench_b
 work="$(mktemp -d)"
 remove_namespaces() { ip netns del "$a" 2>/dev/null || true; ip netns del "$b" 2>/dev/null || true; }
-trap 'remove_namespaces; rm -rf "$work"' EXIT
+caps=""  # the host's socket buffer caps before the run: "rmem_max wmem_max"
+restore_caps() { if [[ -n "$caps" ]]; then read -r r w <<< "$caps"; sysctl -qw net.core.rmem_max="$r" net.core.wmem_max="$w"; fi; }
+trap 'remove_namespaces; rm -rf "$work"; restore_caps' EXIT
 remove_namespaces
 ip netns add "$a"
 ip netns add "$b"
@@ -35,18 +40,22 @@ ip link add octcal_va netns "$a" type veth peer name octcal_vb netns "$b"
 ip -n "$a" addr add 10.77.0.1/24 dev octcal_va
 ip -n "$b" addr add 10.77.0.2/24 dev octcal_vb
 for ns in "$a" "$b"; do ip -n "$ns" link set lo up; done
+if [[ -n "$mtu" ]]; then
+  ip -n "$a" link set octcal_va mtu "$mtu"
+  ip -n "$b" link set octcal_vb mtu "$mtu"
+fi
 ip -n "$a" link set octcal_va up
 ip -n "$b" link set octcal_vb up
 if [[ -n "$rate" ]]; then
   ip netns exec "$a" tc qdisc add dev octcal_va root tbf rate "$rate" burst 1mbit latency 50ms
   ip netns exec "$b" tc qdisc add dev octcal_vb root tbf rate "$rate" burst 1mbit latency 50ms
 fi
-# Large socket buffers, as a deployment would allow them (the profile asks for 8 MiB); a
-# container may refuse, and then the kernel's cap applies to TCP and DDS alike.
-for ns in "$a" "$b"; do
-  ip netns exec "$ns" sysctl -qw net.core.rmem_max=16777216 net.core.wmem_max=16777216 2>/dev/null ||
-    echo "(socket buffers capped at $(ip netns exec "$ns" sysctl -n net.core.rmem_max) bytes in $ns)"
-done
+# Large socket buffers, as a deployment would allow them (the profile asks for 8 MiB). The caps
+# are the host's (a namespace cannot raise them): raised for the run, restored after it.
+caps="$(sysctl -n net.core.rmem_max) $(sysctl -n net.core.wmem_max)"
+sysctl -qw net.core.rmem_max=16777216 net.core.wmem_max=16777216
+[[ "$(sysctl -n net.core.rmem_max)" == 16777216 ]] ||
+  echo "(socket buffers capped at $(sysctl -n net.core.rmem_max) bytes: the kernel refused 16 MiB)"
 
 # The project's profiles with a participant on one network transport ($transport) that knows
 # its peer, data sharing off. $1: the peer's address, or "listen" for the TCP receiver (its
@@ -96,9 +105,14 @@ receiver=$!
 if [[ "$transport" == tcp ]]; then
   for _ in $(seq 200); do ip netns exec "$b" ss -ltn | grep -q ":$tcp_port " && break; sleep 0.05; done
 fi
+ip netns exec "$b" nstat -n  # counters from here on
 ip netns exec "$a" "$bench" dds-send --profile "$work/a.xml" --volumes "$volumes" --timeout 30
 wait "$receiver"
 cat "$work/dds.json"
+# Datagrams the receiver's kernel dropped (full socket buffer, fragments not reassembled): each
+# costs Fast DDS a repair round.
+echo "receiver's drops: $(ip netns exec "$b" nstat -az UdpRcvbufErrors UdpInErrors IpReasmFails IpReasmTimeout |
+                           awk '!/^#/ { printf "%s %s  ", $1, $2 }')"
 
 /usr/bin/python3 - "$work/tcp.json" "$work/dds.json" <<'EOF'
 import json, sys
