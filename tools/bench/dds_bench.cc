@@ -2,7 +2,8 @@
 // 64 MiB) from a writer to a reader on one host, through deploy/fastdds_profiles.xml's volume
 // profile (reliable, KEEP_ALL of 1, data sharing), read in place as the tip detection reads
 // them, then read through and checked (and, to compare, deserialised into the reader's own
-// sample). The latency ends when the reader can read the volume. Reported as ratios to a
+// sample). The latency ends when the reader can read the volume, written while the reader is
+// idle (one volume alone). Reported as ratios to a
 // 64 MiB memcpy measured in the same run, with the reader's sustained rate and the process's
 // RSS growth.
 //
@@ -70,6 +71,8 @@ class Link {
             for (std::size_t n = 0; n < view.byte_size(); n += 8) sum += view.bytes()[n];
             benchmark::DoNotOptimize(sum);
             Check(StampOf(view.bytes()) == v->fields().header().move_id() && v->StillValid());
+            v.reset();  // the loan returned (and the volume's pages given back, as its reader's policy says)
+            Finished();
           }
         }
       });
@@ -77,6 +80,7 @@ class Link {
       copying_ = std::make_unique<dds::Reader<dds::OctVolumeTypeSupport>>(
           reader_node_, dds::kVolume, [this](std::shared_ptr<const msg::OctVolume> v) {
             Arrived(v->data().size() == kVolumeBytes && StampOf(v->data().data()) == v->header().move_id());
+            Finished();
           });
     }
     writer_.WaitForReaders(1, std::chrono::seconds(10));
@@ -102,6 +106,12 @@ class Link {
   bool WaitFor(long count) {
     std::unique_lock<std::mutex> lock(mutex_);
     return cv_.wait_for(lock, std::chrono::seconds(30), [&] { return received_ >= count; });
+  }
+  // False when the reader has not finished with `count` volumes (read them through and returned
+  // their loans) within 30 s.
+  bool WaitUntilFinished(long count) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    return cv_.wait_for(lock, std::chrono::seconds(30), [&] { return finished_ >= count; });
   }
   long received() {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -132,6 +142,11 @@ class Link {
     all_ok_ = all_ok_ && ok;
     cv_.notify_all();
   }
+  void Finished() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++finished_;
+    cv_.notify_all();
+  }
   void Check(bool ok) {
     std::lock_guard<std::mutex> lock(mutex_);
     all_ok_ = all_ok_ && ok;
@@ -142,6 +157,7 @@ class Link {
   std::mutex mutex_;
   std::condition_variable cv_;
   long received_ = 0;
+  long finished_ = 0;
   bool all_ok_ = true;
   std::atomic<bool> stop_{false};
   std::unique_ptr<dds::InPlaceVolumeReader> in_place_;
@@ -178,11 +194,16 @@ void BM_Memcpy64MiB(benchmark::State& state) {
 }
 BENCHMARK(BM_Memcpy64MiB)->Unit(benchmark::kMillisecond)->MinTime(1.0);
 
-// One volume at a time: write, then wait until the reader has it (latency).
+// One volume at a time: the time from writing it until the reader has it (latency). The reader
+// finishes with each volume (reads it through, returns its loan) before the next is written,
+// untimed: each latency is one volume's alone, as at an OCT's 1-26 volumes/s, not one that
+// competes with the previous volume's reading for memory. BM_DdsVolumeStream measures volumes
+// back to back.
 void Latency(benchmark::State& state, bool in_place) {
   Link& link = TheLink(in_place);
   for (auto _ : state) {
     const long target = link.received() + 1;
+    const auto start = std::chrono::steady_clock::now();
     if (!link.Send()) {
       state.SkipWithError("the writer refused a volume for 30 s");
       return;
@@ -191,13 +212,18 @@ void Latency(benchmark::State& state, bool in_place) {
       state.SkipWithError("a volume was lost");
       return;
     }
+    state.SetIterationTime(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    if (!link.WaitUntilFinished(target)) {
+      state.SkipWithError("the reader did not finish with a volume within 30 s");
+      return;
+    }
   }
   if (!link.all_ok()) state.SkipWithError("a volume arrived with the wrong voxels or was overwritten while read");
 }
 void BM_DdsVolumeLatencyInPlace(benchmark::State& state) { Latency(state, true); }
 void BM_DdsVolumeLatencyCopying(benchmark::State& state) { Latency(state, false); }
-BENCHMARK(BM_DdsVolumeLatencyInPlace)->Unit(benchmark::kMillisecond)->Iterations(20);
-BENCHMARK(BM_DdsVolumeLatencyCopying)->Unit(benchmark::kMillisecond)->Iterations(20);
+BENCHMARK(BM_DdsVolumeLatencyInPlace)->Unit(benchmark::kMillisecond)->Iterations(20)->UseManualTime();
+BENCHMARK(BM_DdsVolumeLatencyCopying)->Unit(benchmark::kMillisecond)->Iterations(20)->UseManualTime();
 
 // 40 volumes back to back to the reader that reads in place (the history bounds what is in
 // flight): sustained rate, no loss, memory growth over the burst.
