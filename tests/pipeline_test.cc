@@ -123,7 +123,10 @@ TEST_F(PipelineTest, ReplayedRunGivesTheOfflineCalibrationAndLateJoinersGetIt) {
   // Started in reverse pipeline order: they converge whatever the order.
   Process& estimation = Start("octcal-estimation", {"--state", state});
   Start("octcal-distortion", {"--model", run + "/dataset.json"});
-  Start("octcal-tip-detection", {});
+  // Giving back each volume's pages of the acquisition's pool after reading it (what the
+  // default does on a huge-page /dev/shm) changes no detection: the calibration equals the
+  // offline one.
+  Start("octcal-tip-detection", {"--release-volume-pages", "always"});
   Start("octcal-acquisition", {"--dataset", run});
   Start("octcal-robot", {"--dataset", run});
   nlohmann::json live;
