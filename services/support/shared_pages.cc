@@ -107,6 +107,16 @@ std::string ToString(PageRelease policy) {
 
 std::size_t SharedPageReleaser::Release(const void* data, std::size_t bytes) {
   if (policy_ == PageRelease::kNever || data == nullptr || bytes == 0) return 0;
+  const auto p = reinterpret_cast<std::uintptr_t>(data);
+  if (policy_ == PageRelease::kAuto) {
+    // A range in a mapping already judged to have 4 KiB pages is kept without reading /proc
+    // again (the untuned host's every volume). Keeping is safe whatever is mapped there now;
+    // giving back is not, so a release always reads the mapping afresh below.
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const auto& [key, huge] : holds_huge_pages_) {
+      if (!huge && p >= std::get<0>(key) && p < std::get<1>(key)) return 0;
+    }
+  }
   try {
     const std::optional<MappedRegion> region = MappingOf(data);
     if (!region || !region->shared || !region->Holds(data, bytes)) return 0;
@@ -133,7 +143,6 @@ std::size_t SharedPageReleaser::Release(const void* data, std::size_t bytes) {
     // at the ends may hold other samples' bytes, which the next read maps again), and a huge
     // page cut in two would be mapped again 4 KiB at a time.
     const std::uintptr_t granule = huge ? HugePageBytes() : PageBytes();
-    const auto p = reinterpret_cast<std::uintptr_t>(data);
     const std::uintptr_t first = std::max(p / granule * granule, region->begin);
     const std::uintptr_t last = std::min((p + bytes + granule - 1) / granule * granule, region->end);
     if (madvise(reinterpret_cast<void*>(first), last - first, MADV_DONTNEED) != 0) return 0;
