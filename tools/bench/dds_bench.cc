@@ -3,9 +3,8 @@
 // profile (reliable, KEEP_ALL of 1, data sharing), read in place as the tip detection reads
 // them, then read through and checked (and, to compare, deserialised into the reader's own
 // sample). The latency ends when the reader can read the volume, written while the reader is
-// idle (one volume alone). Reported as ratios to a
-// 64 MiB memcpy measured in the same run, with the reader's sustained rate and the process's
-// RSS growth.
+// idle (one volume alone). Reported as ratios to a 64 MiB memcpy measured in the same run, with
+// the reader's sustained rate and the process's RSS growth.
 //
 // Writer and reader live in one process, with Fast DDS's intra-process shortcut switched off
 // so that the samples really go through the writer's shared pool, as between two services
@@ -30,12 +29,11 @@
 #include "services/support/in_place_volume.h"
 #include "services/support/node.h"
 #include "services/support/topic_types.h"
-#include "tools/bench/volume_sample.h"
 #include "tools/bench/ratio_reporter.h"
+#include "tools/bench/volume_sample.h"
 
 namespace octcal {
 namespace {
-
 
 double RssMiB() {
   std::ifstream status("/proc/self/status");
@@ -103,16 +101,10 @@ class Link {
     return writer_.WriteWithin(sample_, std::chrono::seconds(30), std::chrono::microseconds(200));
   }
   // False when the reader has not got `count` volumes within 30 s: some were lost.
-  bool WaitFor(long count) {
-    std::unique_lock<std::mutex> lock(mutex_);
-    return cv_.wait_for(lock, std::chrono::seconds(30), [&] { return received_ >= count; });
-  }
+  bool WaitFor(long count) { return WaitUntil(received_, count); }
   // False when the reader has not finished with `count` volumes (read them through and returned
   // their loans) within 30 s.
-  bool WaitUntilFinished(long count) {
-    std::unique_lock<std::mutex> lock(mutex_);
-    return cv_.wait_for(lock, std::chrono::seconds(30), [&] { return finished_ >= count; });
-  }
+  bool WaitUntilFinished(long count) { return WaitUntil(finished_, count); }
   long received() {
     std::lock_guard<std::mutex> lock(mutex_);
     return received_;
@@ -135,6 +127,10 @@ class Link {
     std::uint32_t move = 0;
     std::memcpy(&move, voxels + kVolumeBytes - 4, 4);
     return move;
+  }
+  bool WaitUntil(const long& counter, long count) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    return cv_.wait_for(lock, std::chrono::seconds(30), [&] { return counter >= count; });
   }
   void Arrived(bool ok) {
     std::lock_guard<std::mutex> lock(mutex_);

@@ -33,8 +33,8 @@
 #include "services/support/in_place_volume.h"
 #include "services/support/node.h"
 #include "services/support/topic_types.h"
-#include "tools/bench/volume_sample.h"
 #include "services/support/topics.h"
+#include "tools/bench/volume_sample.h"
 
 namespace octcal {
 namespace {
