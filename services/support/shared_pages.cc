@@ -4,12 +4,15 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
+#include <spdlog/fmt/fmt.h>
 #include <spdlog/spdlog.h>
 
 namespace octcal {
@@ -40,6 +43,25 @@ std::size_t HugePageBytes() {
     return (in >> b) && b > 0 ? b : std::size_t{2} << 20;
   }();
   return bytes;
+}
+
+// Nanoseconds a page to map the pages of [first, last) (page-aligned, resident, at most 512 of
+// them used) again once given back: each is given back and one byte of it read, twice, and the
+// faster pass counts (a preempted pass only overstates). Infinity when it cannot be measured.
+double RemapNsPerPage(std::uintptr_t first, std::uintptr_t last) {
+  const std::size_t page = PageBytes();
+  const std::size_t pages = std::min<std::size_t>((last - first) / page, 512);
+  if (pages == 0) return std::numeric_limits<double>::infinity();
+  double best_ns = std::numeric_limits<double>::infinity();
+  for (int pass = 0; pass < 2; ++pass) {
+    if (madvise(reinterpret_cast<void*>(first), pages * page, MADV_DONTNEED) != 0) break;
+    const auto* bytes = reinterpret_cast<const volatile std::uint8_t*>(first);
+    const auto start = std::chrono::steady_clock::now();
+    for (std::size_t n = 0; n < pages; ++n) static_cast<void>(bytes[n * page]);
+    const std::chrono::duration<double, std::nano> took = std::chrono::steady_clock::now() - start;
+    best_ns = std::min(best_ns, took.count() / static_cast<double>(pages));
+  }
+  return best_ns;
 }
 
 }  // namespace
@@ -109,42 +131,57 @@ std::size_t SharedPageReleaser::Release(const void* data, std::size_t bytes) {
   if (policy_ == PageRelease::kNever || data == nullptr || bytes == 0) return 0;
   const auto p = reinterpret_cast<std::uintptr_t>(data);
   if (policy_ == PageRelease::kAuto) {
-    // A range in a mapping already judged to have 4 KiB pages is kept without reading /proc
-    // again (the untuned host's every volume). Keeping is safe whatever is mapped there now;
+    // A range in a mapping already judged to keep its pages is kept without reading /proc
+    // again (the untuned VM's every volume). Keeping is safe whatever is mapped there now;
     // giving back is not, so a release always reads the mapping afresh below.
     std::lock_guard<std::mutex> lock(mutex_);
-    for (const auto& [key, huge] : holds_huge_pages_) {
-      if (!huge && p >= std::get<0>(key) && p < std::get<1>(key)) return 0;
+    for (const auto& [key, judgement] : judgements_) {
+      if (!judgement.give_back && p >= std::get<0>(key) && p < std::get<1>(key)) return 0;
     }
   }
   try {
     const std::optional<MappedRegion> region = MappingOf(data);
     if (!region || !region->shared || !region->Holds(data, bytes)) return 0;
-    bool huge = false;
+    // Every page the range touches, whole: a shared page given back loses nothing (the pages
+    // at the ends may hold other samples' bytes, which the next read maps again), and a huge
+    // page cut in two would be mapped again 4 KiB at a time.
+    const auto pages_of = [&](std::uintptr_t granule) {
+      return std::pair{std::max(p / granule * granule, region->begin),
+                       std::min((p + bytes + granule - 1) / granule * granule, region->end)};
+    };
+    Judgement judgement;
     {
       std::lock_guard<std::mutex> lock(mutex_);
       const MappingKey key{region->begin, region->end, region->device, region->inode};
-      auto it = holds_huge_pages_.find(key);
-      if (it == holds_huge_pages_.end()) {
+      auto it = judgements_.find(key);
+      if (it == judgements_.end()) {
         // Judged from pages mapped in; with none yet (a volume that was not read) nothing is
         // there to give back, and the next volume judges.
         const Residency residency = ResidencyOf(*region);
         if (residency.resident_bytes == 0) return 0;
-        it = holds_huge_pages_.emplace(key, residency.huge_page_bytes > 0).first;
-        const bool released = it->second || policy_ == PageRelease::kAlways;
-        spdlog::info("{} ({} MiB, {} pages): its volumes' pages are {} after each read (page release {})",
+        Judgement j;
+        j.huge_pages = residency.huge_page_bytes > 0;
+        std::string cost;
+        if (policy_ == PageRelease::kAlways || j.huge_pages) {
+          j.give_back = true;
+        } else {
+          // Only the range's whole pages inside it are measured: they have just been read.
+          const std::uintptr_t page = PageBytes();
+          const double ns = RemapNsPerPage((p + page - 1) / page * page, (p + bytes) / page * page);
+          j.give_back = ns <= remap_budget_ns_per_page_;
+          cost = fmt::format(", {:.0f} ns a page to map again against a budget of {:.0f}", ns,
+                             remap_budget_ns_per_page_);
+        }
+        it = judgements_.emplace(key, j).first;
+        spdlog::info("{} ({} MiB, {} pages{}): its volumes' pages are {} after each read (page release {})",
                      region->path.empty() ? "a shared mapping" : region->path, (region->end - region->begin) >> 20,
-                     it->second ? "huge" : "4 KiB", released ? "given back" : "kept mapped", ToString(policy_));
+                     j.huge_pages ? "huge" : "4 KiB", cost, j.give_back ? "given back" : "kept mapped",
+                     ToString(policy_));
       }
-      huge = it->second;
+      judgement = it->second;
     }
-    if (policy_ == PageRelease::kAuto && !huge) return 0;
-    // Every page the range touches, whole: a shared page given back loses nothing (the pages
-    // at the ends may hold other samples' bytes, which the next read maps again), and a huge
-    // page cut in two would be mapped again 4 KiB at a time.
-    const std::uintptr_t granule = huge ? HugePageBytes() : PageBytes();
-    const std::uintptr_t first = std::max(p / granule * granule, region->begin);
-    const std::uintptr_t last = std::min((p + bytes + granule - 1) / granule * granule, region->end);
+    if (!judgement.give_back) return 0;
+    const auto [first, last] = pages_of(judgement.huge_pages ? HugePageBytes() : PageBytes());
     if (madvise(reinterpret_cast<void*>(first), last - first, MADV_DONTNEED) != 0) return 0;
     return last - first;
   } catch (const std::exception& e) {

@@ -9,10 +9,15 @@
 /// resident set (the tip detection: four 64 MiB volumes), although the pages are the writer's:
 /// they stay in the shared file whatever the reader does. madvise(MADV_DONTNEED) on a MAP_SHARED
 /// mapping drops only this process's page-table entries, and the next read maps the same pages
-/// again. That is cheap where the file is backed by huge pages (a tmpfs mounted with
-/// `huge=within_size`, see deploy/tune-host.sh: ~0.7 ms more to read 64 MiB on the project's
-/// VM) and dear where it is not (4 KiB pages: ~45 ms), hence PageRelease::kAuto. On private
-/// memory MADV_DONTNEED would zero the pages, so nothing here ever releases private memory.
+/// again. What that costs depends on the host. Where the file is backed by huge pages (a tmpfs
+/// mounted with `huge=within_size`, see deploy/tune-host.sh) it is 32 faults for 64 MiB: ~0.7 ms
+/// more to read a volume on the project's VM. On 4 KiB pages it is 16384 pages mapped again, and
+/// on that VM, a PVM guest whose page tables the hypervisor shadows, the first touch of each
+/// newly mapped page traps to the hypervisor: ~2.5 µs a page, ~40 ms a volume (prefaulting with
+/// MADV_POPULATE_READ does not avoid it). Hence PageRelease::kAuto, which gives pages back on
+/// huge pages, and on 4 KiB pages only where it measures mapping them again to be cheap. On
+/// private memory MADV_DONTNEED would zero the pages, so nothing here ever releases private
+/// memory.
 
 #include <cstddef>
 #include <cstdint>
@@ -53,7 +58,7 @@ Residency ResidencyOf(const MappedRegion& region);
 
 /// Whether a reader gives back its mapping of a shared volume's pages after reading it.
 enum class PageRelease {
-  kAuto,    ///< When the shared mapping holds huge pages (mapping them again is cheap).
+  kAuto,    ///< When mapping the pages again is cheap: huge pages, or 4 KiB ones measured cheap.
   kAlways,  ///< Whenever the volume is in shared memory (the least resident memory).
   kNever,   ///< Keep every page mapped (the fastest re-read on 4 KiB pages).
 };
@@ -65,7 +70,16 @@ std::string ToString(PageRelease policy);
 /// the file comment). Thread-safe.
 class SharedPageReleaser {
  public:
-  explicit SharedPageReleaser(PageRelease policy) : policy_(policy) {}
+  /// What auto allows mapping a given-back 4 KiB page again to cost: 250 ns, ~4 ms a 64 MiB
+  /// volume, a sixth of the tip detection's time for one.
+  static constexpr double kDefaultRemapBudgetNsPerPage = 250.0;
+
+  /// `remap_budget_ns_per_page` matters only to kAuto on 4 KiB pages: each such mapping is
+  /// measured once, when it first has pages mapped in (up to 512 of the range's pages given
+  /// back and read again, twice, the faster taken), and its volumes' pages are given back when
+  /// that costs at most this a page.
+  explicit SharedPageReleaser(PageRelease policy, double remap_budget_ns_per_page = kDefaultRemapBudgetNsPerPage)
+      : policy_(policy), remap_budget_ns_per_page_(remap_budget_ns_per_page) {}
 
   /// Releases every page that [data, data + bytes) touches, whole, when the range lies in one
   /// shared mapping and the policy allows it; huge-page mappings are released in whole huge
@@ -77,9 +91,15 @@ class SharedPageReleaser {
  private:
   using MappingKey = std::tuple<std::uintptr_t, std::uintptr_t, std::string, std::uint64_t>;
 
+  struct Judgement {
+    bool huge_pages = false;  ///< Its pages are mapped by huge pages.
+    bool give_back = false;   ///< The policy gives its volumes' pages back.
+  };
+
   const PageRelease policy_;
+  const double remap_budget_ns_per_page_;
   std::mutex mutex_;
-  std::map<MappingKey, bool> holds_huge_pages_;  ///< Per mapping, judged once it has pages mapped in.
+  std::map<MappingKey, Judgement> judgements_;  ///< Per mapping, judged once it has pages mapped in.
 };
 
 }  // namespace octcal

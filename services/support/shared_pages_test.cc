@@ -99,14 +99,14 @@ TEST(SharedPagesTest, AlwaysGivesBackEveryPageARangeTouchesAndKeepsTheBytes) {
   EXPECT_TRUE(file.ReadsBack(5));
 }
 
-TEST(SharedPagesTest, NeverKeepsThePagesAndAutoGivesThemBackOnlyOnHugePages) {
+TEST(SharedPagesTest, NeverKeepsThePagesAndAutoGivesThemBackWhereMappingThemAgainIsCheap) {
   SharedFile file(kBytes);
   file.Write(1);
   // Nothing of the reader's mapping is mapped in yet: auto has nothing to give back and
-  // nothing to judge the page size from, so it judges at the next release.
-  SharedPageReleaser automatic(PageRelease::kAuto);
+  // nothing to judge the mapping from, so it judges at the next release.
+  SharedPageReleaser generous(PageRelease::kAuto, /*remap_budget_ns_per_page=*/1e9);
   ASSERT_EQ(file.ReaderResident(), 0u);
-  EXPECT_EQ(automatic.Release(file.reader(), kBytes), 0u);
+  EXPECT_EQ(generous.Release(file.reader(), kBytes), 0u);
   ASSERT_TRUE(file.ReadsBack(1));
   const std::size_t resident = file.ReaderResident();
 
@@ -114,17 +114,25 @@ TEST(SharedPagesTest, NeverKeepsThePagesAndAutoGivesThemBackOnlyOnHugePages) {
   EXPECT_EQ(never.Release(file.reader(), kBytes), 0u);
   EXPECT_EQ(file.ReaderResident(), resident);
 
-  // On 4 KiB pages (a default /dev/shm) auto keeps them; on a tmpfs with huge pages
-  // (deploy/tune-host.sh) it gives them back. Which one this machine has decides the check.
+  // On 4 KiB pages (a default /dev/shm) auto measures what mapping a page again costs, which
+  // is more than nothing and less than a second, so a budget of 0 keeps the pages and one of
+  // 1 s gives them back. On huge pages (deploy/tune-host.sh) both give them back. Which pages
+  // this machine has decides the check; the measuring leaves every page mapped in.
   const bool huge = HugePages(file.reader());
-  const std::size_t released = automatic.Release(file.reader(), kBytes);
+  SharedPageReleaser stingy(PageRelease::kAuto, /*remap_budget_ns_per_page=*/0.0);
+  const std::size_t kept = stingy.Release(file.reader(), kBytes);
   if (huge) {
-    EXPECT_EQ(released, kBytes);
+    EXPECT_EQ(kept, kBytes);
     EXPECT_EQ(file.ReaderResident(), 0u);
   } else {
-    EXPECT_EQ(released, 0u);
+    EXPECT_EQ(kept, 0u);
     EXPECT_EQ(file.ReaderResident(), resident);
+    // The judgement stands: the next volume is kept too.
+    EXPECT_EQ(stingy.Release(file.reader(), kBytes), 0u);
   }
+  ASSERT_TRUE(file.ReadsBack(1));
+  EXPECT_EQ(generous.Release(file.reader(), kBytes), kBytes);
+  EXPECT_EQ(file.ReaderResident(), 0u);
   EXPECT_TRUE(file.ReadsBack(1));
 }
 

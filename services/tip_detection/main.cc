@@ -21,8 +21,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   std::string page_release = octcal::ToString(o.volume_page_release);
   app.add_option("--release-volume-pages", page_release,
-                 "Give back each volume's pages in the acquisition's shared pool once read: auto (where the pool has "
-                 "huge pages, deploy/tune-host.sh), always, never")
+                 "Give back each volume's pages in the acquisition's shared pool once read: auto (where mapping them "
+                 "again is cheap: huge pages, deploy/tune-host.sh, or 4 KiB pages measured cheap), always, never")
       ->check(CLI::IsMember({"auto", "always", "never"}))
       ->capture_default_str();
   app.parse_complete_callback([&] {

@@ -36,8 +36,9 @@ struct TipDetectionOptions {
   /// durable: a running distortion service delivers it at once).
   double model_wait_s = 5.0;
   /// Whether each volume's pages in the acquisition's shared pool are given back once it has
-  /// been read (services/support/shared_pages.h): the default does so where the pool has huge
-  /// pages, holding one volume's pages instead of the pool's four.
+  /// been read (services/support/shared_pages.h): the default does so where mapping them again is
+  /// cheap (huge pages; 4 KiB pages measured at most 250 ns a page), holding one volume's pages
+  /// instead of the pool's four.
   PageRelease volume_page_release = PageRelease::kAuto;
 
   bool IsValid(std::string* error) const;
