@@ -32,5 +32,8 @@ octcal_test(conversions_test SOURCES support/conversions_test.cc DEPS octcal::se
 octcal_test(shared_pages_test SOURCES support/shared_pages_test.cc DEPS octcal::service_support)
 octcal_test(in_place_volume_test SOURCES support/in_place_volume_test.cc DEPS octcal::service_support)
 octcal_test(navigation_bridge_test SOURCES navigation_bridge/navigation_bridge_test.cc DEPS octcal::navigation_bridge)
+octcal_test(acquisition_test SOURCES acquisition/acquisition_test.cc DEPS octcal::acquisition)
+octcal_test(distortion_correction_test SOURCES distortion_correction/distortion_correction_test.cc
+            DEPS octcal::distortion_correction octcal::simulation)
 octcal_service(recorder octcal-recorder recorder/recorder.cc recorder/session_file.cc)
 target_link_libraries(octcal_recorder PUBLIC octcal::session_proto)

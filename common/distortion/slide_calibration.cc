@@ -118,12 +118,12 @@ bool SlideCalibrationOptions::IsValid(std::string* error) const {
 
 std::vector<SurfacePoint> FindSlideSurface(const Volume& volume, int volume_index,
                                            const SlideCalibrationOptions& options) {
-  const VolumeGeometry& g = volume.geometry();
-  const double threshold = options.threshold_grey > 0.0 ? options.threshold_grey : AutoThreshold(volume);
   if (volume.type() != VoxelType::kUint8) {
     throw std::invalid_argument("slide calibration needs uint8 (log-compressed) volumes, not " +
                                 ToString(volume.type()));
   }
+  const VolumeGeometry& g = volume.geometry();
+  const double threshold = options.threshold_grey > 0.0 ? options.threshold_grey : AutoThreshold(volume);
   const auto a_scan = [&](int i, int j) { return volume.data<std::uint8_t>() + volume.Offset(i, j, 0); };
   std::vector<SurfacePoint> points;
   points.reserve(static_cast<std::size_t>(g.nx) * static_cast<std::size_t>(g.ny));
@@ -162,12 +162,32 @@ SlideCalibrationSummary CalibrateFromSlides(const std::vector<const Volume*>& vo
   }
 
   std::vector<SurfacePoint> points;
-  std::size_t a_scans = 0;
   for (std::size_t v = 0; v < volumes.size(); ++v) {
     const std::vector<SurfacePoint> found = FindSlideSurface(*volumes[v], static_cast<int>(v), options);
     points.insert(points.end(), found.begin(), found.end());
-    a_scans += static_cast<std::size_t>(g.nx) * static_cast<std::size_t>(g.ny);
   }
+  return CalibrateFromSlideSurfaces(g, static_cast<int>(volumes.size()), points, options);
+}
+
+SlideCalibrationSummary CalibrateFromSlideSurfaces(const VolumeGeometry& g, int volume_count,
+                                                   const std::vector<SurfacePoint>& points,
+                                                   const SlideCalibrationOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument("slide calibration: " + error);
+  SlideCalibrationSummary summary;
+  if (volume_count < 1) {
+    summary.message = "no slide volumes given";
+    return summary;
+  }
+  for (const SurfacePoint& p : points) {
+    if (p.volume < 0 || p.volume >= volume_count) {
+      summary.message = "a surface point of volume " + std::to_string(p.volume) + ", but the slide volumes are 0 … " +
+                        std::to_string(volume_count - 1);
+      return summary;
+    }
+  }
+  const std::size_t volumes = static_cast<std::size_t>(volume_count);
+  const std::size_t a_scans = volumes * static_cast<std::size_t>(g.nx) * static_cast<std::size_t>(g.ny);
   // The fit needs the surface across most of the field to see its curvature.
   if (points.size() < 0.2 * static_cast<double>(a_scans) || points.size() < 50) {
     std::ostringstream why;
@@ -180,8 +200,8 @@ SlideCalibrationSummary CalibrateFromSlides(const std::vector<const Volume*>& vo
   const Eigen::Vector3d extent = g.Extent_mm();
   double fan[4] = {options.x_c_gauge_mm.value_or(0.5 * extent.x()), options.initial_z_mm,
                    options.y_c_gauge_mm.value_or(0.5 * extent.y()), options.initial_z_mm};
-  std::vector<Eigen::Vector3d> planes(volumes.size(), Eigen::Vector3d::Zero());
-  for (std::size_t v = 0; v < volumes.size(); ++v) {  // start each plane at its mean depth
+  std::vector<Eigen::Vector3d> planes(volumes, Eigen::Vector3d::Zero());
+  for (std::size_t v = 0; v < volumes; ++v) {  // start each plane at its mean depth
     double sum = 0.0;
     int n = 0;
     for (const SurfacePoint& p : points) {
@@ -254,7 +274,7 @@ SlideCalibrationSummary CalibrateFromSlides(const std::vector<const Volume*>& vo
     problem.SetManifold(fan, new ceres::SubsetManifold(4, {0, 2}));
     double cost = 0.0;
     problem.Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr);
-    const int dof = used - 2 - 3 * static_cast<int>(volumes.size());
+    const int dof = used - 2 - 3 * static_cast<int>(volumes);
     const double variance = dof > 0 ? 2.0 * cost / dof : 0.0;
     ceres::Covariance::Options cov_options;
     cov_options.algorithm_type = ceres::DENSE_SVD;
@@ -272,7 +292,7 @@ SlideCalibrationSummary CalibrateFromSlides(const std::vector<const Volume*>& vo
   // Flatness before and after, per volume, pooled as RMS.
   double sum_before = 0.0, sum_after = 0.0;
   int used = 0;
-  for (std::size_t v = 0; v < volumes.size(); ++v) {
+  for (std::size_t v = 0; v < volumes; ++v) {
     std::vector<Eigen::Vector3d> raw, corrected;
     for (std::size_t n = 0; n < points.size(); ++n) {
       if (!inlier[n] || points[n].volume != static_cast<int>(v)) continue;
@@ -303,7 +323,7 @@ SlideCalibrationSummary CalibrateFromSlides(const std::vector<const Volume*>& vo
   // The paper's recipe: circle centres per B-scan along X and along Y, averaged.
   Eigen::Vector2d x_sum = Eigen::Vector2d::Zero(), y_sum = Eigen::Vector2d::Zero();
   int x_count = 0, y_count = 0;
-  for (std::size_t v = 0; v < volumes.size(); ++v) {
+  for (std::size_t v = 0; v < volumes; ++v) {
     std::vector<std::vector<Eigen::Vector2d>> by_j(static_cast<std::size_t>(g.ny)),
         by_i(static_cast<std::size_t>(g.nx));
     for (std::size_t n = 0; n < points.size(); ++n) {

@@ -88,4 +88,12 @@ std::vector<SurfacePoint> FindSlideSurface(const Volume& volume, int volume_inde
 SlideCalibrationSummary CalibrateFromSlides(const std::vector<const Volume*>& volumes,
                                             const SlideCalibrationOptions& options);
 
+/// The same fit from the surfaces FindSlideSurface found in `volume_count` slide volumes of
+/// `geometry`, indexed 0 … volume_count − 1, so that a caller that sees one volume at a time
+/// keeps its surface (a few MiB) rather than the volume. Returns !ok with a message as
+/// CalibrateFromSlides does, and for a point whose volume index is out of range.
+SlideCalibrationSummary CalibrateFromSlideSurfaces(const VolumeGeometry& geometry, int volume_count,
+                                                   const std::vector<SurfacePoint>& points,
+                                                   const SlideCalibrationOptions& options);
+
 }  // namespace octcal

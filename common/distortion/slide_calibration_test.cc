@@ -104,6 +104,32 @@ TEST_F(SlideCalibrationTest, StaysUsefulWithTheNoiseOfSigma20) {
   EXPECT_LT(max_error, 0.004);
 }
 
+TEST_F(SlideCalibrationTest, FitsTheSameFromSurfacesFoundOneVolumeAtATime) {
+  // What the distortion service does: find each slide's surface as it arrives, keep only that.
+  std::vector<SurfacePoint> points;
+  for (std::size_t v = 0; v < clean_.size(); ++v) {
+    const std::vector<SurfacePoint> found = FindSlideSurface(clean_[v], static_cast<int>(v), {});
+    points.insert(points.end(), found.begin(), found.end());
+  }
+  const VolumeGeometry& g = clean_.front().geometry();
+  const SlideCalibrationSummary from_surfaces =
+      CalibrateFromSlideSurfaces(g, static_cast<int>(clean_.size()), points, {});
+  const SlideCalibrationSummary from_volumes = Calibrate(clean_);
+  ASSERT_TRUE(from_surfaces.ok) << from_surfaces.message;
+  // The same points through the same fit: the same model, bit for bit.
+  EXPECT_EQ(from_surfaces.model.z_xc, from_volumes.model.z_xc);
+  EXPECT_EQ(from_surfaces.model.z_yc, from_volumes.model.z_yc);
+  EXPECT_EQ(from_surfaces.points_used, from_volumes.points_used);
+  EXPECT_EQ(from_surfaces.message, from_volumes.message);
+
+  // A point of a volume that is not among them is refused, naming the index.
+  points.back().volume = 2;
+  const SlideCalibrationSummary refused = CalibrateFromSlideSurfaces(g, 2, points, {});
+  EXPECT_FALSE(refused.ok);
+  EXPECT_NE(refused.message.find("volume 2"), std::string::npos) << refused.message;
+  EXPECT_FALSE(CalibrateFromSlideSurfaces(g, 0, {}, {}).ok);
+}
+
 TEST_F(SlideCalibrationTest, RefusesAVolumeWithoutASlide) {
   Scene empty;
   const Volume v = RenderOctVolume(empty, PaperGeometry(VolumeSize::kTiny), FanModel::Paper(),

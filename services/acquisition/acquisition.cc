@@ -38,11 +38,14 @@ Acquisition::Acquisition(const AcquisitionOptions& options)
       status_writer_(node_, dds::kAcquisitionStatus),
       motion_reader_(node_, dds::kSimRobotMotion,
                      [this](std::shared_ptr<const msg::SimRobotMotion> m) {
-                       queue_.Post([this, m] { motions_[{m->header().run_id(), m->header().move_id()}] = *m; });
+                       queue_.Post([this, m] {
+                         const MoveKey key{m->header().run_id(), m->header().move_id()};
+                         if (!served_ok_.count(key)) motions_[key] = *m;  // not a repeat of one used
+                       });
                      }),
       request_reader_(node_, dds::kAcquisitionRequest, [this](std::shared_ptr<const msg::AcquisitionRequest> r) {
         const auto received = std::chrono::steady_clock::now();
-        queue_.Post([this, r, received] { Serve(*r, received); });
+        queue_.Post([this, r, received] { OnRequest(*r, received); });
       }) {
   if (!options_.dataset.empty()) {
     dataset_ = ReadDataset(options_.dataset);
@@ -77,6 +80,20 @@ std::optional<Volume> Acquisition::Take(const msg::AcquisitionRequest& request, 
   Volume v = world_->Acquire(dds::ToEigen(m.offset_mm()), m.frame_index()).volume;
   motions_.erase(it);
   return v;
+}
+
+Acquisition::MoveKey Acquisition::KeyOf(const msg::AcquisitionRequest& request) {
+  return {request.header().run_id(), request.header().move_id()};
+}
+
+void Acquisition::OnRequest(const msg::AcquisitionRequest& request, std::chrono::steady_clock::time_point received) {
+  const MoveKey key = KeyOf(request);
+  if (const auto it = served_ok_.find(key); it != served_ok_.end()) {
+    status_writer_.Write(it->second);  // the robot did not hear it
+    return;
+  }
+  if (!serving_.insert(key).second) return;
+  Serve(request, received);
 }
 
 void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::steady_clock::time_point received) {
@@ -135,6 +152,12 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
     status.status(reason);
   }
   status.header().source_time_ns(dds::NowNs());
+  const MoveKey key = KeyOf(request);
+  serving_.erase(key);
+  if (volume) {
+    if (!served_ok_.empty() && served_ok_.begin()->first.first != key.first) served_ok_.clear();  // a new run
+    served_ok_[key] = status;
+  }
   status_writer_.Write(status);
 }
 

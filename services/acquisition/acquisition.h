@@ -5,12 +5,18 @@
 /// a status. The OCT: the simulated one (renders the simulated world where the simulated robot
 /// says it physically is), or a recorded dataset's volumes (move k = frame k).
 ///
+/// Requests are served once: the robot sends a request again until it hears its status (see
+/// robot_controller.h), so a repeat of a request being served is dropped, and a repeat of one
+/// served "ok" gets the same status again without a second volume. A failed request is served
+/// again when asked again (that is the robot's retry).
+///
 /// Subscribes: octcal/acquisition/request, octcal/sim/robot_motion (simulated OCT only).
 /// Publishes: octcal/oct/volume, octcal/acquisition/status.
 
 #include <map>
 #include <memory>
 #include <optional>
+#include <set>
 #include <string>
 #include <utility>
 
@@ -44,6 +50,11 @@ class Acquisition {
   void Stop();
 
  private:
+  using MoveKey = std::pair<std::uint32_t, std::uint32_t>;  ///< (run, move)
+  static MoveKey KeyOf(const msg::AcquisitionRequest& request);
+
+  /// A request as it arrives: served, unless it repeats one being served or served "ok".
+  void OnRequest(const msg::AcquisitionRequest& request, std::chrono::steady_clock::time_point received);
   void Serve(const msg::AcquisitionRequest& request, std::chrono::steady_clock::time_point received);
   /// The volume for a request, or the reason there is none.
   std::optional<Volume> Take(const msg::AcquisitionRequest& request, std::string* status);
@@ -52,7 +63,9 @@ class Acquisition {
   std::optional<Dataset> dataset_;
   std::optional<SimulatedWorld> world_;
   dds::WorkQueue queue_;
-  std::map<std::pair<std::uint32_t, std::uint32_t>, msg::SimRobotMotion> motions_;  ///< (run, move) →
+  std::map<MoveKey, msg::SimRobotMotion> motions_;
+  std::set<MoveKey> serving_;
+  std::map<MoveKey, msg::AcquisitionStatus> served_ok_;  ///< The latest run's.
 
   dds::Node node_;
   dds::Writer<dds::OctVolumeTypeSupport> volume_writer_;

@@ -39,7 +39,8 @@ DistortionCorrection::DistortionCorrection(const DistortionCorrectionOptions& op
   if (options_.model) {
     Publish(*options_.model, 0.0);
   } else if (options_.calibrate_slides > 0) {
-    volume_reader_ = std::make_unique<dds::Reader<dds::OctVolumeTypeSupport>>(node_, dds::kVolume);
+    // A few slides, read once each: their pages of the pool are always given back.
+    volume_reader_ = std::make_unique<dds::InPlaceVolumeReader>(node_, dds::kVolume, PageRelease::kAlways);
   }
 }
 
@@ -68,20 +69,31 @@ void DistortionCorrection::Correct(msg::TipObservation tip) {
 
 void DistortionCorrection::CollectSlides() {
   if (!volume_reader_ || model_) return;
-  auto sample = volume_reader_->TakeNext(std::chrono::milliseconds(0));
-  if (!sample || !sample->flat_slide()) return;
+  std::optional<dds::LoanedVolume> loan = volume_reader_->TakeNext(std::chrono::milliseconds(0));
+  if (!loan || !loan->fields().flat_slide()) return;
+  std::vector<SurfacePoint> surface;
   try {
-    slides_.push_back(dds::TakeVoxels(sample.get()));  // kept, so taken rather than copied
+    const Volume slide = loan->View();  // the voxels in the acquisition's pool: no copy
+    if (slide_geometry_ && !(slide.geometry() == *slide_geometry_)) {
+      throw std::invalid_argument("its sizes or spacings differ from the first slide's");
+    }
+    surface = FindSlideSurface(slide, slides_, options_.slide);
+    if (!loan->StillValid()) throw std::invalid_argument("the acquisition overwrote it while it was read");
+    slide_geometry_ = slide.geometry();
   } catch (const std::invalid_argument& e) {
     spdlog::error("slide volume refused: {}", e.what());
     return;
   }
-  spdlog::info("slide {} of {}", slides_.size(), options_.calibrate_slides);
-  if (static_cast<int>(slides_.size()) < options_.calibrate_slides) return;
-  std::vector<const Volume*> volumes;
-  for (const Volume& v : slides_) volumes.push_back(&v);
-  const SlideCalibrationSummary s = CalibrateFromSlides(volumes, options_.slide);
-  slides_.clear();
+  loan.reset();
+  slide_points_.insert(slide_points_.end(), surface.begin(), surface.end());
+  ++slides_;
+  spdlog::info("slide {} of {}: its surface in {} A-scans", slides_, options_.calibrate_slides, surface.size());
+  if (slides_ < options_.calibrate_slides) return;
+  const SlideCalibrationSummary s =
+      CalibrateFromSlideSurfaces(*slide_geometry_, slides_, slide_points_, options_.slide);
+  slide_points_ = {};
+  slide_geometry_.reset();
+  slides_ = 0;
   if (!s.ok) {
     spdlog::error("distortion calibration failed: {}; waiting for {} more slides", s.message,
                   options_.calibrate_slides);

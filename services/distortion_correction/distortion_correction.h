@@ -10,6 +10,10 @@
 /// Observations that arrive before any model are held (nothing is lost) and corrected when it
 /// comes; with `identity` they pass through uncorrected (a scanner without a model).
 ///
+/// In calibration mode each slide volume is read in place in the acquisition's pool and only
+/// its surface is kept (a few MiB, not the volume); the volume reader goes once the model is
+/// made, so that it no longer holds the acquisition back.
+///
 /// Subscribes: octcal/tip/raw; octcal/oct/volume (calibration mode only).
 /// Publishes: octcal/tip/corrected, octcal/oct/distortion.
 
@@ -22,6 +26,7 @@
 #include "common/distortion/fan_model.h"
 #include "common/distortion/slide_calibration.h"
 #include "octcalPubSubTypes.h"
+#include "services/support/in_place_volume.h"
 #include "services/support/node.h"
 #include "services/support/service_main.h"
 #include "services/support/topic_types.h"
@@ -54,13 +59,15 @@ class DistortionCorrection {
   dds::WorkQueue queue_;
   std::optional<FanModel> model_;
   std::deque<msg::TipObservation> pending_;
-  std::vector<Volume> slides_;
+  std::optional<VolumeGeometry> slide_geometry_;  ///< The first slide's; every slide must match it.
+  std::vector<SurfacePoint> slide_points_;        ///< The surfaces of the slides so far.
+  int slides_ = 0;
 
   dds::Node node_;
   dds::Writer<msg::DistortionModelPubSubType> model_writer_;
   dds::Writer<msg::TipObservationPubSubType> corrected_writer_;
   dds::Reader<msg::TipObservationPubSubType> raw_reader_;
-  std::unique_ptr<dds::Reader<dds::OctVolumeTypeSupport>> volume_reader_;  ///< Calibration mode.
+  std::unique_ptr<dds::InPlaceVolumeReader> volume_reader_;  ///< Calibration mode.
 };
 
 }  // namespace octcal

@@ -21,6 +21,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--acquisition-timeout", o.acquisition_timeout_s, "Seconds to wait for each acquisition")
       ->capture_default_str();
+  app.add_option("--request-resend", o.request_resend_s,
+                 "Seconds after which an unanswered acquisition request is sent again (the acquisition serves it once)")
+      ->capture_default_str();
   app.add_option("--retries", o.retries, "Requests re-sent after a timeout before a run is aborted")
       ->capture_default_str();
   app.add_option("--settle", o.settle_s, "Seconds to wait after each move before acquiring")->capture_default_str();

@@ -1,5 +1,6 @@
 #include "services/robot_controller/robot_controller.h"
 
+#include <algorithm>
 #include <chrono>
 #include <sstream>
 #include <thread>
@@ -26,6 +27,9 @@ bool RobotControllerOptions::IsValid(std::string* error) const {
     why << "slides " << slides << " is outside [0, 100]";
   } else if (!(acquisition_timeout_s > 0.0)) {
     why << "acquisition timeout " << acquisition_timeout_s << " s must be positive";
+  } else if (!(request_resend_s > 0.0 && request_resend_s <= acquisition_timeout_s)) {
+    why << "request re-send interval " << request_resend_s << " s is outside (0, the acquisition timeout "
+        << acquisition_timeout_s << " s]";
   } else if (retries < 0 || retries > 100) {
     why << "retries " << retries << " is outside [0, 100]";
   } else if (!(settle_s >= 0.0 && settle_s < 60.0)) {
@@ -131,17 +135,24 @@ bool RobotController::Acquire(std::uint32_t run_id, std::uint32_t move_id, bool 
     }
     std::unique_lock<std::mutex> lock(status_mutex_);
     last_status_.reset();
-    lock.unlock();
-    if (motion) motion_writer_.Write(*motion);
     msg::AcquisitionRequest request;
     request.header(dds::MakeHeader(run_id, move_id, move_id + 1));
     request.flat_slide(flat_slide);
-    request_writer_.Write(request);
-    lock.lock();
-    const bool answered = status_cv_.wait_for(lock, timeout, [&] {
-      return queue_.stopped() || abort_run_ ||
-             (last_status_ && last_status_->header().run_id() == run_id && last_status_->header().move_id() == move_id);
-    });
+    using Clock = std::chrono::steady_clock;
+    const Clock::time_point deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(timeout);
+    const auto resend = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.request_resend_s));
+    bool answered = false;
+    while (!answered && Clock::now() < deadline) {
+      lock.unlock();
+      if (motion) motion_writer_.Write(*motion);
+      request_writer_.Write(request);
+      lock.lock();
+      answered = status_cv_.wait_until(lock, std::min(deadline, Clock::now() + resend), [&] {
+        return queue_.stopped() || abort_run_ ||
+               (last_status_ && last_status_->header().run_id() == run_id &&
+                last_status_->header().move_id() == move_id);
+      });
+    }
     if (!answered) {
       spdlog::warn("run {} move {}: no acquisition within {} s (try {} of {})", run_id, move_id,
                    options_.acquisition_timeout_s, attempt + 1, options_.retries + 1);

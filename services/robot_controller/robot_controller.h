@@ -5,6 +5,12 @@
 /// trajectory; after each settled move it publishes the robot state, asks for an acquisition
 /// and waits for it (timeout, then retries), so that every volume is taken at rest.
 ///
+/// An unanswered request is sent again every `request_resend_s`: Fast DDS 2.9 loses a volatile
+/// sample written to a reader that the writer has matched but that has not matched the writer
+/// yet (eProsima/Fast-DDS#2641), which a service's first request right after start-up often is.
+/// The acquisition answers a repeat of a request it has served with the same status, and never
+/// takes a second volume for it.
+///
 /// The robot: the simulated one (the simulated world's robot, which also tells the simulated
 /// OCT where it physically is, on octcal/sim/robot_motion), or the positions of a recorded
 /// dataset (move k = frame k) for replaying it through the pipeline.
@@ -40,6 +46,7 @@ struct RobotControllerOptions {
   std::string custom_trajectory_file;
   int slides = 0;              ///< Flat-slide acquisitions before a calibration run (simulated OCT).
   double acquisition_timeout_s = 60.0;
+  double request_resend_s = 1.0;  ///< An unanswered request is sent again this often.
   int retries = 2;             ///< Requests re-sent after a timeout before the run is aborted.
   double settle_s = 0.0;       ///< Wait after each move before acquiring.
   /// Run this trajectory ("1", "2", "random", "custom", "dataset") once at start, without a control.

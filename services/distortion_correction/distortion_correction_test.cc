@@ -1,0 +1,110 @@
+// The distortion correction service in calibration mode, fed by a volume writer as the
+// acquisition's: it reads each slide in place, keeps only its surface, and publishes the model
+// the offline fit gives on the same slides; the tip it was sent before the model waits for it.
+
+#include "services/distortion_correction/distortion_correction.h"
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include <fastrtps/xmlparser/XMLProfileManager.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "common/simulation/oct_renderer.h"
+#include "common/simulation/simulated_world.h"
+#include "services/support/conversions.h"
+
+namespace octcal {
+namespace {
+
+namespace fs = std::filesystem;
+
+Volume Slide(const VolumeGeometry& geometry, int index) {
+  Scene scene;
+  scene.slide = RandomSlide(geometry, 21, index, 1.0).slide;
+  OctRealism realism;
+  realism.threads = 2;
+  return RenderOctVolume(scene, geometry, FanModel{1.43, 140.0, 1.21, 460.0}, realism, 100 + index);
+}
+
+TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipThatWaited) {
+  // Between participants as between two processes: Fast DDS's intra-process shortcut is off.
+  eprosima::fastrtps::LibrarySettingsAttributes settings;
+  settings.intraprocess_delivery = eprosima::fastrtps::INTRAPROCESS_OFF;
+  eprosima::fastrtps::xmlparser::XMLProfileManager::library_settings(settings);
+
+  const fs::path model_file = fs::temp_directory_path() / ("octcal_distortion_test_" + std::to_string(::getpid()) + ".json");
+  DistortionCorrectionOptions options;
+  options.node.domain_id = 66;
+  options.calibrate_slides = 2;
+  options.model_out = model_file.string();
+  DistortionCorrection service(options);
+  std::thread run([&] { service.Run(); });
+
+  dds::NodeOptions acquisition_options;
+  acquisition_options.domain_id = 66;
+  acquisition_options.writes_volumes = true;
+  dds::Node acquisition(acquisition_options);
+  dds::Writer<dds::OctVolumeTypeSupport> volumes(acquisition, dds::kVolume);
+  dds::Writer<msg::TipObservationPubSubType> raw_tips(acquisition, dds::kTipRaw);
+  dds::Reader<msg::TipObservationPubSubType> corrected_tips(acquisition, dds::kTipCorrected);
+  dds::Reader<msg::DistortionModelPubSubType> models(acquisition, dds::kDistortion);
+  ASSERT_TRUE(volumes.WaitForReaders(1, std::chrono::seconds(10)));
+  // The service's reader may match this writer a little after this writer matched it, and a
+  // volatile volume written in between never reaches it (eProsima/Fast-DDS#2641).
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+
+  // A tip before any model: held, not lost, and corrected once the model comes.
+  const Eigen::Vector3d p_raw_mm(1.2, 0.9, 1.3);
+  msg::TipObservation tip;
+  tip.header(dds::MakeHeader(3, 0));
+  tip.tip_raw_mm(dds::ToArray(p_raw_mm));
+  raw_tips.Write(tip);
+
+  const VolumeGeometry tiny = PaperGeometry(VolumeSize::kTiny);
+  const std::vector<Volume> slides{Slide(tiny, 0), Slide(tiny, 1)};
+  const auto write = [&](const Volume& v, bool flat_slide, std::uint32_t move) {
+    msg::OctVolume sample = dds::ToMsg(v, dds::MakeHeader(3, move, move + 1), flat_slide);
+    ASSERT_TRUE(volumes.WriteWithin(sample, std::chrono::seconds(10), std::chrono::milliseconds(5)));
+  };
+  write(slides[0], false, 40);                       // not a slide: not used
+  write(slides[0], true, 41);
+  write(Slide(PaperGeometry(VolumeSize::kSmall), 9), true, 42);  // another geometry: refused
+  write(slides[1], true, 43);
+
+  std::shared_ptr<msg::DistortionModel> published = models.TakeNext(std::chrono::seconds(30));
+  ASSERT_TRUE(published) << "no model published";
+  const SlideCalibrationSummary offline = CalibrateFromSlides({&slides[0], &slides[1]}, SlideCalibrationOptions{});
+  ASSERT_TRUE(offline.ok) << offline.message;
+  // The same surfaces through the same fit: the same model, to the last bit.
+  const FanModel model = dds::FromMsg(*published);
+  EXPECT_EQ(model.z_xc, offline.model.z_xc);
+  EXPECT_EQ(model.z_yc, offline.model.z_yc);
+  std::ifstream in(model_file);
+  const nlohmann::json written = nlohmann::json::parse(in);
+  EXPECT_EQ(written.at("z_xc").get<double>(), offline.model.z_xc);
+  EXPECT_EQ(written.at("flatness_rms_mm").get<double>(), offline.flatness_rms_after_mm);
+
+  std::shared_ptr<msg::TipObservation> corrected = corrected_tips.TakeNext(std::chrono::seconds(10));
+  ASSERT_TRUE(corrected) << "the tip sent before the model was lost";
+  EXPECT_TRUE(corrected->corrected());
+  EXPECT_LT((dds::ToEigen(corrected->tip_mm()) - offline.model.Correct(p_raw_mm)).norm(), 1e-12);
+
+  // Calibrated, it lets go of the volumes: the acquisition is no longer held back by it.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (volumes.matched_readers() > 0 && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_EQ(volumes.matched_readers(), 0);
+
+  service.Stop();
+  run.join();
+  fs::remove(model_file);
+}
+
+}  // namespace
+}  // namespace octcal
