@@ -1,5 +1,7 @@
 #include "services/distortion_correction/distortion_correction.h"
 
+#include <thread>
+
 #include <spdlog/spdlog.h>
 
 #include "common/io/dataset.h"
@@ -67,24 +69,31 @@ void DistortionCorrection::Correct(msg::TipObservation tip) {
   corrected_writer_.Write(tip);
 }
 
-void DistortionCorrection::CollectSlides() {
-  if (!volume_reader_ || model_) return;
-  std::optional<dds::LoanedVolume> loan = volume_reader_->TakeNext(std::chrono::milliseconds(0));
-  if (!loan || !loan->fields().flat_slide()) return;
-  std::vector<SurfacePoint> surface;
-  try {
-    const Volume slide = loan->View();  // the voxels in the acquisition's pool: no copy
-    if (slide_geometry_ && !(slide.geometry() == *slide_geometry_)) {
-      throw std::invalid_argument("its sizes or spacings differ from the first slide's");
-    }
-    surface = FindSlideSurface(slide, slides_, options_.slide);
-    if (!loan->StillValid()) throw std::invalid_argument("the acquisition overwrote it while it was read");
-    slide_geometry_ = slide.geometry();
-  } catch (const std::invalid_argument& e) {
-    spdlog::error("slide volume refused: {}", e.what());
-    return;
+void DistortionCorrection::ReadVolumes() {
+  while (!queue_.stopped()) {
+    std::optional<dds::LoanedVolume> loan = volume_reader_->TakeNext(std::chrono::milliseconds(100));
+    // Once calibrated, or not a slide: the loan goes back at once.
+    if (loan && !calibrated_ && loan->fields().flat_slide()) CollectSlide(std::move(*loan));
   }
-  loan.reset();
+}
+
+void DistortionCorrection::CollectSlide(dds::LoanedVolume loan) {
+  std::vector<SurfacePoint> surface;
+  {
+    const dds::LoanedVolume held = std::move(loan);  // returned at the end of this block
+    try {
+      const Volume slide = held.View();  // the voxels in the acquisition's pool: no copy
+      if (slide_geometry_ && !(slide.geometry() == *slide_geometry_)) {
+        throw std::invalid_argument("its sizes or spacings differ from the first slide's");
+      }
+      surface = FindSlideSurface(slide, slides_, options_.slide);
+      if (!held.StillValid()) throw std::invalid_argument("the acquisition overwrote it while it was read");
+      slide_geometry_ = slide.geometry();
+    } catch (const std::invalid_argument& e) {
+      spdlog::error("slide volume refused: {}", e.what());
+      return;
+    }
+  }
   slide_points_.insert(slide_points_.end(), surface.begin(), surface.end());
   ++slides_;
   spdlog::info("slide {} of {}: its surface in {} A-scans", slides_, options_.calibrate_slides, surface.size());
@@ -105,12 +114,15 @@ void DistortionCorrection::CollectSlides() {
     j["flatness_rms_before_mm"] = s.flatness_rms_before_mm;
     WriteJsonFile(j, options_.model_out);
   }
-  Publish(s.model, s.flatness_rms_after_mm);
-  volume_reader_.reset();  // done: stop holding volumes back
+  calibrated_ = true;
+  queue_.Post([this, model = s.model, flatness = s.flatness_rms_after_mm] { Publish(model, flatness); });
 }
 
 int DistortionCorrection::Run() {
-  queue_.Run(std::chrono::milliseconds(volume_reader_ ? 20 : 100), [this] { CollectSlides(); });
+  std::thread volumes;
+  if (volume_reader_) volumes = std::thread([this] { ReadVolumes(); });
+  queue_.Run();
+  if (volumes.joinable()) volumes.join();
   return 0;
 }
 

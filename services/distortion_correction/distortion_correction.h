@@ -10,13 +10,18 @@
 /// Observations that arrive before any model are held (nothing is lost) and corrected when it
 /// comes; with `identity` they pass through uncorrected (a scanner without a model).
 ///
-/// In calibration mode each slide volume is read in place in the acquisition's pool and only
-/// its surface is kept (a few MiB, not the volume); the volume reader goes once the model is
-/// made, so that it no longer holds the acquisition back.
+/// In calibration mode a thread of its own reads each slide volume in place in the acquisition's
+/// pool and keeps only its surface (a few MiB, not the volume). Once the model is made it keeps
+/// taking volumes and returning them at once, so that it does not hold the acquisition back:
+/// deleting the reader instead, while the acquisition wrote, stalled the tip detection's
+/// data-sharing reader of the same writer in 7 of 34 runs of the tiny pipeline (Fast DDS 2.9:
+/// it never saw the next volume, whose write then blocked the acquisition), keeping it in 1 of
+/// 28 (README, known limitation).
 ///
 /// Subscribes: octcal/tip/raw; octcal/oct/volume (calibration mode only).
 /// Publishes: octcal/tip/corrected, octcal/oct/distortion.
 
+#include <atomic>
 #include <deque>
 #include <memory>
 #include <optional>
@@ -53,12 +58,16 @@ class DistortionCorrection {
  private:
   void Publish(const FanModel& model, double flatness_rms_mm);
   void Correct(msg::TipObservation tip);
-  void CollectSlides();
+  /// The volume thread: slides until the model is made, then every volume returned at once.
+  void ReadVolumes();
+  void CollectSlide(dds::LoanedVolume loan);
 
   DistortionCorrectionOptions options_;
   dds::WorkQueue queue_;
   std::optional<FanModel> model_;
   std::deque<msg::TipObservation> pending_;
+  std::atomic<bool> calibrated_{false};
+  // The volume thread's:
   std::optional<VolumeGeometry> slide_geometry_;  ///< The first slide's; every slide must match it.
   std::vector<SurfacePoint> slide_points_;        ///< The surfaces of the slides so far.
   int slides_ = 0;

@@ -1,6 +1,8 @@
 // The distortion correction service in calibration mode, fed by a volume writer as the
 // acquisition's: it reads each slide in place, keeps only its surface, and publishes the model
-// the offline fit gives on the same slides; the tip it was sent before the model waits for it.
+// the offline fit gives on the same slides; the tip it was sent before the model waits for it;
+// afterwards it takes every volume and returns it at once, holding back neither the
+// acquisition nor the tip detection's reader of the same writer.
 
 #include "services/distortion_correction/distortion_correction.h"
 
@@ -44,6 +46,14 @@ TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipT
   options.model_out = model_file.string();
   DistortionCorrection service(options);
   std::thread run([&] { service.Run(); });
+  struct StopAtExit {
+    DistortionCorrection& service;
+    std::thread& run;
+    ~StopAtExit() {
+      service.Stop();
+      run.join();
+    }
+  } stop_at_exit{service, run};
 
   dds::NodeOptions acquisition_options;
   acquisition_options.domain_id = 66;
@@ -53,7 +63,11 @@ TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipT
   dds::Writer<msg::TipObservationPubSubType> raw_tips(acquisition, dds::kTipRaw);
   dds::Reader<msg::TipObservationPubSubType> corrected_tips(acquisition, dds::kTipCorrected);
   dds::Reader<msg::DistortionModelPubSubType> models(acquisition, dds::kDistortion);
-  ASSERT_TRUE(volumes.WaitForReaders(1, std::chrono::seconds(10)));
+  dds::NodeOptions detection_options;
+  detection_options.domain_id = 66;
+  dds::Node detection(detection_options);
+  dds::InPlaceVolumeReader detection_volumes(detection, dds::kVolume);  // as the tip detection's
+  ASSERT_TRUE(volumes.WaitForReaders(2, std::chrono::seconds(10)));
   // The service's reader may match this writer a little after this writer matched it, and a
   // volatile volume written in between never reaches it (eProsima/Fast-DDS#2641).
   std::this_thread::sleep_for(std::chrono::seconds(1));
@@ -67,11 +81,17 @@ TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipT
 
   const VolumeGeometry tiny = PaperGeometry(VolumeSize::kTiny);
   const std::vector<Volume> slides{Slide(tiny, 0), Slide(tiny, 1)};
+  // A write waits until both readers have taken the volume before (histories of 1), so the
+  // tip detection's reader takes each as it comes.
   const auto write = [&](const Volume& v, bool flat_slide, std::uint32_t move) {
     msg::OctVolume sample = dds::ToMsg(v, dds::MakeHeader(3, move, move + 1), flat_slide);
-    ASSERT_TRUE(volumes.WriteWithin(sample, std::chrono::seconds(10), std::chrono::milliseconds(5)));
+    ASSERT_TRUE(volumes.WriteWithin(sample, std::chrono::seconds(10), std::chrono::milliseconds(5)))
+        << "volume " << move << " held back";
+    std::optional<dds::LoanedVolume> seen = detection_volumes.TakeNext(std::chrono::seconds(10));
+    ASSERT_TRUE(seen) << "the tip detection missed volume " << move;
+    EXPECT_EQ(seen->fields().header().move_id(), move);
   };
-  write(slides[0], false, 40);                       // not a slide: not used
+  write(slides[0], false, 40);                                    // not a slide: not used
   write(slides[0], true, 41);
   write(Slide(PaperGeometry(VolumeSize::kSmall), 9), true, 42);  // another geometry: refused
   write(slides[1], true, 43);
@@ -94,15 +114,12 @@ TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipT
   EXPECT_TRUE(corrected->corrected());
   EXPECT_LT((dds::ToEigen(corrected->tip_mm()) - offline.model.Correct(p_raw_mm)).norm(), 1e-12);
 
-  // Calibrated, it lets go of the volumes: the acquisition is no longer held back by it.
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-  while (volumes.matched_readers() > 0 && std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  EXPECT_EQ(volumes.matched_readers(), 0);
-
-  service.Stop();
-  run.join();
+  // Calibrated, it keeps its reader (deleting it stalled the tip detection's reader of the
+  // same writer in some runs, see distortion_correction.h) but takes every volume and returns
+  // it at once: the writes go on, the tip detection gets each volume, and a slide now makes no
+  // second model.
+  for (std::uint32_t move = 0; move < 4; ++move) write(slides[move % 2], move == 3, move);
+  EXPECT_FALSE(models.TakeNext(std::chrono::milliseconds(500))) << "a second model";
   fs::remove(model_file);
 }
 
