@@ -6,7 +6,6 @@
 
 #include <thread>
 
-#include <fastrtps/xmlparser/XMLProfileManager.h>
 #include <gtest/gtest.h>
 
 #include "services/support/conversions.h"
@@ -15,10 +14,7 @@ namespace octcal {
 namespace {
 
 TEST(AcquisitionTest, AnswersARepeatedRequestWithItsStatusAndNoSecondVolume) {
-  // Between participants as between two processes: Fast DDS's intra-process shortcut is off.
-  eprosima::fastrtps::LibrarySettingsAttributes settings;
-  settings.intraprocess_delivery = eprosima::fastrtps::INTRAPROCESS_OFF;
-  eprosima::fastrtps::xmlparser::XMLProfileManager::library_settings(settings);
+  dds::DeliverBetweenParticipantsAsBetweenProcesses();
 
   AcquisitionOptions options;
   options.node.domain_id = 67;

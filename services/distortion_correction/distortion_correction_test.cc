@@ -12,7 +12,6 @@
 #include <fstream>
 #include <thread>
 
-#include <fastrtps/xmlparser/XMLProfileManager.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -34,10 +33,7 @@ Volume Slide(const VolumeGeometry& geometry, int index) {
 }
 
 TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipThatWaited) {
-  // Between participants as between two processes: Fast DDS's intra-process shortcut is off.
-  eprosima::fastrtps::LibrarySettingsAttributes settings;
-  settings.intraprocess_delivery = eprosima::fastrtps::INTRAPROCESS_OFF;
-  eprosima::fastrtps::xmlparser::XMLProfileManager::library_settings(settings);
+  dds::DeliverBetweenParticipantsAsBetweenProcesses();
 
   const fs::path model_file = fs::temp_directory_path() / ("octcal_distortion_test_" + std::to_string(::getpid()) + ".json");
   DistortionCorrectionOptions options;

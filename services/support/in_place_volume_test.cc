@@ -7,7 +7,6 @@
 #include <atomic>
 #include <thread>
 
-#include <fastrtps/xmlparser/XMLProfileManager.h>
 #include <gtest/gtest.h>
 
 #include "services/support/conversions.h"
@@ -109,11 +108,7 @@ TEST(InPlaceVolumeTest, RefusesBytesThatDoNotDescribeAVolume) {
 // intra-process shortcut is off.
 class InPlaceVolumeDdsTest : public ::testing::Test {
  protected:
-  static void SetUpTestSuite() {
-    eprosima::fastrtps::LibrarySettingsAttributes settings;
-    settings.intraprocess_delivery = eprosima::fastrtps::INTRAPROCESS_OFF;
-    eprosima::fastrtps::xmlparser::XMLProfileManager::library_settings(settings);
-  }
+  static void SetUpTestSuite() { dds::DeliverBetweenParticipantsAsBetweenProcesses(); }
   // Both ends matched: a volatile volume written before the reader knows the writer is not
   // delivered to it.
   static bool Matched(const dds::Writer<dds::OctVolumeTypeSupport>& writer, const dds::InPlaceVolumeReader& reader) {

@@ -7,6 +7,7 @@
 
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
+#include <fastrtps/xmlparser/XMLProfileManager.h>
 
 namespace octcal::dds {
 namespace {
@@ -39,6 +40,12 @@ bool NodeOptions::IsValid(std::string* error) const {
     return false;
   }
   return true;
+}
+
+void DeliverBetweenParticipantsAsBetweenProcesses() {
+  eprosima::fastrtps::LibrarySettingsAttributes settings;
+  settings.intraprocess_delivery = eprosima::fastrtps::INTRAPROCESS_OFF;
+  eprosima::fastrtps::xmlparser::XMLProfileManager::library_settings(settings);
 }
 
 std::string ProfilesFileInUse(const NodeOptions& options) {

@@ -47,6 +47,11 @@ struct NodeOptions {
 /// The profiles file a node will use (for messages and logs).
 std::string ProfilesFileInUse(const NodeOptions& options);
 
+/// Switches off Fast DDS's intra-process shortcut for this process, so that samples between two
+/// of its participants go through the transports and the writer's shared pool as between two
+/// processes (tests and benchmarks that host both ends). Call it before creating participants.
+void DeliverBetweenParticipantsAsBetweenProcesses();
+
 /// One participant with one publisher and one subscriber. Throws std::runtime_error naming
 /// what failed (profile file, participant, type, topic, endpoint).
 class Node {

@@ -23,7 +23,6 @@
 #include <string>
 #include <thread>
 
-#include <fastrtps/xmlparser/XMLProfileManager.h>
 
 #include "octcalPubSubTypes.h"
 #include "services/support/in_place_volume.h"
@@ -164,9 +163,7 @@ class Link {
 
 Link& TheLink(bool in_place) {
   static const bool configured = [] {
-    eprosima::fastrtps::LibrarySettingsAttributes settings;
-    settings.intraprocess_delivery = eprosima::fastrtps::INTRAPROCESS_OFF;
-    eprosima::fastrtps::xmlparser::XMLProfileManager::library_settings(settings);
+    dds::DeliverBetweenParticipantsAsBetweenProcesses();
     return true;
   }();
   static_cast<void>(configured);
