@@ -64,17 +64,20 @@ LoanedVolume::LoanedVolume(LoanedVolume&& other) noexcept
       samples_(std::move(other.samples_)),
       infos_(std::move(other.infos_)),
       parsed_(std::move(other.parsed_)),
+      viewed_(other.viewed_),
       problem_(std::move(other.problem_)) {}
 
 LoanedVolume::~LoanedVolume() {
   if (!reader_) return;
-  if (parsed_.voxels) releaser_->Release(parsed_.voxels, parsed_.voxel_bytes);
+  if (viewed_) releaser_->Release(parsed_.voxels, parsed_.voxel_bytes);
   reader_->return_loan(*samples_, *infos_);
 }
 
 Volume LoanedVolume::View() const {
   if (!problem_.empty()) throw std::invalid_argument(problem_);
-  return ViewOf(parsed_.fields, parsed_.voxels, parsed_.voxel_bytes);
+  Volume view = ViewOf(parsed_.fields, parsed_.voxels, parsed_.voxel_bytes);
+  viewed_ = true;
+  return view;
 }
 
 bool LoanedVolume::StillValid() const { return reader_->is_sample_valid(sample(), &(*infos_)[0]); }

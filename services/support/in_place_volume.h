@@ -58,7 +58,9 @@ struct InPlaceFields {
 InPlaceFields ParseInPlace(const std::uint8_t* cdr);
 
 /// One volume loaned from an InPlaceVolumeReader, which it must not outlive; returns the loan
-/// when destroyed, after giving back its pages as the reader's PageRelease says. Move-only.
+/// when destroyed, after giving back the pages of its voxels, if they were viewed, as the
+/// reader's PageRelease says (a loan only looked at for its fields has none to give back).
+/// Move-only.
 class LoanedVolume {
  public:
   LoanedVolume(LoanedVolume&& other) noexcept;
@@ -88,6 +90,7 @@ class LoanedVolume {
   std::unique_ptr<Sequence> samples_;
   std::unique_ptr<eprosima::fastdds::dds::SampleInfoSeq> infos_;
   InPlaceFields parsed_;
+  mutable bool viewed_ = false;  ///< View() handed out the voxels.
   std::string problem_;  ///< Why the bytes do not parse; empty when they do.
 };
 
