@@ -72,28 +72,31 @@ void DistortionCorrection::Correct(msg::TipObservation tip) {
 void DistortionCorrection::ReadVolumes() {
   while (!queue_.stopped()) {
     std::optional<dds::LoanedVolume> loan = volume_reader_->TakeNext(std::chrono::milliseconds(100));
-    // Once calibrated, or not a slide: the loan goes back at once.
-    if (loan && !calibrated_ && loan->fields().flat_slide()) CollectSlide(std::move(*loan));
+    // Once calibrated, or not a slide: the loan goes back at once, unread.
+    if (!loan || calibrated_ || !loan->fields().flat_slide()) continue;
+    std::optional<std::vector<SurfacePoint>> surface = SlideSurface(*loan);
+    loan.reset();
+    if (surface) AddSlide(*surface);
   }
 }
 
-void DistortionCorrection::CollectSlide(dds::LoanedVolume loan) {
-  std::vector<SurfacePoint> surface;
-  {
-    const dds::LoanedVolume held = std::move(loan);  // returned at the end of this block
-    try {
-      const Volume slide = held.View();  // the voxels in the acquisition's pool: no copy
-      if (slide_geometry_ && !(slide.geometry() == *slide_geometry_)) {
-        throw std::invalid_argument("its sizes or spacings differ from the first slide's");
-      }
-      surface = FindSlideSurface(slide, slides_, options_.slide);
-      if (!held.StillValid()) throw std::invalid_argument("the acquisition overwrote it while it was read");
-      slide_geometry_ = slide.geometry();
-    } catch (const std::invalid_argument& e) {
-      spdlog::error("slide volume refused: {}", e.what());
-      return;
+std::optional<std::vector<SurfacePoint>> DistortionCorrection::SlideSurface(const dds::LoanedVolume& loan) {
+  try {
+    const Volume slide = loan.View();  // the voxels in the acquisition's pool: no copy
+    if (slide_geometry_ && !(slide.geometry() == *slide_geometry_)) {
+      throw std::invalid_argument("its sizes or spacings differ from the first slide's");
     }
+    std::vector<SurfacePoint> surface = FindSlideSurface(slide, slides_, options_.slide);
+    if (!loan.StillValid()) throw std::invalid_argument("the acquisition overwrote it while it was read");
+    slide_geometry_ = slide.geometry();
+    return surface;
+  } catch (const std::invalid_argument& e) {
+    spdlog::error("slide volume refused: {}", e.what());
+    return std::nullopt;
   }
+}
+
+void DistortionCorrection::AddSlide(const std::vector<SurfacePoint>& surface) {
   slide_points_.insert(slide_points_.end(), surface.begin(), surface.end());
   ++slides_;
   spdlog::info("slide {} of {}: its surface in {} A-scans", slides_, options_.calibrate_slides, surface.size());

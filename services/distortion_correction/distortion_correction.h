@@ -60,7 +60,10 @@ class DistortionCorrection {
   void Correct(msg::TipObservation tip);
   /// The volume thread: slides until the model is made, then every volume returned at once.
   void ReadVolumes();
-  void CollectSlide(dds::LoanedVolume loan);
+  /// The slide's surface, or nullopt (logged) when the volume is refused.
+  std::optional<std::vector<SurfacePoint>> SlideSurface(const dds::LoanedVolume& loan);
+  /// Adds a slide's surface; the model once there are enough.
+  void AddSlide(const std::vector<SurfacePoint>& surface);
 
   DistortionCorrectionOptions options_;
   dds::WorkQueue queue_;

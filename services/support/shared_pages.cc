@@ -142,13 +142,6 @@ std::size_t SharedPageReleaser::Release(const void* data, std::size_t bytes) {
   try {
     const std::optional<MappedRegion> region = MappingOf(data);
     if (!region || !region->shared || !region->Holds(data, bytes)) return 0;
-    // Every page the range touches, whole: a shared page given back loses nothing (the pages
-    // at the ends may hold other samples' bytes, which the next read maps again), and a huge
-    // page cut in two would be mapped again 4 KiB at a time.
-    const auto pages_of = [&](std::uintptr_t granule) {
-      return std::pair{std::max(p / granule * granule, region->begin),
-                       std::min((p + bytes + granule - 1) / granule * granule, region->end)};
-    };
     Judgement judgement;
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -181,7 +174,12 @@ std::size_t SharedPageReleaser::Release(const void* data, std::size_t bytes) {
       judgement = it->second;
     }
     if (!judgement.give_back) return 0;
-    const auto [first, last] = pages_of(judgement.huge_pages ? HugePageBytes() : PageBytes());
+    // Every page the range touches, whole: a shared page given back loses nothing (the pages
+    // at the ends may hold other samples' bytes, which the next read maps again), and a huge
+    // page cut in two would be mapped again 4 KiB at a time.
+    const std::uintptr_t granule = judgement.huge_pages ? HugePageBytes() : PageBytes();
+    const std::uintptr_t first = std::max(p / granule * granule, region->begin);
+    const std::uintptr_t last = std::min((p + bytes + granule - 1) / granule * granule, region->end);
     if (madvise(reinterpret_cast<void*>(first), last - first, MADV_DONTNEED) != 0) return 0;
     return last - first;
   } catch (const std::exception& e) {
