@@ -1,7 +1,7 @@
 cmake_minimum_required(VERSION 3.22)
 project(octcal VERSION 0.1.0 LANGUAGES C CXX)
 
-# Marker-free OCT hand-eye calibration. See README.md and ../shared/DESIGN.md.
+# Marker-free OCT hand-eye calibration. See README.md and docs/design.md.
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -53,7 +53,7 @@ if(OCTCAL_BUILD_TESTS)
   include(GoogleTest)
 endif()
 
-# Where the real fixtures live (DESIGN: ../shared/data beside the checkout).
+# Where the real fixtures live (../shared/data beside the checkout).
 set(OCTCAL_SHARED_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH
     "Folder with the real OCT datasets (shared/data)")
 

@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!--
-  octcal's Fast DDS 2.9 profiles (DESIGN §4): QoS and transports live here, not in code.
+  octcal's Fast DDS 2.9 profiles (design.md §4): QoS and transports live here, not in code.
   Select with FASTRTPS_DEFAULT_PROFILES_FILE=deploy/fastdds_profiles.xml (or a service's
   profile option).
 

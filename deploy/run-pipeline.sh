@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The distributed pipeline end to end (DESIGN §4), on loopback DDS with the simulated world:
+# The distributed pipeline end to end (design.md §4), on loopback DDS with the simulated world:
 # starts every service, calibrates the OCT's distortion from slide volumes, runs paper
 # trajectory #1, prints the calibration and its error against the simulator's hidden truth,
 # then stops every service with SIGINT and checks that nothing is left behind (processes,

@@ -1,5 +1,5 @@
 # octcal's DDS types: fastddsgen generates C++ from octcal.idl into the build tree at build
-# time (DESIGN §4); nothing generated is committed.
+# time (design.md §4); nothing generated is committed.
 find_program(FASTDDSGEN fastddsgen REQUIRED)
 set(generated_dir ${CMAKE_CURRENT_BINARY_DIR}/generated)
 set(generated ${generated_dir}/octcal.h ${generated_dir}/octcal.cxx

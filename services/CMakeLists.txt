@@ -1,4 +1,4 @@
-# The services (DESIGN §4): one folder per process, thin mains over common/ and the DDS
+# The services (design.md §4): one folder per process, thin mains over common/ and the DDS
 # support library.
 octcal_library(service_support
   SOURCES support/node.cc support/service_main.cc support/conversions.cc support/world_options.cc

@@ -1,4 +1,4 @@
-// deploy/fastdds_profiles.xml parses with Fast DDS and gives the QoS that DESIGN §4 asks for.
+// deploy/fastdds_profiles.xml parses with Fast DDS and gives the QoS that design.md §4 asks for.
 
 #include <filesystem>
 

@@ -1321,7 +1321,7 @@ std::vector<std::array<int, 3>> GrownNeedleVoxels(const Volume& volume, const Se
 // lateral voxels). With the needle's voxels p (corrected mm) and their principal direction a
 // turned towards the tip, t = (p − p̄)·a; the reported point is the centroid of the voxels with
 // t ≥ max t − L (L = end_window_mm). It is fixed on the needle as long as the needle's image is,
-// so it serves the hand-eye calibration as the tip does (DESIGN §2); averaging a length L of
+// so it serves the hand-eye calibration as the tip does (design.md §2); averaging a length L of
 // needle rather than its last slice makes it steady to a fraction of a lateral voxel.
 void LocateTipEnd(const Volume& volume, const Segmentation& seg, int needle, const NeedleDetectorOptions& o,
                   const std::optional<FanModel>& fan, NeedleDetection* r) {

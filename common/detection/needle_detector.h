@@ -48,7 +48,7 @@
 ///   data): the centroid of the needle's voxels within `end_window_mm` of its distal end along
 ///   their principal axis.
 /// Every step translates with the needle, so a constant offset between this "visible tip"
-/// and the physical point cancels in the hand-eye calibration (DESIGN §2).
+/// and the physical point cancels in the hand-eye calibration (design.md §2).
 ///
 /// Ball (`--ball`): PCL's RANSAC sphere model with the radius prior finds the ball's cap — in the
 /// needle cluster's voxel-grid points (paper), or in its sub-sample, corrected top-surface

@@ -1,7 +1,7 @@
 #pragma once
 
 /// @file
-/// The fan (galvo-mirror) distortion model of DESIGN §2 and paper §III-A.
+/// The fan (galvo-mirror) distortion model of design.md §2 and paper §III-A.
 ///
 /// Two scan mirrors deflect the beam about virtual pivots: the X mirror at lateral x_c, a
 /// distance z_xc above the raw depth origin, the Y mirror at y_c, z_yc above it. A raw OCT

@@ -1,7 +1,7 @@
 #pragma once
 
 /// @file
-/// The dataset folder of DESIGN §3: `dataset.json` plus one NRRD volume per frame.
+/// The dataset folder of design.md §3: `dataset.json` plus one NRRD volume per frame.
 ///
 ///     { "oct": { "distortion": {"x_c":…, "z_xc":…, "y_c":…, "z_yc":…},
 ///                "insertion_direction": "+y", "needle_diameter_mm": 0.31 },
@@ -72,7 +72,7 @@ nlohmann::json ToJson(const FanModel& model);
 /// [x, y, z].
 nlohmann::json ToJson(const Eigen::Vector3d& v);
 
-/// Reads a distortion FILE (DESIGN §3): JSON with at least x_c, z_xc, y_c, z_yc, either at the
+/// Reads a distortion FILE (design.md §3): JSON with at least x_c, z_xc, y_c, z_yc, either at the
 /// top level or under "oct.distortion" (a dataset.json). Throws InputError.
 FanModel ReadFanModel(const std::filesystem::path& file);
 

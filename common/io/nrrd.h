@@ -1,7 +1,7 @@
 #pragma once
 
 /// @file
-/// NRRD volume files (DESIGN §3), read and written with Teem's nrrd library.
+/// NRRD volume files (design.md §3), read and written with Teem's nrrd library.
 ///
 /// Accepted: `dimension: 3`, `type` uint8 / uint16 / float (any spelling Teem knows), `encoding`
 /// raw or gzip, `sizes`, positive finite `spacings` in mm. The axis order (fastest first) is

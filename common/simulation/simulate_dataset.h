@@ -1,7 +1,7 @@
 #pragma once
 
 /// @file
-/// Writes a simulated calibration run as a dataset folder (DESIGN §3) and its ground truth in
+/// Writes a simulated calibration run as a dataset folder (design.md §3) and its ground truth in
 /// a separate JSON file beside the folder, where no estimator looks.
 
 #include <filesystem>

@@ -1,7 +1,7 @@
 #pragma once
 
 /// @file
-/// An OCT volume as DESIGN §2 fixes it: Nx A-scans per B-scan (fast axis X), Ny B-scans (slow
+/// An OCT volume as design.md §2 fixes it: Nx A-scans per B-scan (fast axis X), Ny B-scans (slow
 /// axis Y), Nz depth samples per A-scan (Z grows downward, away from the objective). Voxel
 /// (i, j, k) sits at raw coordinates (i·dx, j·dy, k·dz) mm and at memory offset
 /// (j·Nx + i)·Nz + k: depth is fastest, so one A-scan is contiguous and one B-scan is a
@@ -70,11 +70,11 @@ class Volume {
   Volume() = default;
   /// A zero-filled volume. Throws std::invalid_argument if `geometry` is not valid.
   Volume(VoxelType type, const VolumeGeometry& geometry);
-  /// A volume that takes over `bytes` (DESIGN §2 layout), without copying them. Throws
+  /// A volume that takes over `bytes` (design.md §2 layout), without copying them. Throws
   /// std::invalid_argument if `geometry` is not valid or `bytes` is not its size.
   Volume(VoxelType type, const VolumeGeometry& geometry, std::vector<std::uint8_t>&& bytes);
 
-  /// A read-only volume over `byte_count` bytes at `bytes` (DESIGN §2 layout), which must
+  /// A read-only volume over `byte_count` bytes at `bytes` (design.md §2 layout), which must
   /// outlive it and every view copied from it; copying it with the copy constructor or
   /// assignment copies the voxels into an owning volume. Throws std::invalid_argument like the
   /// constructor above.

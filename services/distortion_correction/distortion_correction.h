@@ -1,7 +1,7 @@
 #pragma once
 
 /// @file
-/// The distortion correction service. Correction works on points (DESIGN §4): every raw tip
+/// The distortion correction service. Correction works on points (design.md §4): every raw tip
 /// observation is mapped through the fan model, exactly and cheaply, and republished as
 /// corrected; volumes travel raw. The model comes from a file, or — in calibration mode — is
 /// estimated from flat-slide volumes (paper §III-A); either way it is published reliable and

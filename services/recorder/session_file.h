@@ -1,7 +1,7 @@
 #pragma once
 
 /// @file
-/// Session recordings (DESIGN §3): a Protobuf container (idl/session.proto) of DDS samples as
+/// Session recordings (design.md §3): a Protobuf container (idl/session.proto) of DDS samples as
 /// CDR bytes with their topic, type and times — length-delimited Record messages, one Start
 /// first. Written by the recorder service, read by `octcal replay`.
 

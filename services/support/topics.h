@@ -1,7 +1,7 @@
 #pragma once
 
 /// @file
-/// octcal's topics (DESIGN §4): stable names, their IDL types and the QoS profile of
+/// octcal's topics (design.md §4): stable names, their IDL types and the QoS profile of
 /// deploy/fastdds_profiles.xml that each is written and read with.
 
 #include <array>

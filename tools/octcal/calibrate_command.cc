@@ -376,7 +376,7 @@ void AddCalibrateCommand(CLI::App& app, int* exit_code) {
   CLI::App* cmd = app.add_subcommand(
       "calibrate", "Detect the tip in every frame of a dataset, pair it with the robot's position and estimate "
                    "the robot←OCT transform with its uncertainty.");
-  cmd->add_option("DATASET_DIR", args->dataset, "Dataset folder (DESIGN §3)")->check(CLI::ExistingDirectory);
+  cmd->add_option("DATASET_DIR", args->dataset, "Dataset folder (docs/design.md §3)")->check(CLI::ExistingDirectory);
   cmd->add_option("--method", args->registration, "svdt, qt, qkt (the paper's) or robust (RANSAC + IRLS)")
       ->check(CLI::IsMember({"svdt", "qt", "qkt", "robust"}))->capture_default_str();
   cmd->add_option("--scale", args->scale, "rigid, similarity or per-axis (OCT spacings not exactly known)")

@@ -1,7 +1,7 @@
 #pragma once
 
 /// @file
-/// What every `octcal` subcommand shares: the output contract of DESIGN §3 (one JSON object on
+/// What every `octcal` subcommand shares: the output contract of design.md §3 (one JSON object on
 /// stdout with --json, human text otherwise; a one-line reason on stderr and a non-zero exit
 /// on failure) and a progress bar for terminals.
 
@@ -54,7 +54,7 @@ struct Stats {
 Stats Summarise(std::vector<double> values);
 nlohmann::json StatsJson(const Stats& s);
 
-/// The detection result as JSON (DESIGN §3: status, tip_mm, tip_raw_mm, quality, timings).
+/// The detection result as JSON (design.md §3: status, tip_mm, tip_raw_mm, quality, timings).
 nlohmann::json DetectionJson(const NeedleDetection& d, const NeedleDetectorOptions& o);
 
 /// Registers the subcommands (each in its own file); a command stores its exit code.

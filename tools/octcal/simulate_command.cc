@@ -126,7 +126,7 @@ void AddSimulateCommand(CLI::App& app, int* exit_code) {
   auto args = std::make_shared<SimulateArgs>();
   CLI::App* cmd = app.add_subcommand(
       "simulate",
-      "Write a simulated calibration run (dataset folder, DESIGN §3) and, beside it in "
+      "Write a simulated calibration run (dataset folder, docs/design.md §3) and, beside it in "
       "OUT_DIR.truth.json, the hidden ground truth; or, with --scene slide, flat-slide volumes "
       "for distortion-calibrate.");
   cmd->add_option("OUT_DIR", args->out_dir, "Dataset folder to write")->required();
