@@ -2,7 +2,7 @@
 # Host tuning for octcal's services (as root):
 # - /dev/shm, where Fast DDS keeps the acquisition's pool of volumes, on transparent huge pages.
 #   The tip detection then gives back each volume's pages of the pool once it has read them
-#   (--release-volume-pages auto; see services/support/shared_pages.h) for ~1 ms a volume,
+#   (--release-volume-pages auto; see services/dds/shared_pages.h) for ~1 ms a volume,
 #   holding one volume's pages instead of the pool's four; on 4 KiB pages it does so only where
 #   it measures mapping them again to be cheap (~45 ms a volume on the project's VM: it keeps them).
 # - socket buffer caps of 16 MiB, so that the 8 MiB buffers deploy/fastdds_profiles.xml asks

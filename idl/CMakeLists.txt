@@ -25,3 +25,6 @@ add_library(octcal_session_proto ${session_sources} ${session_headers})
 add_library(octcal::session_proto ALIAS octcal_session_proto)
 target_include_directories(octcal_session_proto SYSTEM PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(octcal_session_proto PUBLIC protobuf::libprotobuf)
+
+# The session file (length-delimited Records): written by the recorder, read by `octcal replay`.
+octcal_library(session SOURCES session_file.cc DEPS octcal::session_proto)

@@ -1,24 +1,28 @@
-# The services (design.md §4): one folder per process, thin mains over common/ and the DDS
-# support library.
-octcal_library(service_support
-  SOURCES support/node.cc support/service_main.cc support/conversions.cc support/world_options.cc
-          support/detector_options.cc support/in_place_volume.cc support/shared_pages.cc
-  DEPS octcal::idl octcal::detection octcal::registration octcal::simulation octcal::io CLI11::CLI11 spdlog::spdlog)
-target_compile_definitions(octcal_service_support PRIVATE
-  OCTCAL_DEFAULT_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/fastdds_profiles.xml")
+# The services (design.md §4): one folder per process, thin mains over common/, the DDS plumbing
+# (dds/) and the command-line option sets (options/).
+add_subdirectory(dds)
+add_subdirectory(options)
 
-# octcal_service(NAME BINARY SOURCES...): the service library octcal::NAME and its executable.
+# octcal_service(NAME BINARY SOURCES ... DEPS ...): the service library octcal::NAME and its
+# executable.
 function(octcal_service name binary)
-  octcal_library(${name} SOURCES ${ARGN} DEPS octcal::service_support)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  octcal_library(${name} SOURCES ${ARG_SOURCES} DEPS octcal::dds ${ARG_DEPS})
   add_executable(${binary} ${name}/main.cc)
   target_link_libraries(${binary} PRIVATE octcal::${name} octcal_warnings)
 endfunction()
 
-octcal_service(robot_controller octcal-robot robot_controller/robot_controller.cc)
-octcal_service(acquisition octcal-acquisition acquisition/acquisition.cc)
-octcal_service(tip_detection octcal-tip-detection tip_detection/tip_detection.cc)
-octcal_service(distortion_correction octcal-distortion distortion_correction/distortion_correction.cc)
-octcal_service(transform_estimation octcal-estimation transform_estimation/transform_estimation.cc)
+octcal_service(robot_controller octcal-robot SOURCES robot_controller/robot_controller.cc
+               DEPS octcal::world_options octcal::io)
+octcal_service(acquisition octcal-acquisition SOURCES acquisition/acquisition.cc
+               DEPS octcal::world_options octcal::io)
+octcal_service(tip_detection octcal-tip-detection SOURCES tip_detection/tip_detection.cc
+               DEPS octcal::dds_detection octcal::detector_options)
+octcal_service(distortion_correction octcal-distortion SOURCES distortion_correction/distortion_correction.cc
+               DEPS octcal::distortion octcal::io)
+octcal_service(transform_estimation octcal-estimation SOURCES transform_estimation/transform_estimation.cc
+               DEPS octcal::dds_registration octcal::io)
+octcal_service(recorder octcal-recorder SOURCES recorder/recorder.cc DEPS octcal::session)
 
 # Debian's OpenIGTLinkConfig.cmake defines no target; import the library directly.
 find_path(OPENIGTLINK_INCLUDE_DIR igtlServerSocket.h PATH_SUFFIXES openigtlink REQUIRED)
@@ -26,14 +30,11 @@ find_library(OPENIGTLINK_LIBRARY OpenIGTLink REQUIRED)
 add_library(OpenIGTLink::OpenIGTLink UNKNOWN IMPORTED)
 set_target_properties(OpenIGTLink::OpenIGTLink PROPERTIES IMPORTED_LOCATION "${OPENIGTLINK_LIBRARY}"
                       INTERFACE_INCLUDE_DIRECTORIES "${OPENIGTLINK_INCLUDE_DIR}")
-octcal_service(navigation_bridge octcal-bridge navigation_bridge/navigation_bridge.cc)
-target_link_libraries(octcal_navigation_bridge PUBLIC OpenIGTLink::OpenIGTLink)
-octcal_test(conversions_test SOURCES support/conversions_test.cc DEPS octcal::service_support)
-octcal_test(shared_pages_test SOURCES support/shared_pages_test.cc DEPS octcal::service_support)
-octcal_test(in_place_volume_test SOURCES support/in_place_volume_test.cc DEPS octcal::service_support)
-octcal_test(navigation_bridge_test SOURCES navigation_bridge/navigation_bridge_test.cc DEPS octcal::navigation_bridge)
+octcal_service(navigation_bridge octcal-bridge SOURCES navigation_bridge/navigation_bridge.cc
+               DEPS OpenIGTLink::OpenIGTLink)
+
+octcal_test(navigation_bridge_test SOURCES navigation_bridge/navigation_bridge_test.cc
+            DEPS octcal::navigation_bridge octcal::dds_registration)
 octcal_test(acquisition_test SOURCES acquisition/acquisition_test.cc DEPS octcal::acquisition)
 octcal_test(distortion_correction_test SOURCES distortion_correction/distortion_correction_test.cc
             DEPS octcal::distortion_correction octcal::simulation)
-octcal_service(recorder octcal-recorder recorder/recorder.cc recorder/session_file.cc)
-target_link_libraries(octcal_recorder PUBLIC octcal::session_proto)

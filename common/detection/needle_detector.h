@@ -60,6 +60,7 @@
 /// no ball.
 
 #include <array>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -70,6 +71,10 @@
 #include "common/volume/volume.h"
 
 namespace octcal {
+
+namespace detection {
+struct GrownWorkspace;
+}  // namespace detection
 
 enum class TipMethod { kPaper, kAxis, kEnd };
 /// Volume-level clustering: PCL's VoxelGrid + EuclideanClusterExtraction over every foreground
@@ -218,13 +223,35 @@ struct NeedleDetection {
   std::vector<Ellipse> needle_ellipse_list;
 };
 
-/// Detects the needle tip (or, with options.ball, the ball centre) in a raw volume. The
-/// distortion model, if given, corrects the result (and the axis method's surface points).
-/// Throws std::invalid_argument for invalid options, a volume that is not uint8 (convert
-/// first) or a voxel leaf so small for the volume that its grid would exceed 2³¹ cells; a volume
-/// without a needle is a status, not an exception. With Clustering::kGrown it keeps its working
-/// memory (~0.6 × the volume's size) per calling thread between calls, so that a stream of
-/// volumes does not fault it in again for each.
+/// The detector: the pipeline over its stages (segmentation.h or grown_segmentation.h, then
+/// lattice_clusters.h or pcl_clusters.h, Algorithm 1, then tip_locators.h or ball_locator.h).
+/// It keeps the grown pipeline's working memory (~0.6 × a volume) between volumes, so that a
+/// stream of volumes does not fault it in again for each: give each thread its own detector.
+class NeedleDetector {
+ public:
+  /// Throws std::invalid_argument naming the first invalid option.
+  explicit NeedleDetector(const NeedleDetectorOptions& options);
+  ~NeedleDetector();
+  NeedleDetector(NeedleDetector&&) noexcept;
+  NeedleDetector& operator=(NeedleDetector&&) noexcept;
+
+  /// Detects the needle tip (or, with options.ball, the ball centre) in a raw volume. The
+  /// distortion model, if given, corrects the result (and the axis method's surface points).
+  /// Throws std::invalid_argument for a volume that is not uint8 (convert first), an invalid
+  /// model, or a voxel leaf so small for the volume that its grid would exceed 2³¹ cells; a
+  /// volume without a needle is a status, not an exception. The result does not depend on the
+  /// volumes detected before.
+  NeedleDetection Detect(const Volume& volume, const std::optional<FanModel>& distortion);
+
+  const NeedleDetectorOptions& options() const { return options_; }
+
+ private:
+  NeedleDetectorOptions options_;
+  std::unique_ptr<detection::GrownWorkspace> workspace_;
+};
+
+/// One detection with a detector of its own (for a stream of volumes, keep a NeedleDetector).
+/// Throws as NeedleDetector's constructor and Detect do.
 NeedleDetection DetectNeedle(const Volume& volume, const std::optional<FanModel>& distortion,
                              const NeedleDetectorOptions& options);
 

@@ -298,14 +298,15 @@ TEST(NeedleDetectorRealDataTest, HexapodVolumesGetATipOrARefusal) {
 // most, far below any tolerance test's margin, so every decision and tip is the same.) And the
 // grown clusters are the lattice's that hold votes, from the lazily filtered foreground: the
 // same numbers in the same order, so the same tip to the last bit (1e-12 mm).
+// `stream`, when given, is a grown detector that has seen the volumes before this one.
 void ExpectSameClusters(const Volume& volume, const std::optional<FanModel>& model, NeedleDetectorOptions o,
-                        const std::string& what) {
+                        const std::string& what, NeedleDetector* stream = nullptr) {
   o.clustering = Clustering::kPcl;
   const NeedleDetection pcl = DetectNeedle(volume, model, o);
   o.clustering = Clustering::kGrid;
   const NeedleDetection grid = DetectNeedle(volume, model, o);
   o.clustering = Clustering::kGrown;
-  const NeedleDetection grown = DetectNeedle(volume, model, o);
+  const NeedleDetection grown = stream ? stream->Detect(volume, model) : DetectNeedle(volume, model, o);
   EXPECT_EQ(grid.status, pcl.status) << what;
   EXPECT_EQ(grid.clusters, pcl.clusters) << what;
   EXPECT_EQ(grid.needle_votes, pcl.needle_votes) << what;
@@ -370,8 +371,9 @@ TEST(NeedleDetectorClusteringTest, SameClustersWhenTheArtefactRowsChangeBetweenV
   const Volume rows_a = with_rows(40), rows_b = with_rows(70);
   ASSERT_TRUE(ScanVolume(rows_a, NeedleDetectorOptions{}.artifact_row_fraction, 128.0, 1).artifact_row[40]);
   int n = 0;
+  NeedleDetector stream{NeedleDetectorOptions{}};
   for (const Volume* v : {&clean, &rows_a, &rows_a, &clean, &rows_b, &rows_a}) {
-    ExpectSameClusters(*v, w.distortion, NeedleDetectorOptions{}, "volume " + std::to_string(n++) + " of the stream");
+    ExpectSameClusters(*v, w.distortion, NeedleDetectorOptions{}, "volume " + std::to_string(n++) + " of the stream", &stream);
   }
 }
 

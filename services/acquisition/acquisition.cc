@@ -7,7 +7,7 @@
 #include "common/io/nrrd.h"
 #include "common/random/splitmix64.h"
 #include "common/simulation/oct_renderer.h"
-#include "services/support/conversions.h"
+#include "services/dds/conversions.h"
 
 namespace octcal {
 

@@ -22,17 +22,17 @@
 
 #include "common/io/dataset.h"
 #include "octcalPubSubTypes.h"
-#include "services/support/node.h"
-#include "services/support/service_main.h"
-#include "services/support/topic_types.h"
-#include "services/support/world_options.h"
+#include "services/dds/node.h"
+#include "services/dds/service_main.h"
+#include "services/dds/topic_types.h"
+#include "services/options/world_options.h"
 
 namespace octcal {
 
 struct AcquisitionOptions {
   dds::NodeOptions node;
   std::string dataset;  ///< Replay this dataset's volumes; empty = the simulated OCT.
-  dds::WorldArgs world;
+  cli::WorldArgs world;
   double slide_tilt_deg = 1.0;  ///< Simulated flat slides: tilt bound about both lateral axes.
   /// How long a request waits for the simulated robot's motion, and a volume for its first
   /// subscriber, before the request fails with a status.

@@ -8,7 +8,7 @@
 
 #include <gtest/gtest.h>
 
-#include "services/support/conversions.h"
+#include "services/dds/conversions.h"
 
 namespace octcal {
 namespace {

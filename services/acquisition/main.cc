@@ -9,7 +9,7 @@ int main(int argc, char** argv) {
   octcal::dds::AddNodeOptions(app, &o.node);
   app.add_option("--dataset", o.dataset, "Replay this dataset's volumes (default: the simulated OCT)")
       ->check(CLI::ExistingDirectory);
-  octcal::dds::AddWorldOptions(app, &o.world);
+  octcal::cli::AddWorldOptions(app, &o.world);
   app.add_option("--slide-tilt", o.slide_tilt_deg, "Simulated slides: tilt bound about both lateral axes (deg)")
       ->capture_default_str();
   app.add_option("--subscriber-wait", o.subscriber_wait_s, "Seconds a volume waits for its first subscriber")

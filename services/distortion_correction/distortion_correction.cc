@@ -5,7 +5,7 @@
 #include <spdlog/spdlog.h>
 
 #include "common/io/dataset.h"
-#include "services/support/conversions.h"
+#include "services/dds/conversions.h"
 
 namespace octcal {
 

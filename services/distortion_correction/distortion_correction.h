@@ -31,10 +31,10 @@
 #include "common/distortion/fan_model.h"
 #include "common/distortion/slide_calibration.h"
 #include "octcalPubSubTypes.h"
-#include "services/support/in_place_volume.h"
-#include "services/support/node.h"
-#include "services/support/service_main.h"
-#include "services/support/topic_types.h"
+#include "services/dds/in_place_volume.h"
+#include "services/dds/node.h"
+#include "services/dds/service_main.h"
+#include "services/dds/topic_types.h"
 
 namespace octcal {
 

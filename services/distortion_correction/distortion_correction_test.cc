@@ -17,7 +17,7 @@
 
 #include "common/simulation/oct_renderer.h"
 #include "common/simulation/simulated_world.h"
-#include "services/support/conversions.h"
+#include "services/dds/conversions.h"
 
 namespace octcal {
 namespace {

@@ -3,7 +3,7 @@
 #include <igtlTransformMessage.h>
 #include <spdlog/spdlog.h>
 
-#include "services/support/conversions.h"
+#include "services/dds/conversions.h"
 
 namespace octcal {
 

@@ -19,8 +19,8 @@
 #include <igtlServerSocket.h>
 
 #include "octcalPubSubTypes.h"
-#include "services/support/node.h"
-#include "services/support/service_main.h"
+#include "services/dds/node.h"
+#include "services/dds/service_main.h"
 
 namespace octcal {
 

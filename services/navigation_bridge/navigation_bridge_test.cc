@@ -11,7 +11,8 @@
 #include <igtlMessageHeader.h>
 #include <igtlTransformMessage.h>
 
-#include "services/support/conversions.h"
+#include "services/dds/conversions.h"
+#include "services/dds/registration_conversions.h"
 
 namespace octcal {
 namespace {

@@ -4,8 +4,8 @@
 
 #include <spdlog/spdlog.h>
 
-#include "services/support/conversions.h"
-#include "services/support/topic_types.h"
+#include "services/dds/conversions.h"
+#include "services/dds/topic_types.h"
 
 namespace octcal {
 

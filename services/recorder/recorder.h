@@ -12,9 +12,9 @@
 #include <string>
 #include <vector>
 
-#include "services/recorder/session_file.h"
-#include "services/support/node.h"
-#include "services/support/service_main.h"
+#include "idl/session_file.h"
+#include "services/dds/node.h"
+#include "services/dds/service_main.h"
 
 namespace octcal {
 

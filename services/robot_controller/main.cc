@@ -10,7 +10,7 @@ int main(int argc, char** argv) {
   octcal::dds::AddNodeOptions(app, &o.node);
   app.add_option("--dataset", o.dataset, "Replay this dataset's robot positions (default: the simulated robot)")
       ->check(CLI::ExistingDirectory);
-  octcal::dds::AddWorldOptions(app, &o.world);
+  octcal::cli::AddWorldOptions(app, &o.world);
   app.add_option("--step", o.step_mm, "Step of the paper's trajectories (mm)")->capture_default_str();
   app.add_option("--random-moves", o.random_moves, "Moves of the random trajectory")->capture_default_str();
   app.add_option("--cube", o.cube_mm, "Side of the random trajectory's cube (mm)")->capture_default_str();

@@ -8,7 +8,7 @@
 #include <spdlog/spdlog.h>
 
 #include "common/simulation/simulate_dataset.h"
-#include "services/support/conversions.h"
+#include "services/dds/conversions.h"
 
 namespace octcal {
 

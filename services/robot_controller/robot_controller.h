@@ -29,16 +29,16 @@
 
 #include "common/io/dataset.h"
 #include "octcalPubSubTypes.h"
-#include "services/support/node.h"
-#include "services/support/service_main.h"
-#include "services/support/world_options.h"
+#include "services/dds/node.h"
+#include "services/dds/service_main.h"
+#include "services/options/world_options.h"
 
 namespace octcal {
 
 struct RobotControllerOptions {
   dds::NodeOptions node;
   std::string dataset;  ///< Replay this dataset's robot positions; empty = the simulated robot.
-  dds::WorldArgs world;
+  cli::WorldArgs world;
   double step_mm = 0.02;       ///< Paper trajectories' step.
   int random_moves = 31;       ///< Trajectory "random": moves in a cube …
   double cube_mm = 1.0;        ///< … of this side around the start.

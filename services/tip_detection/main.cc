@@ -2,7 +2,7 @@
 
 #include <string>
 
-#include "services/support/detector_options.h"
+#include "services/options/detector_options.h"
 #include "services/tip_detection/tip_detection.h"
 
 int main(int argc, char** argv) {
@@ -12,7 +12,7 @@ int main(int argc, char** argv) {
                "raw, with its status and quality.",
                "octcal-tip-detection");
   octcal::dds::AddNodeOptions(app, &o.node);
-  octcal::dds::AddDetectorOptions(&app, "--detector", &o.detector, &method, &direction);
+  octcal::cli::AddDetectorOptions(&app, "--detector", &o.detector, &method, &direction);
   app.add_flag("--ball", o.detector.ball, "Locate the reference ball's centre instead of the needle tip");
   app.add_option("--threads", o.detector.threads, "Threads per volume (the per-B-scan steps)")
       ->check(CLI::Range(1, 256))
@@ -26,7 +26,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"auto", "always", "never"}))
       ->capture_default_str();
   app.parse_complete_callback([&] {
-    octcal::dds::ApplyDetectorOptions(&o.detector, method, direction);
+    octcal::cli::ApplyDetectorOptions(&o.detector, method, direction);
     o.volume_page_release = octcal::ParsePageRelease(page_release);
   });
   return octcal::dds::ServiceMain<octcal::TipDetection>(app, argc, argv,

@@ -4,7 +4,8 @@
 
 #include <spdlog/spdlog.h>
 
-#include "services/support/conversions.h"
+#include "services/dds/conversions.h"
+#include "services/dds/detection_conversions.h"
 
 namespace octcal {
 
@@ -27,6 +28,7 @@ bool TipDetectionOptions::IsValid(std::string* error) const {
 
 TipDetection::TipDetection(const TipDetectionOptions& options)
     : options_(dds::Validated(options, "tip detection")),
+      detector_(options_.detector),
       node_(dds::NamedNode(options.node, "octcal tip detection")),
       tip_writer_(node_, dds::kTipRaw),
       model_reader_(node_, dds::kDistortion,
@@ -60,7 +62,7 @@ void TipDetection::Detect(const dds::LoanedVolume& loan) {
   try {
     const Volume volume = loan.View();  // the voxels where Fast DDS holds them: no copy
     if (volume.type() == VoxelType::kUint8) {
-      detection = DetectNeedle(volume, model, options_.detector);
+      detection = detector_.Detect(volume, model);
     } else {
       detection.status = "bad volume: the detector needs uint8 volumes, this one is " + ToString(volume.type());
     }

@@ -5,7 +5,7 @@
 /// volumes one at a time, as fast as it can detect (the volumes' KEEP_ALL profile of bounded
 /// depth makes the acquisition wait for it rather than anything piling up), and publishes the
 /// raw needle tip, or the ball centre, with its status and quality figures. It reads each
-/// volume where Fast DDS holds it (services/support/in_place_volume.h): on one host in the
+/// volume where Fast DDS holds it (services/dds/in_place_volume.h): on one host in the
 /// acquisition's shared pool, without a copy, giving its pages back after it where that is
 /// cheap (`volume_page_release`).
 ///
@@ -22,10 +22,10 @@
 
 #include "common/detection/needle_detector.h"
 #include "octcalPubSubTypes.h"
-#include "services/support/in_place_volume.h"
-#include "services/support/node.h"
-#include "services/support/service_main.h"
-#include "services/support/topic_types.h"
+#include "services/dds/in_place_volume.h"
+#include "services/dds/node.h"
+#include "services/dds/service_main.h"
+#include "services/dds/topic_types.h"
 
 namespace octcal {
 
@@ -36,7 +36,7 @@ struct TipDetectionOptions {
   /// durable: a running distortion service delivers it at once).
   double model_wait_s = 5.0;
   /// Whether each volume's pages in the acquisition's shared pool are given back once it has
-  /// been read (services/support/shared_pages.h): the default does so where mapping them again is
+  /// been read (services/dds/shared_pages.h): the default does so where mapping them again is
   /// cheap (huge pages; 4 KiB pages measured at most 250 ns a page), holding one volume's pages
   /// instead of the pool's four.
   PageRelease volume_page_release = PageRelease::kAuto;
@@ -55,6 +55,7 @@ class TipDetection {
   std::optional<FanModel> Model() const;
 
   TipDetectionOptions options_;
+  NeedleDetector detector_;  ///< Used on the volume reader's thread only.
   std::atomic<bool> stop_{false};
   mutable std::mutex model_mutex_;
   std::optional<FanModel> model_;

@@ -7,7 +7,8 @@
 #include <spdlog/spdlog.h>
 
 #include "common/io/dataset.h"
-#include "services/support/conversions.h"
+#include "services/dds/conversions.h"
+#include "services/dds/registration_conversions.h"
 
 namespace octcal {
 

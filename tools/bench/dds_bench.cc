@@ -25,9 +25,9 @@
 
 
 #include "octcalPubSubTypes.h"
-#include "services/support/in_place_volume.h"
-#include "services/support/node.h"
-#include "services/support/topic_types.h"
+#include "services/dds/in_place_volume.h"
+#include "services/dds/node.h"
+#include "services/dds/topic_types.h"
 #include "tools/bench/ratio_reporter.h"
 #include "tools/bench/volume_sample.h"
 

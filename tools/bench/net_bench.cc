@@ -30,10 +30,10 @@
 #include <nlohmann/json.hpp>
 
 #include "octcalPubSubTypes.h"
-#include "services/support/in_place_volume.h"
-#include "services/support/node.h"
-#include "services/support/topic_types.h"
-#include "services/support/topics.h"
+#include "services/dds/in_place_volume.h"
+#include "services/dds/node.h"
+#include "services/dds/topic_types.h"
+#include "services/dds/topics.h"
 #include "tools/bench/volume_sample.h"
 
 namespace octcal {

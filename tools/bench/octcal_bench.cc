@@ -12,6 +12,7 @@
 #include <map>
 #include <numeric>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <opencv2/core/utility.hpp>
@@ -60,6 +61,9 @@ void Detect(benchmark::State& state, TipMethod method, Clustering clustering, bo
   o.clustering = clustering;
   o.ball = ball;
   o.insertion_direction = InsertionDirection::kPlusY;
+  // One detector per pipeline for the whole run, as a service keeps one for its stream.
+  static std::map<std::tuple<TipMethod, Clustering, bool, int>, NeedleDetector> detectors;
+  NeedleDetector& detector = detectors.try_emplace({method, clustering, ball, threads}, o).first->second;
   NeedleDetection d;
   std::vector<double> pass_s;
   for (auto _ : state) {
@@ -71,7 +75,7 @@ void Detect(benchmark::State& state, TipMethod method, Clustering clustering, bo
     benchmark::DoNotOptimize(SumOfBytes(f.volume));
     pass_s.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - pass_start).count());
     state.ResumeTiming();
-    d = DetectNeedle(f.volume, FanModel::Paper(), o);
+    d = detector.Detect(f.volume, FanModel::Paper());
   }
   if (!d.ok()) state.SkipWithError(d.status.c_str());
   std::nth_element(pass_s.begin(), pass_s.begin() + static_cast<std::ptrdiff_t>(pass_s.size() / 2), pass_s.end());
@@ -95,7 +99,7 @@ void BM_DetectBallFast(benchmark::State& s) { Detect(s, TipMethod::kAxis, Cluste
 BENCHMARK(BM_DetectTipPaperPipeline)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_DetectTipAxisPcl)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_DetectTipAxisLattice)->Unit(benchmark::kMillisecond)->Iterations(3);
-// The fast pipelines: the median of 21 single detections (the first fills the per-thread
+// The fast pipelines: the median of 21 single detections (the first fills the detector's
 // working memory, as the first volume of a stream does).
 void MedianOf21(benchmark::internal::Benchmark* b) {
   b->Unit(benchmark::kMillisecond)->Iterations(1)->Repetitions(21)->ReportAggregatesOnly(true);

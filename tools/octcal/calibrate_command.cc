@@ -14,9 +14,9 @@
 
 #include "common/io/input_error.h"
 #include "octcalPubSubTypes.h"
-#include "services/support/conversions.h"
-#include "services/support/service_main.h"
-#include "services/support/detector_options.h"
+#include "services/dds/conversions.h"
+#include "services/dds/service_main.h"
+#include "services/options/detector_options.h"
 #include "tools/octcal/cli_common.h"
 #include "tools/octcal/dataset_detection.h"
 
@@ -66,7 +66,7 @@ void AddDetectionArgs(CLI::App* cmd, DetectionArgs* a) {
   cmd->add_flag("--ball", a->options.ball, "Use the reference ball's centre instead of the needle tip");
   cmd->add_option("--frames", a->frames, "Frames A:B (inclusive; default all)");
   cmd->add_option("--threads", a->threads, "Frames detected in parallel")->check(CLI::Range(1, 256))->capture_default_str();
-  dds::AddDetectorOptions(cmd, "--detector", &a->options, &a->method, &a->insertion_direction);
+  cli::AddDetectorOptions(cmd, "--detector", &a->options, &a->method, &a->insertion_direction);
   a->diameter = cmd->get_option("--needle-diameter");
   a->detector_flag = cmd->get_option("--detector");
   a->end_window_flag = cmd->get_option("--end-window");
@@ -82,7 +82,7 @@ struct Detected {
 // Detects over the chosen frames. The distortion model: --distortion, else `fallback` (the one
 // a calibration was made with), else the dataset's.
 Detected DetectAll(DetectionArgs& a, const std::string& label, const std::optional<FanModel>& fallback = std::nullopt) {
-  dds::ApplyDetectorOptions(&a.options, a.method, a.insertion_direction);
+  cli::ApplyDetectorOptions(&a.options, a.method, a.insertion_direction);
   Detected d;
   d.dataset = ReadDataset(a.dataset);
   ApplyDatasetHints(d.dataset, a.diameter && a.diameter->count() > 0, &a.options);

@@ -18,7 +18,9 @@ std::vector<FrameDetection> DetectFrames(const Dataset& dataset, int first, int 
   std::atomic<int> done{0};
   std::mutex progress_mutex;
   try {
-    ParallelFor(count, threads, [&](int n) {
+    std::vector<NeedleDetector> detectors;
+    for (int t = 0; t < std::max(1, threads); ++t) detectors.emplace_back(options);
+    ParallelForWithWorker(count, threads, [&](int n, int worker) {
       const int f = first + n;
       FrameDetection& fd = out[static_cast<std::size_t>(n)];
       fd.frame = f;
@@ -27,7 +29,7 @@ std::vector<FrameDetection> DetectFrames(const Dataset& dataset, int first, int 
         throw InputError(dataset.VolumePath(static_cast<std::size_t>(f)).string() +
                          ": the detector needs uint8 volumes, this one is " + ToString(volume.type()));
       }
-      fd.detection = DetectNeedle(volume, distortion, options);
+      fd.detection = detectors[static_cast<std::size_t>(worker)].Detect(volume, distortion);
       const DatasetFrame& df = dataset.frames[static_cast<std::size_t>(f)];
       fd.pair.p_O = fd.detection.tip_mm;
       if (df.robot_pose) {

@@ -13,7 +13,7 @@
 #include "common/io/dataset.h"
 #include "common/io/nrrd.h"
 #include "common/io/input_error.h"
-#include "services/support/detector_options.h"
+#include "services/options/detector_options.h"
 #include "tools/octcal/cli_common.h"
 
 namespace octcal::cli {
@@ -116,7 +116,7 @@ nlohmann::json DetectionJson(const NeedleDetection& d, const NeedleDetectorOptio
 namespace {
 
 int Run(DetectArgs& a) {
-  dds::ApplyDetectorOptions(&a.options, a.method, a.insertion_direction);
+  cli::ApplyDetectorOptions(&a.options, a.method, a.insertion_direction);
   std::optional<FanModel> fan;
   if (!a.distortion.empty()) fan = ReadFanModel(a.distortion);
   Volume volume = ReadNrrd(a.volume);
@@ -150,7 +150,7 @@ void AddDetectCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("VOLUME", args->volume, "OCT volume (NRRD, uint8)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--distortion", args->distortion, "Fan model FILE to correct the result")->check(CLI::ExistingFile);
   cmd->add_flag("--ball", args->options.ball, "Locate the 0.5 mm steel reference ball instead");
-  dds::AddDetectorOptions(cmd, "--method", &args->options, &args->method, &args->insertion_direction);
+  cli::AddDetectorOptions(cmd, "--method", &args->options, &args->method, &args->insertion_direction);
   cmd->add_option("--overlay", args->overlay, "Write the B-scan at the tip with the needle ellipses (PNG)");
   cmd->add_option("--ply", args->ply, "Write the clusters coloured by votes (PLY)");
   OnRun(cmd, &args->json, exit_code, [args] { return Run(*args); });

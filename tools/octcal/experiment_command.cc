@@ -63,10 +63,12 @@ DetectedRun Detect(const SimulatedWorldOptions& world_options, const std::vector
     double seconds = 0.0;
   };
   std::vector<Frame> frames(trajectory.size());
-  ParallelFor(static_cast<int>(frames.size()), threads, [&](int index) {
+  std::vector<NeedleDetector> detectors;
+  for (int t = 0; t < std::max(1, threads); ++t) detectors.emplace_back(o);
+  ParallelForWithWorker(static_cast<int>(frames.size()), threads, [&](int index, int worker) {
     const auto f = static_cast<std::size_t>(index);
     const SimulatedFrame s = world.Acquire(trajectory[f], index);
-    const NeedleDetection d = DetectNeedle(s.volume, world_options.distortion, o);  // a calibrated OCT
+    const NeedleDetection d = detectors[static_cast<std::size_t>(worker)].Detect(s.volume, world_options.distortion);  // a calibrated OCT
     frames[f].status = d.status;
     frames[f].seconds = d.timings.total_s;
     frames[f].pair = {d.tip_mm, s.reported_position_mm, std::nullopt};

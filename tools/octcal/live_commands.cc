@@ -14,9 +14,9 @@
 #include <fastdds/rtps/writer/WriterDiscoveryInfo.h>
 
 #include "octcalPubSubTypes.h"
-#include "services/support/conversions.h"
-#include "services/support/service_main.h"
-#include "services/support/topic_types.h"
+#include "services/dds/conversions.h"
+#include "services/dds/service_main.h"
+#include "services/dds/topic_types.h"
 #include "tools/octcal/cli_common.h"
 
 namespace octcal::cli {

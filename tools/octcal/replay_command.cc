@@ -8,9 +8,9 @@
 #include <sstream>
 #include <thread>
 
-#include "services/recorder/session_file.h"
-#include "services/support/service_main.h"
-#include "services/support/topic_types.h"
+#include "idl/session_file.h"
+#include "services/dds/service_main.h"
+#include "services/dds/topic_types.h"
 #include "tools/octcal/cli_common.h"
 
 namespace octcal::cli {

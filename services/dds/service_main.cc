@@ -1,0 +1,107 @@
+#include "services/dds/service_main.h"
+
+#include <pthread.h>
+#include <signal.h>
+
+#include <cstdlib>
+#include <thread>
+
+#include <spdlog/sinks/stdout_sinks.h>
+#include <spdlog/spdlog.h>
+
+namespace octcal::dds {
+namespace {
+
+sigset_t StopSignals() {
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGTERM);
+  return set;
+}
+
+}  // namespace
+
+void BlockStopSignals() {
+  const sigset_t set = StopSignals();
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+}
+
+int RunUntilSignal(const std::function<int()>& run, const std::function<void()>& stop) {
+  std::atomic<bool> finished{false};
+  int code = 0;
+  std::thread worker([&] {
+    try {
+      code = run();
+    } catch (const std::exception& e) {
+      spdlog::error("{}", e.what());
+      code = 1;
+    }
+    finished = true;
+  });
+  const sigset_t set = StopSignals();
+  const timespec period{0, 50'000'000};
+  while (!finished) {
+    const int signal = sigtimedwait(&set, nullptr, &period);
+    if (signal == SIGINT || signal == SIGTERM) {
+      spdlog::info("signal {}: stopping", signal);
+      stop();
+      break;
+    }
+  }
+  worker.join();
+  return code;
+}
+
+void UseStderrLog(const std::string& name) {
+  auto logger = spdlog::stderr_logger_mt(name);
+  logger->flush_on(spdlog::level::info);
+  spdlog::set_default_logger(logger);
+}
+
+void AddNodeOptions(CLI::App& app, NodeOptions* options) {
+  if (const char* env = std::getenv("OCTCAL_DOMAIN"); env && *env) options->domain_id = std::atoi(env);
+  app.add_option("--domain", options->domain_id, "DDS domain id (default: $OCTCAL_DOMAIN or 0)")
+      ->check(CLI::Range(0, 232))
+      ->capture_default_str();
+  app.add_option("--profile", options->profiles_file,
+                 "Fast DDS XML profiles (default: $FASTRTPS_DEFAULT_PROFILES_FILE or deploy/fastdds_profiles.xml)")
+      ->check(CLI::ExistingFile);
+}
+
+void WorkQueue::Post(std::function<void()> work) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    work_.push_back(std::move(work));
+  }
+  cv_.notify_one();
+}
+
+void WorkQueue::Run(std::chrono::milliseconds period, const std::function<void()>& tick) {
+  while (!stopped_) {
+    std::function<void()> work;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      cv_.wait_for(lock, period, [&] { return stopped_ || !work_.empty(); });
+      if (stopped_) return;
+      if (!work_.empty()) {
+        work = std::move(work_.front());
+        work_.pop_front();
+      }
+    }
+    // One failed sample must not take the service down: report it and go on.
+    try {
+      if (work) work();
+      if (tick) tick();
+    } catch (const std::exception& e) {
+      spdlog::error("{}", e.what());
+    }
+  }
+}
+
+void WorkQueue::Stop() {
+  stopped_ = true;
+  cv_.notify_all();
+}
+
+}  // namespace octcal::dds
