@@ -51,10 +51,12 @@ TEST(IdlTest, CalibrationRoundTrips) {
 
 TEST(IdlTest, TipObservationCarriesItsStatus) {
   msg::TipObservation t;
-  t.status("tip out of view");
+  t.status(msg::TIP_OUT_OF_VIEW);
+  t.message("the tip is within 0.05 mm of the field's edge");
   t.header().move_id(3);
   const msg::TipObservation back = RoundTrip<msg::TipObservationPubSubType>(t);
-  EXPECT_EQ(back.status(), "tip out of view");
+  EXPECT_EQ(back.status(), msg::TIP_OUT_OF_VIEW);
+  EXPECT_EQ(back.message(), t.message());
   EXPECT_EQ(back.header().move_id(), 3u);
 }
 

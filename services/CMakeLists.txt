@@ -21,7 +21,7 @@ octcal_service(tip_detection octcal-tip-detection SOURCES tip_detection/tip_dete
 octcal_service(distortion_correction octcal-distortion SOURCES distortion_correction/distortion_correction.cc
                DEPS octcal::distortion octcal::io)
 octcal_service(transform_estimation octcal-estimation SOURCES transform_estimation/transform_estimation.cc
-               DEPS octcal::dds_registration octcal::io)
+               DEPS octcal::dds_estimation octcal::io)
 octcal_service(recorder octcal-recorder SOURCES recorder/recorder.cc DEPS octcal::session)
 
 # Debian's OpenIGTLinkConfig.cmake defines no target; import the library directly.

@@ -133,7 +133,7 @@ void LocateBall(const Volume& volume, const Segmentation& seg, int needle, const
     if (static_cast<double>(covered.size()) < o.ball_min_cap_coverage * disc_a_scans) inliers.clear();
   }
   if (inliers.empty()) {
-    r->status = "no ball";
+    r->status = DetectionStatus::kNoBall;
     r->message = "RANSAC found no sphere of radius " + std::to_string(o.ball_radius_mm) + " ± " +
                  std::to_string(o.ball_radius_tolerance_mm) + " mm under a visible cap";
     return;
@@ -172,7 +172,7 @@ void LocateBall(const Volume& volume, const Segmentation& seg, int needle, const
     r->ball_rms_residual_mm = std::sqrt(sum / static_cast<double>(inliers.size()));
   }
   r->edge_distance_mm = EdgeDistance(g, r->tip_raw_mm);
-  r->status = "ok";
+  r->status = DetectionStatus::kOk;
 }
 
 }  // namespace octcal::detection

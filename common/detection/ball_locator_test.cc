@@ -39,7 +39,7 @@ TEST(BallLocatorTest, FindsTheBallsCentre) {
     const int needle = SegmentAndChoose(frame.volume, o, &seg);
     NeedleDetection r;
     LocateBall(frame.volume, seg, needle, o, w.distortion, &r);
-    ASSERT_EQ(r.status, "ok") << r.message;
+    ASSERT_EQ(r.status, DetectionStatus::kOk) << r.message;
     EXPECT_LT(1000.0 * (r.tip_mm - *frame.truth.p_Ball_O).norm(), 2.0) << "frame " << f;
     EXPECT_NEAR(r.ball_radius_mm, 0.25, 0.005);
   }
@@ -57,7 +57,7 @@ TEST(BallLocatorTest, ANeedleWithoutABallIsNoBall) {
   const int needle = SegmentAndChoose(frame.volume, o, &seg);
   NeedleDetection r;
   LocateBall(frame.volume, seg, needle, o, w.distortion, &r);
-  EXPECT_EQ(r.status, "no ball") << r.message;
+  EXPECT_EQ(r.status, DetectionStatus::kNoBall) << r.message;
 }
 
 }  // namespace

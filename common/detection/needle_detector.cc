@@ -16,56 +16,6 @@
 
 namespace octcal {
 
-std::optional<TipMethod> ParseTipMethod(const std::string& name) {
-  if (name == "paper") return TipMethod::kPaper;
-  if (name == "axis") return TipMethod::kAxis;
-  if (name == "end") return TipMethod::kEnd;
-  return std::nullopt;
-}
-
-std::optional<InsertionDirection> ParseInsertionDirection(const std::string& name) {
-  if (name == "+x") return InsertionDirection::kPlusX;
-  if (name == "-x") return InsertionDirection::kMinusX;
-  if (name == "+y") return InsertionDirection::kPlusY;
-  if (name == "-y") return InsertionDirection::kMinusY;
-  return std::nullopt;
-}
-
-std::string ToString(TipMethod m) {
-  switch (m) {
-    case TipMethod::kPaper: return "paper";
-    case TipMethod::kAxis: return "axis";
-    case TipMethod::kEnd: return "end";
-  }
-  return "?";
-}
-
-std::optional<Clustering> ParseClustering(const std::string& name) {
-  if (name == "grown") return Clustering::kGrown;
-  if (name == "grid") return Clustering::kGrid;
-  if (name == "pcl") return Clustering::kPcl;
-  return std::nullopt;
-}
-
-std::string ToString(Clustering c) {
-  switch (c) {
-    case Clustering::kGrown: return "grown";
-    case Clustering::kGrid: return "grid";
-    case Clustering::kPcl: return "pcl";
-  }
-  return "grown";
-}
-
-std::string ToString(InsertionDirection d) {
-  switch (d) {
-    case InsertionDirection::kPlusX: return "+x";
-    case InsertionDirection::kMinusX: return "-x";
-    case InsertionDirection::kPlusY: return "+y";
-    case InsertionDirection::kMinusY: return "-y";
-  }
-  return "?";
-}
-
 bool NeedleDetectorOptions::IsValid(std::string* error) const {
   std::ostringstream why;
   if (method == TipMethod::kPaper && !ball && !insertion_direction) {
@@ -138,19 +88,19 @@ int ChooseNeedle(const detection::Segmentation& seg, const NeedleDetectorOptions
     r->needle_cluster_points = seg.cluster_points[static_cast<std::size_t>(needle)];
   }
   if (needle < 0 || r->needle_votes < o.min_needle_votes) {
-    r->status = "no needle";
+    r->status = DetectionStatus::kNoNeedle;
     r->message = "no cluster has at least " + std::to_string(o.min_needle_votes) + " needle votes (best: " +
                  std::to_string(r->needle_votes) + ")";
   } else if (r->second_cluster_votes >= o.ambiguous_vote_ratio * r->needle_votes) {
-    r->status = "two needle-like clusters";
+    r->status = DetectionStatus::kTwoNeedles;
     r->message = "clusters with " + std::to_string(r->needle_votes) + " and " + std::to_string(r->second_cluster_votes) +
                  " votes";
   } else if (r->needle_votes < o.min_voted_fraction * r->needle_cluster_points) {
-    r->status = "needle touches tissue";
+    r->status = DetectionStatus::kTouchesTissue;
     r->message = "only " + std::to_string(r->needle_votes) + " of the needle cluster's " +
                  std::to_string(r->needle_cluster_points) + " voxels look like needle: it has merged with other structures";
   } else if (const double width = detection::LateralWidth(seg, needle); width > o.max_width_diameters * o.needle_diameter_mm) {
-    r->status = "needle touches tissue";
+    r->status = DetectionStatus::kTouchesTissue;
     r->message = "the needle's cluster spreads " + std::to_string(width) +
                  " mm across its axis: it has merged with other structures";
   } else {

@@ -67,6 +67,8 @@
 
 #include <Eigen/Core>
 
+#include "common/base/enum_names.h"
+#include "common/detection/detection_status.h"
 #include "common/distortion/fan_model.h"
 #include "common/volume/volume.h"
 
@@ -77,20 +79,25 @@ struct GrownWorkspace;
 }  // namespace detection
 
 enum class TipMethod { kPaper, kAxis, kEnd };
+inline constexpr EnumNames<TipMethod, 3> kTipMethodNames{
+    {{TipMethod::kAxis, "axis"}, {TipMethod::kEnd, "end"}, {TipMethod::kPaper, "paper"}}};
 /// Volume-level clustering: PCL's VoxelGrid + EuclideanClusterExtraction over every foreground
 /// pixel (the paper's), the same clusters by connected components on the voxel lattice, or the
 /// same clusters, those that hold votes, grown from the voted voxels over a foreground filtered
 /// only where they reach (octcal's default; reads the volume about once).
 enum class Clustering { kGrown, kGrid, kPcl };
-/// "+x", "-x", "+y", "-y".
+inline constexpr EnumNames<Clustering, 3> kClusteringNames{
+    {{Clustering::kGrown, "grown"}, {Clustering::kGrid, "grid"}, {Clustering::kPcl, "pcl"}}};
 enum class InsertionDirection { kPlusX, kMinusX, kPlusY, kMinusY };
+inline constexpr EnumNames<InsertionDirection, 4> kInsertionDirectionNames{
+    {{InsertionDirection::kPlusX, "+x"},
+     {InsertionDirection::kMinusX, "-x"},
+     {InsertionDirection::kPlusY, "+y"},
+     {InsertionDirection::kMinusY, "-y"}}};
 
-std::optional<TipMethod> ParseTipMethod(const std::string& name);
-std::optional<InsertionDirection> ParseInsertionDirection(const std::string& name);
-std::string ToString(TipMethod method);
-std::optional<Clustering> ParseClustering(const std::string& name);
-std::string ToString(Clustering clustering);
-std::string ToString(InsertionDirection direction);
+inline std::string ToString(TipMethod method) { return NameOf(kTipMethodNames, method); }
+inline std::string ToString(Clustering clustering) { return NameOf(kClusteringNames, clustering); }
+inline std::string ToString(InsertionDirection direction) { return NameOf(kInsertionDirectionNames, direction); }
 
 struct NeedleDetectorOptions {
   TipMethod method = TipMethod::kAxis;
@@ -174,11 +181,9 @@ struct DetectionTimings {
 };
 
 struct NeedleDetection {
-  /// "ok" or the reason there is no tip: "no needle", "two needle-like clusters", "needle
-  /// touches tissue", "tip out of view", "no ball", ….
-  std::string status = "no needle";
-  bool ok() const { return status == "ok"; }
-  std::string message;  ///< Detail for humans.
+  DetectionStatus status = DetectionStatus::kNoNeedle;
+  bool ok() const { return status == DetectionStatus::kOk; }
+  std::string message;  ///< Detail for humans: what was seen, why there is no tip.
 
   Eigen::Vector3d tip_mm = Eigen::Vector3d::Zero();      ///< Corrected OCT frame (or raw if no model).
   Eigen::Vector3d tip_raw_mm = Eigen::Vector3d::Zero();  ///< Raw OCT coordinates.

@@ -42,7 +42,7 @@ TrackErrors Track(const SimulatedWorldOptions& world_options, const std::vector<
     const NeedleDetection d = DetectNeedle(frame.volume, world_options.distortion, options);
     if (!d.ok()) {
       ++e.failed;
-      std::printf("  frame %zu refused: %s (%s)\n", f, d.status.c_str(), d.message.c_str());
+      std::printf("  frame %zu refused: %s (%s)\n", f, ToString(d.status).c_str(), d.message.c_str());
       continue;
     }
     ++e.detected;
@@ -187,7 +187,7 @@ TEST(NeedleDetectorFailureTest, NoNeedle) {
   Scene scene;
   scene.retina = RetinaModel{};
   const NeedleDetection d = DetectNeedle(Render(scene), FanModel::Paper(), NeedleDetectorOptions{});
-  EXPECT_EQ(d.status, "no needle") << d.message;
+  EXPECT_EQ(d.status, DetectionStatus::kNoNeedle) << d.message;
 }
 
 TEST(NeedleDetectorFailureTest, TipOutOfView) {
@@ -197,7 +197,7 @@ TEST(NeedleDetectorFailureTest, TipOutOfView) {
   n.p_Tip_O = Eigen::Vector3d(1.5, 3.4, 1.0);  // past the last B-scan (y = 3.1 mm)
   scene.needles = {n};
   const NeedleDetection d = DetectNeedle(Render(scene), FanModel::Paper(), NeedleDetectorOptions{});
-  EXPECT_EQ(d.status, "tip out of view") << d.message;
+  EXPECT_EQ(d.status, DetectionStatus::kTipOutOfView) << d.message;
 }
 
 Scene TwoNeedlesScene() {
@@ -221,12 +221,12 @@ Scene NeedleInRetinaScene() {
 
 TEST(NeedleDetectorFailureTest, TwoNeedles) {
   const NeedleDetection d = DetectNeedle(Render(TwoNeedlesScene()), FanModel::Paper(), NeedleDetectorOptions{});
-  EXPECT_EQ(d.status, "two needle-like clusters") << d.message;
+  EXPECT_EQ(d.status, DetectionStatus::kTwoNeedles) << d.message;
 }
 
 TEST(NeedleDetectorFailureTest, NeedleTouchingTissue) {
   const NeedleDetection d = DetectNeedle(Render(NeedleInRetinaScene()), FanModel::Paper(), NeedleDetectorOptions{});
-  EXPECT_EQ(d.status, "needle touches tissue") << d.message;
+  EXPECT_EQ(d.status, DetectionStatus::kTouchesTissue) << d.message;
 }
 
 TEST(NeedleDetectorFailureTest, NoBall) {
@@ -236,7 +236,7 @@ TEST(NeedleDetectorFailureTest, NoBall) {
   NeedleDetectorOptions options;
   options.ball = true;
   const NeedleDetection d = DetectNeedle(Render(scene), FanModel::Paper(), options);
-  EXPECT_EQ(d.status, "no ball") << d.message << " centre " << d.tip_mm.transpose() << " r " << d.ball_radius_mm << " inliers " << d.ball_inlier_ratio;
+  EXPECT_EQ(d.status, DetectionStatus::kNoBall) << d.message << " centre " << d.tip_mm.transpose() << " r " << d.ball_radius_mm << " inliers " << d.ball_inlier_ratio;
 }
 
 TEST(NeedleDetectorFailureTest, RejectsBadInputs) {
@@ -278,7 +278,7 @@ TEST(NeedleDetectorRealDataTest, HexapodVolumesGetATipOrARefusal) {
   int ok = 0;
   for (std::size_t f = 0; f < dataset.frames.size(); ++f) {
     const NeedleDetection d = DetectNeedle(ReadNrrd(dataset.VolumePath(f)), std::nullopt, NeedleDetectorOptions{});
-    ++statuses[d.status];
+    ++statuses[ToString(d.status)];
     if (d.ok()) {
       ++ok;
       EXPECT_TRUE(d.tip_mm.allFinite());

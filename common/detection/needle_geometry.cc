@@ -91,7 +91,7 @@ bool OrientTowardsTip(const VolumeGeometry& g, const Segmentation& seg, int need
                       Eigen::Vector3d* axis, NeedleDetection* r) {
   Eigen::Vector2d axis_xy(axis->x(), axis->y());
   if (axis_xy.norm() < 0.5) {
-    r->status = "needle too steep";
+    r->status = DetectionStatus::kTooSteep;
     r->message = "the needle points within 60° of the beam; its tip cannot be told from its footprint";
     return false;
   }
@@ -114,14 +114,14 @@ bool OrientTowardsTip(const VolumeGeometry& g, const Segmentation& seg, int need
   }
   bool flip = false;
   if (min_end_at_edge && max_end_at_edge) {
-    r->status = "tip out of view";
+    r->status = DetectionStatus::kTipOutOfView;
     r->message = "the needle crosses the field from edge to edge";
     return false;
   } else if (max_end_at_edge) {
     flip = true;
   } else if (!min_end_at_edge) {
     if (!o.insertion_direction) {
-      r->status = "tip ambiguous";
+      r->status = DetectionStatus::kTipAmbiguous;
       r->message = "both needle ends are inside the field; give the insertion direction";
       return false;
     }

@@ -85,7 +85,7 @@ TEST(NeedleGeometryTest, AnEndCannotBeToldIsAStatus) {
   Eigen::Vector3d axis = Eigen::Vector3d::UnitX();
   NeedleDetection r;
   EXPECT_FALSE(OrientTowardsTip(g, inside, 0, o, std::nullopt, RawPoints(inside, g), &axis, &r));
-  EXPECT_EQ(r.status, "tip ambiguous");
+  EXPECT_EQ(r.status, DetectionStatus::kTipAmbiguous);
   o.insertion_direction = InsertionDirection::kMinusX;
   EXPECT_TRUE(OrientTowardsTip(g, inside, 0, o, std::nullopt, RawPoints(inside, g), &axis, &r));
   EXPECT_LT(axis.x(), 0.0);
@@ -93,11 +93,11 @@ TEST(NeedleGeometryTest, AnEndCannotBeToldIsAStatus) {
   const Segmentation across = RodAlongX(0, g.nx - 1, 40, 100);
   axis = Eigen::Vector3d::UnitX();
   EXPECT_FALSE(OrientTowardsTip(g, across, 0, o, std::nullopt, RawPoints(across, g), &axis, &r));
-  EXPECT_EQ(r.status, "tip out of view");
+  EXPECT_EQ(r.status, DetectionStatus::kTipOutOfView);
   // Along the beam: too steep to tell.
   axis = Eigen::Vector3d(0.1, 0.0, 1.0).normalized();
   EXPECT_FALSE(OrientTowardsTip(g, inside, 0, o, std::nullopt, RawPoints(inside, g), &axis, &r));
-  EXPECT_EQ(r.status, "needle too steep");
+  EXPECT_EQ(r.status, DetectionStatus::kTooSteep);
 }
 
 TEST(NeedleGeometryTest, NearestInsertionDirection) {

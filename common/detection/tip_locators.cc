@@ -91,11 +91,11 @@ void LocateTipPaper(const Volume& volume, const Segmentation& seg, int needle, c
   r->edge_distance_mm = EdgeDistance(g, r->tip_raw_mm);
   const int last = along_y ? g.ny - 1 : g.nx - 1;
   if ((positive && best_slice >= last) || (!positive && best_slice <= 0)) {
-    r->status = "tip out of view";
+    r->status = DetectionStatus::kTipOutOfView;
     r->message = "the needle reaches the field's edge in the insertion direction";
     return;
   }
-  r->status = "ok";
+  r->status = DetectionStatus::kOk;
 }
 
 void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, const NeedleDetectorOptions& o,
@@ -104,7 +104,7 @@ void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, co
   const std::vector<SurfaceSample> surface = NeedleSurface(volume, seg, needle, fan);
   r->footprint_a_scans = static_cast<int>(surface.size());
   if (surface.size() < 20) {
-    r->status = "no needle";
+    r->status = DetectionStatus::kNoNeedle;
     r->message = "the needle's surface was found in only " + std::to_string(surface.size()) + " A-scans";
     return;
   }
@@ -168,7 +168,7 @@ void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, co
   }
   const FootprintFit fit = FitFootprint(window, s_max, 0.3 * std::min(g.dx_mm, g.dy_mm), o.taper_fit_length_mm);
   if (!fit.ok) {
-    r->status = "no needle";
+    r->status = DetectionStatus::kNoNeedle;
     r->message = "too few footprint A-scans near the needle's end to fit its shape";
     return;
   }
@@ -198,13 +198,13 @@ void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, co
   r->tip_raw_mm = fan ? fan->Distort(tip) : tip;
   r->edge_distance_mm = EdgeDistance(g, r->tip_raw_mm);
   if (r->edge_distance_mm < o.edge_margin_mm) {
-    r->status = "tip out of view";
+    r->status = DetectionStatus::kTipOutOfView;
     r->message = "the tip is within " + std::to_string(o.edge_margin_mm) + " mm of the field's edge";
     return;
   }
   // Report the insertion direction found: the lateral axis closest to the needle's.
   r->insertion_direction = NearestInsertionDirection(axis);
-  r->status = "ok";
+  r->status = DetectionStatus::kOk;
 }
 
 // Tip, method `end`: no surface or footprint model, for scanners whose needle image is not the
@@ -219,7 +219,7 @@ void LocateTipEnd(const Volume& volume, const Segmentation& seg, int needle, con
   const VolumeGeometry& g = volume.geometry();
   const std::vector<std::array<int, 3>> voxels = GrownNeedleVoxels(volume, seg, needle, o.end_max_growth);
   if (voxels.empty()) {
-    r->status = "needle touches tissue";
+    r->status = DetectionStatus::kTouchesTissue;
     r->message = "the needle's voxels connect to more than end_max_growth × their number of bright voxels";
     return;
   }
@@ -251,11 +251,11 @@ void LocateTipEnd(const Volume& volume, const Segmentation& seg, int needle, con
   r->edge_distance_mm = edge;
   r->insertion_direction = NearestInsertionDirection(axis);
   if (edge < o.edge_margin_mm) {
-    r->status = "tip out of view";
+    r->status = DetectionStatus::kTipOutOfView;
     r->message = "the needle's last " + std::to_string(o.end_window_mm) + " mm reach the field's edge";
     return;
   }
-  r->status = "ok";
+  r->status = DetectionStatus::kOk;
 }
 
 }  // namespace octcal::detection

@@ -35,7 +35,7 @@ TEST(TipLocatorsTest, EndIsTheCentroidOfTheRodsLastWindow) {
   ASSERT_GT(seg.cluster_votes[static_cast<std::size_t>(needle)], 0);
   NeedleDetection r;
   LocateTipEnd(volume, seg, needle, o, std::nullopt, &r);
-  ASSERT_EQ(r.status, "ok") << r.message;
+  ASSERT_EQ(r.status, DetectionStatus::kOk) << r.message;
   // The expected point from the volume: the rod's bright voxels with x ≥ x_max − L.
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   int count = 0;
@@ -68,7 +68,7 @@ TEST(TipLocatorsTest, EndRefusesATipAtTheFieldsEdge) {
   const int needle = SegmentAndChoose(volume, o, &seg);
   NeedleDetection r;
   LocateTipEnd(volume, seg, needle, o, std::nullopt, &r);
-  EXPECT_EQ(r.status, "tip out of view") << r.message;
+  EXPECT_EQ(r.status, DetectionStatus::kTipOutOfView) << r.message;
 }
 
 }  // namespace

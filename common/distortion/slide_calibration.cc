@@ -193,6 +193,7 @@ SlideCalibrationSummary CalibrateFromSlideSurfaces(const VolumeGeometry& g, int 
     std::ostringstream why;
     why << "slide surface found in only " << points.size() << " of " << a_scans
         << " A-scans (is this a slide volume? try --threshold)";
+    summary.status = SlideCalibrationStatus::kTooFewPoints;
     summary.message = why.str();
     return summary;
   }
@@ -235,6 +236,7 @@ SlideCalibrationSummary CalibrateFromSlideSurfaces(const VolumeGeometry& g, int 
     ceres::Solve(solver_options, &problem, &solver_summary);
     summary.iterations += static_cast<int>(solver_summary.iterations.size());
     if (!solver_summary.IsSolutionUsable()) {
+      summary.status = SlideCalibrationStatus::kFitFailed;
       summary.message = "fit failed: " + solver_summary.message;
       return summary;
     }
@@ -316,6 +318,7 @@ SlideCalibrationSummary CalibrateFromSlideSurfaces(const VolumeGeometry& g, int 
     why << "no flat surface: " << used << " of " << points.size()
         << " located points fit one plane, with " << 1000.0 * summary.flatness_rms_after_mm
         << " µm RMS (limit " << 1000.0 * flatness_limit_mm << " µm); is this a slide volume?";
+    summary.status = SlideCalibrationStatus::kNotFlat;
     summary.message = why.str();
     return summary;
   }
@@ -357,7 +360,7 @@ SlideCalibrationSummary CalibrateFromSlideSurfaces(const VolumeGeometry& g, int 
          << 1000.0 * summary.flatness_rms_before_mm << " → " << 1000.0 * summary.flatness_rms_after_mm
          << " µm RMS over " << used << " points";
   summary.message = report.str();
-  summary.ok = true;
+  summary.status = SlideCalibrationStatus::kOk;
   return summary;
 }
 

@@ -31,6 +31,7 @@
 
 #include <Eigen/Core>
 
+#include "common/base/enum_names.h"
 #include "common/distortion/fan_model.h"
 #include "common/volume/volume.h"
 
@@ -60,9 +61,26 @@ struct SurfacePoint {
   Eigen::Vector3d p_raw_mm;
 };
 
+/// A slide calibration's outcome: a fan model (kOk), or why the volumes cannot give one.
+enum class SlideCalibrationStatus {
+  kOk,
+  kInvalidSlides,  ///< None given, of different geometries or voxel types, or a point of no volume.
+  kTooFewPoints,   ///< The surface was found in too few A-scans to see its curvature.
+  kNotFlat,        ///< The located points do not fit one plane: not a slide.
+  kFitFailed,      ///< The solver gave no usable solution.
+};
+inline constexpr EnumNames<SlideCalibrationStatus, 5> kSlideCalibrationStatusNames{
+    {{SlideCalibrationStatus::kOk, "ok"},
+     {SlideCalibrationStatus::kInvalidSlides, "invalid slides"},
+     {SlideCalibrationStatus::kTooFewPoints, "too few surface points"},
+     {SlideCalibrationStatus::kNotFlat, "not flat"},
+     {SlideCalibrationStatus::kFitFailed, "fit failed"}}};
+inline std::string ToString(SlideCalibrationStatus status) { return NameOf(kSlideCalibrationStatusNames, status); }
+
 struct SlideCalibrationSummary {
-  bool ok = false;
-  std::string message;  ///< Why not, when !ok; otherwise a one-line report.
+  SlideCalibrationStatus status = SlideCalibrationStatus::kInvalidSlides;
+  bool ok() const { return status == SlideCalibrationStatus::kOk; }
+  std::string message;  ///< Why not; otherwise a one-line report.
   FanModel model;       ///< x_c, y_c are the gauge values.
   double z_xc_stderr_mm = 0.0;
   double z_yc_stderr_mm = 0.0;
@@ -83,14 +101,14 @@ std::vector<SurfacePoint> FindSlideSurface(const Volume& volume, int volume_inde
                                            const SlideCalibrationOptions& options);
 
 /// Estimates the fan model from one or more slide volumes (all of the same geometry).
-/// Returns !ok with a message (never throws on bad data) when there are too few surface
+/// Returns its status with a message (never throws on bad data) when there are too few surface
 /// points or the fit fails; throws std::invalid_argument on invalid options.
 SlideCalibrationSummary CalibrateFromSlides(const std::vector<const Volume*>& volumes,
                                             const SlideCalibrationOptions& options);
 
 /// The same fit from the surfaces FindSlideSurface found in `volume_count` slide volumes of
 /// `geometry`, indexed 0 … volume_count − 1, so that a caller that sees one volume at a time
-/// keeps its surface (a few MiB) rather than the volume. Returns !ok with a message as
+/// keeps its surface (a few MiB) rather than the volume. Returns its status with a message as
 /// CalibrateFromSlides does, and for a point whose volume index is out of range.
 SlideCalibrationSummary CalibrateFromSlideSurfaces(const VolumeGeometry& geometry, int volume_count,
                                                    const std::vector<SurfacePoint>& points,

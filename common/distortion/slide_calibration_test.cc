@@ -74,7 +74,7 @@ std::vector<Volume> SlideCalibrationTest::clean_, SlideCalibrationTest::noisy_;
 
 TEST_F(SlideCalibrationTest, RecoversTheCorrectionWithoutNoise) {
   const SlideCalibrationSummary s = Calibrate(clean_);
-  ASSERT_TRUE(s.ok) << s.message;
+  ASSERT_TRUE(s.ok()) << s.message;
   const double max_error = MaxCorrectionErrorAfterRigidAlignment(s.model);
   std::printf("[sigma 0] %s\n  z_xc %.2f (true 140), z_yc %.2f (true 460); paper recipe "
               "z_xc %.2f, z_yc %.2f; max correction error after rigid alignment %.3f um\n",
@@ -92,7 +92,7 @@ TEST_F(SlideCalibrationTest, RecoversTheCorrectionWithoutNoise) {
 
 TEST_F(SlideCalibrationTest, StaysUsefulWithTheNoiseOfSigma20) {
   const SlideCalibrationSummary s = Calibrate(noisy_);
-  ASSERT_TRUE(s.ok) << s.message;
+  ASSERT_TRUE(s.ok()) << s.message;
   const double max_error = MaxCorrectionErrorAfterRigidAlignment(s.model);
   std::printf("[sigma 20] %s\n  z_xc %.2f, z_yc %.2f; paper recipe z_xc %.2f, z_yc %.2f; max "
               "correction error %.3f um\n",
@@ -115,7 +115,7 @@ TEST_F(SlideCalibrationTest, FitsTheSameFromSurfacesFoundOneVolumeAtATime) {
   const SlideCalibrationSummary from_surfaces =
       CalibrateFromSlideSurfaces(g, static_cast<int>(clean_.size()), points, {});
   const SlideCalibrationSummary from_volumes = Calibrate(clean_);
-  ASSERT_TRUE(from_surfaces.ok) << from_surfaces.message;
+  ASSERT_TRUE(from_surfaces.ok()) << from_surfaces.message;
   // The same points through the same fit: the same model, bit for bit.
   EXPECT_EQ(from_surfaces.model.z_xc, from_volumes.model.z_xc);
   EXPECT_EQ(from_surfaces.model.z_yc, from_volumes.model.z_yc);
@@ -125,9 +125,9 @@ TEST_F(SlideCalibrationTest, FitsTheSameFromSurfacesFoundOneVolumeAtATime) {
   // A point of a volume that is not among them is refused, naming the index.
   points.back().volume = 2;
   const SlideCalibrationSummary refused = CalibrateFromSlideSurfaces(g, 2, points, {});
-  EXPECT_FALSE(refused.ok);
+  EXPECT_FALSE(refused.ok());
   EXPECT_NE(refused.message.find("volume 2"), std::string::npos) << refused.message;
-  EXPECT_FALSE(CalibrateFromSlideSurfaces(g, 0, {}, {}).ok);
+  EXPECT_FALSE(CalibrateFromSlideSurfaces(g, 0, {}, {}).ok());
 }
 
 TEST_F(SlideCalibrationTest, RefusesAVolumeWithoutASlide) {
@@ -135,7 +135,7 @@ TEST_F(SlideCalibrationTest, RefusesAVolumeWithoutASlide) {
   const Volume v = RenderOctVolume(empty, PaperGeometry(VolumeSize::kTiny), FanModel::Paper(),
                                    OctRealism{}, 3);
   const SlideCalibrationSummary s = CalibrateFromSlides({&v}, SlideCalibrationOptions{});
-  EXPECT_FALSE(s.ok);
+  EXPECT_FALSE(s.ok());
   EXPECT_NE(s.message.find("no flat surface"), std::string::npos) << s.message;
 }
 

@@ -253,35 +253,6 @@ std::string Degeneracy(const std::vector<PointPair>& pairs, ScaleModel scale) {
 
 }  // namespace
 
-std::optional<RegistrationMethod> ParseRegistrationMethod(const std::string& n) {
-  if (n == "svdt") return RegistrationMethod::kSvdt;
-  if (n == "qt") return RegistrationMethod::kQt;
-  if (n == "qkt") return RegistrationMethod::kQkt;
-  if (n == "robust") return RegistrationMethod::kRobust;
-  return std::nullopt;
-}
-
-std::string ToString(RegistrationMethod m) {
-  switch (m) {
-    case RegistrationMethod::kSvdt: return "svdt";
-    case RegistrationMethod::kQt: return "qt";
-    case RegistrationMethod::kQkt: return "qkt";
-    case RegistrationMethod::kRobust: return "robust";
-  }
-  return "?";
-}
-
-std::optional<ScaleModel> ParseScaleModel(const std::string& n) {
-  if (n == "rigid") return ScaleModel::kRigid;
-  if (n == "similarity") return ScaleModel::kSimilarity;
-  if (n == "per-axis") return ScaleModel::kPerAxis;
-  return std::nullopt;
-}
-
-std::string ToString(ScaleModel m) {
-  return m == ScaleModel::kRigid ? "rigid" : m == ScaleModel::kSimilarity ? "similarity" : "per-axis";
-}
-
 bool RegistrationOptions::IsValid(std::string* error) const {
   std::ostringstream why;
   if (!(ransac_threshold_mm >= 0.0)) {
@@ -377,8 +348,15 @@ RegistrationSummary Register(const std::vector<PointPair>& pairs, const Registra
   out.scale_model = options.scale;
   const std::size_t n = pairs.size();
   const bool poses = n > 0 && pairs.front().R_flange.has_value();
-  for (const PointPair& p : pairs) {
+  for (std::size_t i = 0; i < n; ++i) {
+    const PointPair& p = pairs[i];
+    if (!p.p_O.allFinite() || !p.p_R.allFinite() || (p.R_flange && !p.R_flange->allFinite())) {
+      out.status = RegistrationStatus::kInvalidPairs;
+      out.message = "pair " + std::to_string(i) + " has a coordinate that is not finite";
+      return out;
+    }
     if (p.R_flange.has_value() != poses) {
+      out.status = RegistrationStatus::kMixedPairs;
       out.message = "frames mix tip positions and full poses";
       return out;
     }
@@ -387,10 +365,12 @@ RegistrationSummary Register(const std::vector<PointPair>& pairs, const Registra
                        (poses ? 3 : 0);
   const std::size_t min_pairs = poses ? 6 : 3;
   if (n < min_pairs) {
+    out.status = RegistrationStatus::kTooFewPairs;
     out.message = "need at least " + std::to_string(min_pairs) + " pairs, got " + std::to_string(n);
     return out;
   }
   if (const std::string why = Degeneracy(pairs, options.scale); !why.empty()) {
+    out.status = RegistrationStatus::kDegenerate;
     out.message = why;
     return out;
   }
@@ -399,6 +379,7 @@ RegistrationSummary Register(const std::vector<PointPair>& pairs, const Registra
   std::iota(all.begin(), all.end(), 0);
   // A rotation cannot map a mirrored frame; only the per-axis model can reverse an axis.
   if (options.scale != ScaleModel::kPerAxis && n >= 10 && LinearStart(pairs, all, false).det_M < 0.0) {
+    out.status = RegistrationStatus::kMirroredFrame;
     out.message = "the OCT frame is mirrored relative to the robot's (the affine fit of the pairs has a negative "
                   "determinant): no rotation maps one onto the other; use the per-axis scale model, which can "
                   "reverse an axis";
@@ -577,7 +558,7 @@ RegistrationSummary Register(const std::vector<PointPair>& pairs, const Registra
          << " pairs: mean e_i " << 1000.0 * mean << " µm, predicted TRE " << 1000.0 * out.predicted_tre_mm
          << " µm at " << options.tre_distance_mm << " mm";
   out.message = report.str();
-  out.ok = true;
+  out.status = RegistrationStatus::kOk;
   return out;
 }
 

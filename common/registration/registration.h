@@ -20,21 +20,47 @@
 /// fitted jointly by Levenberg–Marquardt (Ceres) from a linear start.
 
 #include <optional>
+#include <ostream>
 #include <string>
 #include <vector>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "common/base/enum_names.h"
+
 namespace octcal {
 
 enum class RegistrationMethod { kSvdt, kQt, kQkt, kRobust };
+inline constexpr EnumNames<RegistrationMethod, 4> kRegistrationMethodNames{{{RegistrationMethod::kSvdt, "svdt"},
+                                                                            {RegistrationMethod::kQt, "qt"},
+                                                                            {RegistrationMethod::kQkt, "qkt"},
+                                                                            {RegistrationMethod::kRobust, "robust"}}};
 enum class ScaleModel { kRigid, kSimilarity, kPerAxis };
+inline constexpr EnumNames<ScaleModel, 3> kScaleModelNames{
+    {{ScaleModel::kRigid, "rigid"}, {ScaleModel::kSimilarity, "similarity"}, {ScaleModel::kPerAxis, "per-axis"}}};
 
-std::optional<RegistrationMethod> ParseRegistrationMethod(const std::string& name);
-std::string ToString(RegistrationMethod method);
-std::optional<ScaleModel> ParseScaleModel(const std::string& name);
-std::string ToString(ScaleModel model);
+/// A registration's outcome: a transform (kOk), or why the pairs cannot give one.
+enum class RegistrationStatus {
+  kOk,
+  kInvalidPairs,   ///< A pair has a coordinate or rotation that is not finite.
+  kMixedPairs,     ///< Some frames give tip positions, others full poses.
+  kTooFewPairs,
+  kDegenerate,     ///< The track cannot observe the transform (coincident, collinear, coplanar).
+  kMirroredFrame,  ///< The OCT frame is mirrored; only the per-axis model can represent it.
+};
+inline constexpr EnumNames<RegistrationStatus, 6> kRegistrationStatusNames{
+    {{RegistrationStatus::kOk, "ok"},
+     {RegistrationStatus::kInvalidPairs, "invalid pairs"},
+     {RegistrationStatus::kMixedPairs, "mixed pairs"},
+     {RegistrationStatus::kTooFewPairs, "too few pairs"},
+     {RegistrationStatus::kDegenerate, "degenerate track"},
+     {RegistrationStatus::kMirroredFrame, "mirrored frame"}}};
+
+inline std::string ToString(RegistrationMethod method) { return NameOf(kRegistrationMethodNames, method); }
+inline std::string ToString(ScaleModel model) { return NameOf(kScaleModelNames, model); }
+inline std::string ToString(RegistrationStatus status) { return NameOf(kRegistrationStatusNames, status); }
+inline std::ostream& operator<<(std::ostream& out, RegistrationStatus status) { return out << ToString(status); }
 
 struct RegistrationOptions {
   RegistrationMethod method = RegistrationMethod::kRobust;
@@ -62,8 +88,9 @@ struct PointPair {
 };
 
 struct RegistrationSummary {
-  bool ok = false;
-  std::string message;  ///< Why not (degeneracy, too few points) or a one-line report.
+  RegistrationStatus status = RegistrationStatus::kTooFewPairs;
+  bool ok() const { return status == RegistrationStatus::kOk; }
+  std::string message;  ///< Why not (what cannot be observed), or a one-line report.
   RegistrationMethod method = RegistrationMethod::kRobust;
   ScaleModel scale_model = ScaleModel::kRigid;
 
@@ -84,9 +111,9 @@ struct RegistrationSummary {
   std::vector<Eigen::Vector3d> filtered_p_O;  ///< QKT: the smoothed OCT track.
 };
 
-/// Estimates the transform. Never throws on bad data: too few pairs, collinear or (for
-/// per-axis scale) coplanar tracks return !ok with a message saying what cannot be observed.
-/// Throws std::invalid_argument on invalid options.
+/// Estimates the transform. Never throws on bad data: pairs that are not finite, too few,
+/// collinear or (for per-axis scale) coplanar tracks return their status with a message saying
+/// what cannot be observed. Throws std::invalid_argument on invalid options.
 RegistrationSummary Register(const std::vector<PointPair>& pairs, const RegistrationOptions& options);
 
 /// SVDT on plain point sets, optionally weighted and with similarity scale. Exposed for tests.

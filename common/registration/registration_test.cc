@@ -49,7 +49,7 @@ TEST(RegistrationTest, AllClosedFormsAgreeWithEigenUmeyamaOnExactData) {
       RegistrationOptions o;
       o.method = method;
       const RegistrationSummary s = Register(pairs, o);
-      ASSERT_TRUE(s.ok) << s.message;
+      ASSERT_TRUE(s.ok()) << s.message;
       EXPECT_LT((s.Matrix() - reference).cwiseAbs().maxCoeff(), 1e-9) << ToString(method);
     }
   }
@@ -82,7 +82,7 @@ TEST(RegistrationTest, SimilarityAndPerAxisScaleAreRecovered) {
   o.method = RegistrationMethod::kSvdt;
   o.scale = ScaleModel::kSimilarity;
   RegistrationSummary s = Register(pairs, o);
-  ASSERT_TRUE(s.ok) << s.message;
+  ASSERT_TRUE(s.ok()) << s.message;
   EXPECT_NEAR(s.scale.x(), 1.03, 1e-12);
   EXPECT_LT((s.R - R).norm(), 1e-10);
 
@@ -90,7 +90,7 @@ TEST(RegistrationTest, SimilarityAndPerAxisScaleAreRecovered) {
   for (std::size_t k = 0; k < pairs.size(); ++k) pairs[k].p_R = R * scale.cwiseProduct(pairs[k].p_O) + Eigen::Vector3d(1, 2, 3);
   o.scale = ScaleModel::kPerAxis;
   s = Register(pairs, o);
-  ASSERT_TRUE(s.ok) << s.message;
+  ASSERT_TRUE(s.ok()) << s.message;
   EXPECT_LT((s.scale - scale).norm(), 1e-9);
   EXPECT_LT((s.R - R).norm(), 1e-9);
 }
@@ -114,7 +114,7 @@ TEST(RegistrationTest, ToolOffsetFromFullPoses) {
     RegistrationOptions o;
     o.method = method;
     const RegistrationSummary s = Register(pairs, o);
-    ASSERT_TRUE(s.ok) << s.message;
+    ASSERT_TRUE(s.ok()) << s.message;
     ASSERT_TRUE(s.tool_offset_mm);
     EXPECT_LT((*s.tool_offset_mm - offset).norm(), 1e-6);
     EXPECT_LT((s.R - R).norm(), 1e-8);
@@ -141,7 +141,7 @@ TEST(RegistrationTest, PerAxisScaleMapsAMirroredOctFrameAndRigidRefusesIt) {
     o.method = method;
     o.scale = ScaleModel::kPerAxis;
     const RegistrationSummary s = Register(pairs, o);
-    ASSERT_TRUE(s.ok) << s.message;
+    ASSERT_TRUE(s.ok()) << s.message;
     Eigen::Matrix3d M_true = R * scale.asDiagonal();
     EXPECT_LT((s.Matrix().topLeftCorner<3, 3>() - M_true).norm(), 1e-6);
     EXPECT_LT((*s.tool_offset_mm - offset).norm(), 1e-6);
@@ -149,7 +149,7 @@ TEST(RegistrationTest, PerAxisScaleMapsAMirroredOctFrameAndRigidRefusesIt) {
   }
   RegistrationOptions rigid;
   const RegistrationSummary s = Register(pairs, rigid);
-  EXPECT_FALSE(s.ok);
+  EXPECT_FALSE(s.ok());
   EXPECT_NE(s.message.find("mirrored"), std::string::npos) << s.message;
 }
 
@@ -161,7 +161,7 @@ TEST(RegistrationTest, RobustIgnoresOutliersAndSaysWhichTheyAre) {
   pairs[17].p_O += Eigen::Vector3d(0, -0.08, 0.02);
   RegistrationOptions robust;
   const RegistrationSummary s = Register(pairs, robust);
-  ASSERT_TRUE(s.ok) << s.message;
+  ASSERT_TRUE(s.ok()) << s.message;
   EXPECT_FALSE(s.inlier[5]);
   EXPECT_FALSE(s.inlier[17]);
   EXPECT_EQ(std::count(s.inlier.begin(), s.inlier.end(), true), 29);
@@ -186,7 +186,7 @@ TEST(RegistrationTest, KalmanSmoothingReducesScatterWithoutBias) {
     qt.method = RegistrationMethod::kQt;
     qkt.method = RegistrationMethod::kQkt;
     const RegistrationSummary a = Register(pairs, qt), b = Register(pairs, qkt);
-    ASSERT_TRUE(a.ok && b.ok);
+    ASSERT_TRUE(a.ok() && b.ok());
     for (std::size_t k = 0; k < truth.size(); ++k) {
       raw_sq += (pairs[k].p_O - truth[k]).squaredNorm();
       filtered_sq += (b.filtered_p_O[k] - truth[k]).squaredNorm();
@@ -205,17 +205,17 @@ TEST(RegistrationTest, DegenerateTracksAreRefusedWithAReason) {
   std::vector<Eigen::Vector3d> line;
   for (int k = 0; k < 10; ++k) line.emplace_back(0.02 * k, 0, 0);
   RegistrationSummary s = Register(Pairs(line, Eigen::Matrix3d::Identity(), 1, Eigen::Vector3d::Zero(), 0, &rng), {});
-  EXPECT_FALSE(s.ok);
+  EXPECT_FALSE(s.ok());
   EXPECT_NE(s.message.find("collinear"), std::string::npos) << s.message;
   std::vector<Eigen::Vector3d> plane;
   for (int k = 0; k < 10; ++k) plane.emplace_back(0.02 * k, 0.01 * (k % 3), 0);
   RegistrationOptions per_axis;
   per_axis.scale = ScaleModel::kPerAxis;
   s = Register(Pairs(plane, Eigen::Matrix3d::Identity(), 1, Eigen::Vector3d::Zero(), 0, &rng), per_axis);
-  EXPECT_FALSE(s.ok);
+  EXPECT_FALSE(s.ok());
   EXPECT_NE(s.message.find("coplanar"), std::string::npos) << s.message;
   s = Register({}, {});
-  EXPECT_FALSE(s.ok);
+  EXPECT_FALSE(s.ok());
   EXPECT_NE(s.message.find("at least 3"), std::string::npos);
 }
 

@@ -33,7 +33,7 @@ TEST(ThirdPartyAgreementTest, PclAndOpenCvGiveTheSameTransform) {
     RegistrationOptions o;
     o.method = RegistrationMethod::kSvdt;
     const RegistrationSummary ours = Register(pairs, o);
-    ASSERT_TRUE(ours.ok) << ours.message;
+    ASSERT_TRUE(ours.ok()) << ours.message;
     o.method = RegistrationMethod::kQt;
     const RegistrationSummary horn = Register(pairs, o);
 

@@ -44,13 +44,6 @@ std::vector<Eigen::Vector3d> PaperTrajectory2(double step_mm) {
   return out;
 }
 
-std::optional<VolumeSize> ParseVolumeSize(const std::string& name) {
-  if (name == "full") return VolumeSize::kFull;
-  if (name == "small") return VolumeSize::kSmall;
-  if (name == "tiny") return VolumeSize::kTiny;
-  return std::nullopt;
-}
-
 VolumeGeometry PaperGeometry(VolumeSize size) {
   const int scale = size == VolumeSize::kFull ? 1 : size == VolumeSize::kSmall ? 2 : 4;
   const int nx = 512 / scale, ny = 128 / scale, nz = 1024 / scale;

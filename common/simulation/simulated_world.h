@@ -35,7 +35,8 @@ std::vector<Eigen::Vector3d> PaperTrajectory2(double step_mm = 0.02);
 
 enum class VolumeSize { kFull, kSmall, kTiny };
 /// "full", "small", "tiny".
-std::optional<VolumeSize> ParseVolumeSize(const std::string& name);
+inline constexpr EnumNames<VolumeSize, 3> kVolumeSizeNames{
+    {{VolumeSize::kFull, "full"}, {VolumeSize::kSmall, "small"}, {VolumeSize::kTiny, "tiny"}}};
 /// The paper's field of view 3.01 × 3.10 × 2.60 mm sampled at 512 × 128 × 1024 (full),
 /// 256 × 64 × 512 (small) or 128 × 32 × 256 (tiny, unit tests).
 VolumeGeometry PaperGeometry(VolumeSize size);

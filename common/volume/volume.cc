@@ -5,15 +5,6 @@
 
 namespace octcal {
 
-std::string ToString(VoxelType type) {
-  switch (type) {
-    case VoxelType::kUint8: return "uint8";
-    case VoxelType::kUint16: return "uint16";
-    case VoxelType::kFloat32: return "float32";
-  }
-  return "unknown";
-}
-
 std::size_t BytesPerVoxel(VoxelType type) {
   switch (type) {
     case VoxelType::kUint8: return 1;

@@ -16,12 +16,16 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
+#include "common/base/enum_names.h"
+
 namespace octcal {
 
 enum class VoxelType { kUint8, kUint16, kFloat32 };
 
 /// "uint8", "uint16" or "float32".
-std::string ToString(VoxelType type);
+inline constexpr EnumNames<VoxelType, 3> kVoxelTypeNames{
+    {{VoxelType::kUint8, "uint8"}, {VoxelType::kUint16, "uint16"}, {VoxelType::kFloat32, "float32"}}};
+inline std::string ToString(VoxelType type) { return NameOf(kVoxelTypeNames, type); }
 /// Bytes per voxel: 1, 2 or 4.
 std::size_t BytesPerVoxel(VoxelType type);
 

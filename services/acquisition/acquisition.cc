@@ -141,7 +141,7 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
         *sample, std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(options_.subscriber_wait_s)),
         std::chrono::milliseconds(20), queue_.stop_flag());
     if (written) {
-      status.status("ok");
+      status.outcome(msg::ACQUISITION_OK);
     } else {
       reason = "the volume subscribers did not keep up for " + std::to_string(options_.subscriber_wait_s) + " s";
       volume.reset();
@@ -149,7 +149,8 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
   }
   if (!volume) {
     spdlog::warn("run {} move {}: {}", request.header().run_id(), request.header().move_id(), reason);
-    status.status(reason);
+    status.outcome(msg::ACQUISITION_FAILED);
+    status.message(reason);
   }
   status.header().source_time_ns(dds::NowNs());
   const MoveKey key = KeyOf(request);

@@ -9,7 +9,9 @@ target_compile_definitions(octcal_dds PRIVATE
   OCTCAL_DEFAULT_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/fastdds_profiles.xml")
 octcal_library(dds_detection SOURCES detection_conversions.cc DEPS octcal::dds octcal::detection)
 octcal_library(dds_registration SOURCES registration_conversions.cc DEPS octcal::dds octcal::registration)
+octcal_library(dds_estimation SOURCES estimation_conversions.cc DEPS octcal::dds_registration octcal::estimation)
 
 octcal_test(conversions_test SOURCES conversions_test.cc DEPS octcal::dds)
 octcal_test(shared_pages_test SOURCES shared_pages_test.cc DEPS octcal::dds)
 octcal_test(in_place_volume_test SOURCES in_place_volume_test.cc DEPS octcal::dds)
+octcal_test(estimation_conversions_test SOURCES estimation_conversions_test.cc DEPS octcal::dds_estimation)

@@ -117,6 +117,46 @@ msg::OctVolume ToMsg(Volume&& v, const msg::SampleHeader& header, bool flat_slid
   return s;
 }
 
+// The IDL's TipStatus lists DetectionStatus's values in the same order.
+static_assert(static_cast<int>(DetectionStatus::kOk) == msg::TIP_OK);
+static_assert(static_cast<int>(DetectionStatus::kNoNeedle) == msg::TIP_NO_NEEDLE);
+static_assert(static_cast<int>(DetectionStatus::kTwoNeedles) == msg::TIP_TWO_NEEDLES);
+static_assert(static_cast<int>(DetectionStatus::kTouchesTissue) == msg::TIP_TOUCHES_TISSUE);
+static_assert(static_cast<int>(DetectionStatus::kTipOutOfView) == msg::TIP_OUT_OF_VIEW);
+static_assert(static_cast<int>(DetectionStatus::kTipAmbiguous) == msg::TIP_AMBIGUOUS);
+static_assert(static_cast<int>(DetectionStatus::kTooSteep) == msg::TIP_TOO_STEEP);
+static_assert(static_cast<int>(DetectionStatus::kNoBall) == msg::TIP_NO_BALL);
+static_assert(static_cast<int>(DetectionStatus::kBadVolume) == msg::TIP_BAD_VOLUME);
+static_assert(static_cast<int>(DetectionStatus::kVolumeOverwritten) == msg::TIP_VOLUME_OVERWRITTEN);
+static_assert(kDetectionStatusNames.size() == msg::TIP_VOLUME_OVERWRITTEN + 1);
+
+msg::TipStatus ToMsg(DetectionStatus status) { return static_cast<msg::TipStatus>(static_cast<int>(status)); }
+
+std::optional<DetectionStatus> FromMsg(msg::TipStatus status) {
+  const auto value = static_cast<std::uint32_t>(status);
+  if (value >= kDetectionStatusNames.size()) return std::nullopt;
+  return static_cast<DetectionStatus>(value);
+}
+
+namespace {
+
+// A status name for JSON: the DetectionStatus's, or the raw value a bad sample carries.
+std::string TipStatusName(msg::TipStatus status) {
+  const std::optional<DetectionStatus> known = dds::FromMsg(status);
+  return known ? ToString(*known) : "unknown value " + std::to_string(static_cast<std::uint32_t>(status));
+}
+
+// The name of an IDL enum's value, or the raw value a bad sample carries.
+template <typename Enum, std::size_t N>
+std::string NameOrValue(const EnumNames<Enum, N>& table, Enum value) {
+  for (const auto& entry : table) {
+    if (entry.value == value) return std::string(entry.name);
+  }
+  return "unknown value " + std::to_string(static_cast<std::uint32_t>(value));
+}
+
+}  // namespace
+
 FanModel FromMsg(const msg::DistortionModel& s) {
   FanModel m;
   m.x_c = s.x_c();
@@ -161,7 +201,9 @@ nlohmann::json ToJson(const msg::AcquisitionRequest& s) {
   return {{"header", ToJson(s.header())}, {"flat_slide", s.flat_slide()}};
 }
 nlohmann::json ToJson(const msg::AcquisitionStatus& s) {
-  return {{"header", ToJson(s.header())}, {"status", s.status()}};
+  return {{"header", ToJson(s.header())},
+          {"outcome", NameOrValue(kAcquisitionOutcomeNames, s.outcome())},
+          {"message", s.message().to_string()}};
 }
 nlohmann::json ToJson(const msg::SimRobotMotion& s) {
   return {{"header", ToJson(s.header())}, {"offset_mm", Array(s.offset_mm())}, {"frame_index", s.frame_index()}};
@@ -172,7 +214,8 @@ nlohmann::json ToJson(const msg::OctVolume& s) {
           {"flat_slide", s.flat_slide()}, {"bytes", s.data().size()}};
 }
 nlohmann::json ToJson(const msg::TipObservation& s) {
-  return {{"header", ToJson(s.header())},        {"status", s.status()},
+  return {{"header", ToJson(s.header())},        {"status", TipStatusName(s.status())},
+          {"message", s.message().to_string()},
           {"corrected", s.corrected()},          {"fitted_with_model", s.fitted_with_model()},
           {"tip_mm", Array(s.tip_mm())},         {"tip_raw_mm", Array(s.tip_raw_mm())},
           {"ball", s.ball()},                    {"needle_votes", s.needle_votes()},
@@ -184,8 +227,11 @@ nlohmann::json ToJson(const msg::DistortionModel& s) {
           {"y_c", s.y_c()},               {"z_yc", s.z_yc()}, {"flatness_rms_mm", s.flatness_rms_mm()}};
 }
 nlohmann::json ToJson(const msg::CalibrationControl& s) {
-  return {{"header", ToJson(s.header())}, {"command", s.command()}, {"method", s.method()},
-          {"scale_model", s.scale_model()}, {"trajectory", s.trajectory()}};
+  return {{"header", ToJson(s.header())},
+          {"command", NameOrValue(kControlCommandNames, s.command())},
+          {"method", s.method().to_string()},
+          {"scale_model", s.scale_model().to_string()},
+          {"trajectory", s.trajectory().to_string()}};
 }
 nlohmann::json ToJson(const msg::HandEyeCalibration& s) {
   nlohmann::json rows = nlohmann::json::array();
@@ -199,7 +245,7 @@ nlohmann::json ToJson(const msg::HandEyeCalibration& s) {
   nlohmann::json j{{"header", ToJson(s.header())},
                    {"complete", s.complete()},
                    {"rotation", rotation},
-                   {"method", s.method()},
+                   {"method", s.method().to_string()},
                    {"matrix", rows},
                    {"quaternion_wxyz", s.quaternion_wxyz()},
                    {"translation_mm", Array(s.translation_mm())},
@@ -215,50 +261,12 @@ nlohmann::json ToJson(const msg::HandEyeCalibration& s) {
 nlohmann::json ToJson(const msg::CalibrationProgress& s) {
   return {{"header", ToJson(s.header())}, {"pairs", s.pairs()}, {"observations", s.observations()},
           {"pairs_expected", s.pairs_expected()}, {"mean_residual_mm", s.mean_residual_mm()},
-          {"message", s.message()}};
+          {"message", s.message().to_string()}};
 }
 nlohmann::json ToJson(const msg::CalibrationHealth& s) {
   return {{"header", ToJson(s.header())},       {"last_error_mm", s.last_error_mm()},
           {"running_error_mm", s.running_error_mm()}, {"window", s.window()},
           {"threshold_mm", s.threshold_mm()},   {"alarm", s.alarm()}};
-}
-
-msg::SampleHeader HeaderFromJson(const nlohmann::json& j) {
-  msg::SampleHeader h;
-  h.source_time_ns(j.at("source_time_ns").get<std::uint64_t>());
-  h.run_id(j.at("run_id").get<std::uint32_t>());
-  h.move_id(j.at("move_id").get<std::uint32_t>());
-  h.acquisition_id(j.at("acquisition_id").get<std::uint32_t>());
-  return h;
-}
-
-msg::RobotState RobotStateFromJson(const nlohmann::json& j) {
-  msg::RobotState s;
-  s.header(HeaderFromJson(j.at("header")));
-  s.position_mm(j.at("position_mm").get<std::array<double, 3>>());
-  s.has_rotation(j.at("has_rotation").get<bool>());
-  if (s.has_rotation()) s.quaternion_wxyz(j.at("quaternion_wxyz").get<std::array<double, 4>>());
-  s.settled(j.at("settled").get<bool>());
-  s.move_count(j.at("move_count").get<std::uint32_t>());
-  s.watch_run(j.value("watch_run", false));
-  return s;
-}
-
-msg::TipObservation TipObservationFromJson(const nlohmann::json& j) {
-  msg::TipObservation s;
-  s.header(HeaderFromJson(j.at("header")));
-  s.status(j.at("status").get<std::string>());
-  s.corrected(j.at("corrected").get<bool>());
-  s.fitted_with_model(j.at("fitted_with_model").get<bool>());
-  s.tip_mm(j.at("tip_mm").get<std::array<double, 3>>());
-  s.tip_raw_mm(j.at("tip_raw_mm").get<std::array<double, 3>>());
-  s.ball(j.at("ball").get<bool>());
-  s.needle_votes(j.at("needle_votes").get<std::int32_t>());
-  s.footprint_a_scans(j.at("footprint_a_scans").get<std::int32_t>());
-  s.edge_distance_mm(j.at("edge_distance_mm").get<double>());
-  s.detection_time_s(j.at("detection_time_s").get<double>());
-  s.volume_time_ns(j.value("volume_time_ns", std::uint64_t{0}));  // absent in state files before it existed
-  return s;
 }
 
 }  // namespace octcal::dds

@@ -13,6 +13,8 @@
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
+#include "common/base/enum_names.h"
+#include "common/detection/detection_status.h"
 #include "common/distortion/fan_model.h"
 #include "common/volume/volume.h"
 #include "octcal.h"
@@ -46,6 +48,17 @@ msg::OctVolume ToMsg(const Volume& volume, const msg::SampleHeader& header, bool
 /// and no fresh 64 MiB to fault in. Throws like the above (the volume keeps its voxels then).
 msg::OctVolume ToMsg(Volume&& volume, const msg::SampleHeader& header, bool flat_slide);
 
+/// A tip's status on the wire and back; std::nullopt for a value the IDL does not define (a
+/// sample from a newer or hostile writer).
+msg::TipStatus ToMsg(DetectionStatus status);
+std::optional<DetectionStatus> FromMsg(msg::TipStatus status);
+
+/// The names of the IDL's own enums (in JSON and logs).
+inline constexpr EnumNames<msg::ControlCommand, 3> kControlCommandNames{
+    {{msg::CONTROL_START, "start"}, {msg::CONTROL_WATCH, "watch"}, {msg::CONTROL_STOP, "stop"}}};
+inline constexpr EnumNames<msg::AcquisitionOutcome, 2> kAcquisitionOutcomeNames{
+    {{msg::ACQUISITION_OK, "ok"}, {msg::ACQUISITION_FAILED, "failed"}}};
+
 FanModel FromMsg(const msg::DistortionModel& sample);
 msg::DistortionModel ToMsg(const FanModel& model, double flatness_rms_mm, const msg::SampleHeader& header);
 
@@ -64,11 +77,5 @@ nlohmann::json ToJson(const msg::CalibrationControl& s);
 nlohmann::json ToJson(const msg::HandEyeCalibration& s);
 nlohmann::json ToJson(const msg::CalibrationProgress& s);
 nlohmann::json ToJson(const msg::CalibrationHealth& s);
-
-/// The inverses of ToJson for what the transform estimation persists. Throw
-/// nlohmann::json::exception when a field is missing or mistyped.
-msg::SampleHeader HeaderFromJson(const nlohmann::json& j);
-msg::RobotState RobotStateFromJson(const nlohmann::json& j);
-msg::TipObservation TipObservationFromJson(const nlohmann::json& j);
 
 }  // namespace octcal::dds

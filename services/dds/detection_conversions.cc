@@ -8,7 +8,8 @@ msg::TipObservation ToMsg(const NeedleDetection& d, bool ball, bool fitted_with_
                           const msg::SampleHeader& header) {
   msg::TipObservation s;
   s.header(header);
-  s.status(d.status);
+  s.status(ToMsg(d.status));
+  s.message(d.message);
   s.corrected(false);
   s.fitted_with_model(fitted_with_model);
   s.tip_mm(ToArray(d.tip_raw_mm));

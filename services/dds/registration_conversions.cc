@@ -6,16 +6,6 @@
 
 namespace octcal::dds {
 
-void FillRobotSide(const msg::RobotState& state, PointPair* pair) {
-  pair->p_R = ToEigen(state.position_mm());
-  if (state.has_rotation()) {
-    const auto& q = state.quaternion_wxyz();
-    pair->R_flange = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
-  } else {
-    pair->R_flange.reset();
-  }
-}
-
 msg::HandEyeCalibration ToMsg(const RegistrationSummary& r, bool complete, const msg::SampleHeader& header) {
   msg::HandEyeCalibration s;
   s.header(header);

@@ -111,22 +111,6 @@ Residency ResidencyOf(const MappedRegion& region) {
   return out;
 }
 
-PageRelease ParsePageRelease(const std::string& name) {
-  if (name == "auto") return PageRelease::kAuto;
-  if (name == "always") return PageRelease::kAlways;
-  if (name == "never") return PageRelease::kNever;
-  throw std::invalid_argument("page release \"" + name + "\" is none of auto, always, never");
-}
-
-std::string ToString(PageRelease policy) {
-  switch (policy) {
-    case PageRelease::kAuto: return "auto";
-    case PageRelease::kAlways: return "always";
-    case PageRelease::kNever: return "never";
-  }
-  return "?";
-}
-
 std::size_t SharedPageReleaser::Release(const void* data, std::size_t bytes) {
   if (policy_ == PageRelease::kNever || data == nullptr || bytes == 0) return 0;
   const auto p = reinterpret_cast<std::uintptr_t>(data);

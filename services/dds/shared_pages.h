@@ -27,6 +27,8 @@
 #include <string>
 #include <tuple>
 
+#include "common/base/enum_names.h"
+
 namespace octcal {
 
 /// One mapping of this process, as /proc/self/maps lists it.
@@ -63,8 +65,9 @@ enum class PageRelease {
   kNever,   ///< Keep every page mapped (the fastest re-read on 4 KiB pages).
 };
 /// "auto", "always" or "never"; throws std::invalid_argument naming any other value.
-PageRelease ParsePageRelease(const std::string& name);
-std::string ToString(PageRelease policy);
+inline constexpr EnumNames<PageRelease, 3> kPageReleaseNames{
+    {{PageRelease::kAuto, "auto"}, {PageRelease::kAlways, "always"}, {PageRelease::kNever, "never"}}};
+inline std::string ToString(PageRelease policy) { return NameOf(kPageReleaseNames, policy); }
 
 /// Gives back this process's mapping of ranges of shared memory once they have been read (see
 /// the file comment). Thread-safe.

@@ -163,14 +163,9 @@ TEST(SharedPagesTest, NeverTouchesPrivateMemoryOrARangeBeyondItsMapping) {
 
 TEST(SharedPagesTest, ParsesPoliciesByName) {
   for (PageRelease p : {PageRelease::kAuto, PageRelease::kAlways, PageRelease::kNever}) {
-    EXPECT_EQ(ParsePageRelease(ToString(p)), p);
+    EXPECT_EQ(Parse(kPageReleaseNames, ToString(p)), p);
   }
-  try {
-    ParsePageRelease("sometimes");
-    ADD_FAILURE() << "an unknown policy was accepted";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("sometimes"), std::string::npos) << e.what();
-  }
+  EXPECT_EQ(Parse(kPageReleaseNames, "sometimes"), std::nullopt);
 }
 
 }  // namespace

@@ -106,7 +106,7 @@ void DistortionCorrection::AddSlide(const std::vector<SurfacePoint>& surface) {
   slide_points_ = {};
   slide_geometry_.reset();
   slides_ = 0;
-  if (!s.ok) {
+  if (!s.ok()) {
     spdlog::error("distortion calibration failed: {}; waiting for {} more slides", s.message,
                   options_.calibrate_slides);
     return;

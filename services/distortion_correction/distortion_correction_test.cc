@@ -95,7 +95,7 @@ TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipT
   std::shared_ptr<msg::DistortionModel> published = models.TakeNext(std::chrono::seconds(30));
   ASSERT_TRUE(published) << "no model published";
   const SlideCalibrationSummary offline = CalibrateFromSlides({&slides[0], &slides[1]}, SlideCalibrationOptions{});
-  ASSERT_TRUE(offline.ok) << offline.message;
+  ASSERT_TRUE(offline.ok()) << offline.message;
   // The same surfaces through the same fit: the same model, to the last bit.
   const FanModel model = dds::FromMsg(*published);
   EXPECT_EQ(model.z_xc, offline.model.z_xc);

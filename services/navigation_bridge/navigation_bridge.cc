@@ -43,7 +43,7 @@ NavigationBridge::NavigationBridge(const NavigationBridgeOptions& options)
                             });
                           }),
       tip_reader_(node_, dds::kTipCorrected, [this](std::shared_ptr<const msg::TipObservation> t) {
-        if (t->status() != "ok") return;
+        if (t->status() != msg::TIP_OK) return;
         queue_.Post([this, t] {
           if (!calibration_) return;
           Eigen::Matrix4d tip = Eigen::Matrix4d::Identity();

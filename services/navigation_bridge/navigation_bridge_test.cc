@@ -47,7 +47,7 @@ TEST(NavigationBridgeTest, SendsTheCalibrationAtOnceAndThenTheLiveTip) {
   RegistrationSummary r;
   r.R = Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
   r.T = Eigen::Vector3d(-23.5, 10.25, 31.0);
-  r.ok = true;
+  r.status = RegistrationStatus::kOk;
   msg::HandEyeCalibration calibration = dds::ToMsg(r, true, dds::MakeHeader(1, 0));
   calibration_writer.Write(calibration);
 
@@ -69,7 +69,7 @@ TEST(NavigationBridgeTest, SendsTheCalibrationAtOnceAndThenTheLiveTip) {
 
   msg::TipObservation tip;
   tip.header(dds::MakeHeader(1, 3));
-  tip.status("ok");
+  tip.status(msg::TIP_OK);
   tip.corrected(true);
   const Eigen::Vector3d p_Tip_O(1.5, 1.2, 0.8);
   tip.tip_mm(dds::ToArray(p_Tip_O));

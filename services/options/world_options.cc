@@ -5,8 +5,8 @@
 namespace octcal::cli {
 
 SimulatedWorldOptions WorldArgs::ToOptions() const {
-  const auto volume_size = ParseVolumeSize(size);
-  if (!volume_size) throw std::invalid_argument("--size " + size + ": expected full, small or tiny");
+  const auto volume_size = Parse(kVolumeSizeNames, size);
+  if (!volume_size) throw std::invalid_argument("--size " + size + ": expected " + NameList(kVolumeSizeNames));
   SimulatedWorldOptions o;
   o.geometry = PaperGeometry(*volume_size);
   o.realism.added_noise_sigma = noise_sigma;
@@ -22,7 +22,7 @@ SimulatedWorldOptions WorldArgs::ToOptions() const {
 
 void AddWorldOptions(CLI::App& app, WorldArgs* a) {
   app.add_option("--size", a->size, "Simulated volumes: full (512×128×1024), small (256×64×512) or tiny (128×32×256)")
-      ->check(CLI::IsMember({"full", "small", "tiny"}))
+      ->check(CLI::IsMember(Names(kVolumeSizeNames)))
       ->capture_default_str();
   app.add_option("--seed", a->seed, "Seed of the simulated world (robot and OCT must agree)")->capture_default_str();
   app.add_option("--noise-sigma", a->noise_sigma, "Gaussian noise added to every B-scan (grey levels)")

@@ -86,20 +86,21 @@ void RobotController::OnStatus(const msg::AcquisitionStatus& status) {
 }
 
 void RobotController::OnControl(const msg::CalibrationControl& control) {
-  if (control.command() == "stop") {
+  if (control.command() == msg::CONTROL_STOP) {
     abort_run_ = true;
     return;
   }
   queue_.Post([this, control] {
     const std::uint32_t run = control.header().run_id();
-    if (control.command() != "start" && control.command() != "watch") {
-      spdlog::warn("control: unknown command \"{}\" ignored", control.command());
+    if (control.command() != msg::CONTROL_START && control.command() != msg::CONTROL_WATCH) {
+      spdlog::warn("control: unknown command {} ignored", static_cast<std::uint32_t>(control.command()));
       return;
     }
     if (runs_done_.count(run)) return;  // a durable control seen again (late join, restart of a peer)
     runs_done_.insert(run);
-    RunTrajectory(run, control.trajectory().empty() ? (dataset_ ? "dataset" : "1") : control.trajectory(),
-                  control.command() == "watch");
+    const std::string trajectory = control.trajectory().to_string();
+    RunTrajectory(run, trajectory.empty() ? (dataset_ ? "dataset" : "1") : trajectory,
+                  control.command() == msg::CONTROL_WATCH);
   });
 }
 
@@ -159,8 +160,8 @@ bool RobotController::Acquire(std::uint32_t run_id, std::uint32_t move_id, bool 
       continue;
     }
     if (!last_status_) return false;  // stopped
-    if (last_status_->status() == "ok") return true;
-    spdlog::warn("run {} move {}: acquisition failed: {} (try {} of {})", run_id, move_id, last_status_->status(),
+    if (last_status_->outcome() == msg::ACQUISITION_OK) return true;
+    spdlog::warn("run {} move {}: acquisition failed: {} (try {} of {})", run_id, move_id, last_status_->message().to_string(),
                  attempt + 1, options_.retries + 1);
   }
   return false;

@@ -3,6 +3,7 @@
 #include <string>
 
 #include "services/options/detector_options.h"
+#include "services/options/enum_option.h"
 #include "services/tip_detection/tip_detection.h"
 
 int main(int argc, char** argv) {
@@ -19,16 +20,11 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--model-wait", o.model_wait_s, "Seconds a first volume waits for a distortion model")
       ->capture_default_str();
-  std::string page_release = octcal::ToString(o.volume_page_release);
-  app.add_option("--release-volume-pages", page_release,
-                 "Give back each volume's pages in the acquisition's shared pool once read: auto (where mapping them "
-                 "again is cheap: huge pages, deploy/tune-host.sh, or 4 KiB pages measured cheap), always, never")
-      ->check(CLI::IsMember({"auto", "always", "never"}))
-      ->capture_default_str();
-  app.parse_complete_callback([&] {
-    octcal::cli::ApplyDetectorOptions(&o.detector, method, direction);
-    o.volume_page_release = octcal::ParsePageRelease(page_release);
-  });
+  octcal::cli::AddEnumOption(&app, "--release-volume-pages", &o.volume_page_release, octcal::kPageReleaseNames,
+                             "Give back each volume's pages in the acquisition's shared pool once read: auto (where "
+                             "mapping them again is cheap: huge pages, deploy/tune-host.sh, or 4 KiB pages measured "
+                             "cheap), always, never");
+  app.parse_complete_callback([&] { octcal::cli::ApplyDetectorOptions(&o.detector, method, direction); });
   return octcal::dds::ServiceMain<octcal::TipDetection>(app, argc, argv,
                                                         [&] { return std::make_unique<octcal::TipDetection>(o); });
 }

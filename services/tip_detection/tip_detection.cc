@@ -64,14 +64,17 @@ void TipDetection::Detect(const dds::LoanedVolume& loan) {
     if (volume.type() == VoxelType::kUint8) {
       detection = detector_.Detect(volume, model);
     } else {
-      detection.status = "bad volume: the detector needs uint8 volumes, this one is " + ToString(volume.type());
+      detection.status = DetectionStatus::kBadVolume;
+      detection.message = "the detector needs uint8 volumes, this one is " + ToString(volume.type());
     }
   } catch (const std::invalid_argument& e) {
-    detection.status = std::string("bad volume: ") + e.what();
+    detection.status = DetectionStatus::kBadVolume;
+    detection.message = e.what();
   }
   if (!loan.StillValid()) {
     detection = NeedleDetection{};
-    detection.status = "volume overwritten while it was read: the acquisition reused its shared slot";
+    detection.status = DetectionStatus::kVolumeOverwritten;
+    detection.message = "the acquisition reused its shared slot while the volume was read";
   }
   msg::TipObservation tip = dds::ToMsg(detection, options_.detector.ball, model.has_value(), h.source_time_ns(),
                                       dds::MakeHeader(h.run_id(), h.move_id(), h.acquisition_id()));
@@ -79,7 +82,7 @@ void TipDetection::Detect(const dds::LoanedVolume& loan) {
   // From the volume's source time (its acquisition's end) to its tip's: transport + detection.
   const double latency_s = dds::SecondsBetween(h.source_time_ns(), tip.header().source_time_ns());
   spdlog::info("run {} move {}: {} (detection {:.3f} s, tip {:.3f} s after the volume)", h.run_id(), h.move_id(),
-               detection.status, detection.timings.total_s, latency_s);
+               ToString(detection.status), detection.timings.total_s, latency_s);
 }
 
 int TipDetection::Run() {

@@ -77,7 +77,7 @@ void Detect(benchmark::State& state, TipMethod method, Clustering clustering, bo
     state.ResumeTiming();
     d = detector.Detect(f.volume, FanModel::Paper());
   }
-  if (!d.ok()) state.SkipWithError(d.status.c_str());
+  if (!d.ok()) state.SkipWithError(ToString(d.status).c_str());
   std::nth_element(pass_s.begin(), pass_s.begin() + static_cast<std::ptrdiff_t>(pass_s.size() / 2), pass_s.end());
   state.counters["pass_s"] = pass_s[pass_s.size() / 2];
   state.counters["threshold_filter_s"] = d.timings.threshold_filter_s;
@@ -119,7 +119,7 @@ void Registration(benchmark::State& state, RegistrationMethod method) {
   }
   RegistrationOptions o;
   o.method = method;
-  for (auto _ : state) benchmark::DoNotOptimize(Register(pairs, o).ok);
+  for (auto _ : state) benchmark::DoNotOptimize(Register(pairs, o).ok());
 }
 void BM_RegistrationSvdt(benchmark::State& s) { Registration(s, RegistrationMethod::kSvdt); }
 void BM_RegistrationQt(benchmark::State& s) { Registration(s, RegistrationMethod::kQt); }

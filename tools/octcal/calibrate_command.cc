@@ -160,7 +160,7 @@ int RunLive(const CalibrateArgs& a) {
   }
   msg::CalibrationControl control;
   control.header(dds::MakeHeader(run_id, 0));
-  control.command(a.watch ? "watch" : "start");
+  control.command(a.watch ? msg::CONTROL_WATCH : msg::CONTROL_START);
   control.method(a.registration);
   control.scale_model(a.scale);
   control.trajectory(a.trajectory);
@@ -188,7 +188,7 @@ int RunLive(const CalibrateArgs& a) {
         cv.notify_all();
       });
   if (a.watch && watch_done()) {
-    if (!health) return Fail("watch run " + std::to_string(run_id) + ": no pair could be checked (" + progress->message() + ")", a.json);
+    if (!health) return Fail("watch run " + std::to_string(run_id) + ": no pair could be checked (" + progress->message().to_string() + ")", a.json);
     nlohmann::json j = dds::ToJson(*health);
     j["status"] = "ok";
     j["run_id"] = run_id;
@@ -203,14 +203,14 @@ int RunLive(const CalibrateArgs& a) {
   if (!result) {
     // Tell the robot to stop the run we started.
     control.header(dds::MakeHeader(run_id, 0));
-    control.command("stop");
+    control.command(msg::CONTROL_STOP);
     control_writer.Write(control);
     control_writer.WaitForAcknowledgments(std::chrono::milliseconds(1000));
     const std::string why = stopped ? "interrupted"
                                     : std::string(a.watch ? "the watch run did not finish" : "no complete calibration") +
                                           " within " + std::to_string(static_cast<int>(a.timeout_s)) + " s";
     return Fail(why + (progress ? " (" + std::to_string(progress->observations()) + " of " +
-                                     std::to_string(progress->pairs_expected()) + " moves observed: " + progress->message() + ")"
+                                     std::to_string(progress->pairs_expected()) + " moves observed: " + progress->message().to_string() + ")"
                                 : std::string(" (no progress from the transform estimation)")),
                 a.json);
   }
@@ -221,7 +221,7 @@ int RunLive(const CalibrateArgs& a) {
   if (!a.out.empty()) WriteJsonFile(j, a.out);
   if (!a.tfm.empty()) WriteTfm(M, a.tfm);
   std::ostringstream h;
-  h << std::fixed << std::setprecision(6) << "hand-eye calibration (" << result->method() << ", live run " << run_id
+  h << std::fixed << std::setprecision(6) << "hand-eye calibration (" << result->method().to_string() << ", live run " << run_id
     << ") from " << result->frames_used() << " pairs\n  matrix (OCT mm → robot mm) =\n" << M << "\n"
     << std::setprecision(2) << "  e_i mean " << 1000 * result->mean_residual_mm() << " µm, leave-one-out mean "
     << 1000 * result->leave_one_out_mean_mm() << " µm, predicted TRE " << 1000 * result->predicted_tre_mm()
@@ -237,8 +237,8 @@ int RunCalibrate(CalibrateArgs& a) {
                             : "give a DATASET_DIR, or --live to calibrate the running services");
   }
   if (a.live) return RunLive(a);
-  a.registration_options.method = *ParseRegistrationMethod(a.registration);
-  a.registration_options.scale = *ParseScaleModel(a.scale);
+  a.registration_options.method = *Parse(kRegistrationMethodNames, a.registration);
+  a.registration_options.scale = *Parse(kScaleModelNames, a.scale);
   const Detected d = DetectAll(a, "detecting");
   std::vector<PointPair> pairs;
   std::vector<int> frame_of_pair;
@@ -248,7 +248,7 @@ int RunCalibrate(CalibrateArgs& a) {
       pairs.push_back(f.pair);
       frame_of_pair.push_back(f.frame);
     } else {
-      rejected.push_back({{"frame", f.frame}, {"reason", f.detection.status}});
+      rejected.push_back({{"frame", f.frame}, {"reason", ToString(f.detection.status)}});
     }
   }
   const RegistrationSummary s = Register(pairs, a.registration_options);
@@ -261,7 +261,7 @@ int RunCalibrate(CalibrateArgs& a) {
                    {"distortion", d.distortion ? ToJson(*d.distortion) : nlohmann::json(nullptr)},
                    {"frames_detected", pairs.size()},
                    {"rejected_frames", rejected}};
-  if (!s.ok) return Fail("calibration failed: " + s.message, a.json, j);
+  if (!s.ok()) return Fail("calibration failed: " + s.message, a.json, j);
   for (std::size_t k = 0; k < pairs.size(); ++k) {
     if (!s.inlier[k]) j["rejected_frames"].push_back({{"frame", frame_of_pair[k]}, {"reason", "outlier"}});
   }
@@ -348,7 +348,7 @@ int RunEvaluate(EvaluateArgs& a) {
   nlohmann::json frames = nlohmann::json::array(), failed = nlohmann::json::array();
   for (const FrameDetection& f : d.frames) {
     if (!f.detection.ok()) {
-      failed.push_back({{"frame", f.frame}, {"reason", f.detection.status}});
+      failed.push_back({{"frame", f.frame}, {"reason", ToString(f.detection.status)}});
       continue;
     }
     const Eigen::Vector3d tip_R = f.pair.R_flange ? Eigen::Vector3d(*f.pair.R_flange * *offset + f.pair.p_R) : f.pair.p_R;
@@ -378,9 +378,9 @@ void AddCalibrateCommand(CLI::App& app, int* exit_code) {
                    "the robot←OCT transform with its uncertainty.");
   cmd->add_option("DATASET_DIR", args->dataset, "Dataset folder (docs/design.md §3)")->check(CLI::ExistingDirectory);
   cmd->add_option("--method", args->registration, "svdt, qt, qkt (the paper's) or robust (RANSAC + IRLS)")
-      ->check(CLI::IsMember({"svdt", "qt", "qkt", "robust"}))->capture_default_str();
+      ->check(CLI::IsMember(octcal::Names(octcal::kRegistrationMethodNames)))->capture_default_str();
   cmd->add_option("--scale", args->scale, "rigid, similarity or per-axis (OCT spacings not exactly known)")
-      ->check(CLI::IsMember({"rigid", "similarity", "per-axis"}))->capture_default_str();
+      ->check(CLI::IsMember(octcal::Names(octcal::kScaleModelNames)))->capture_default_str();
   AddDetectionArgs(cmd, args.get());
   cmd->add_option("--tre-distance", args->registration_options.tre_distance_mm,
                   "Distance from the points' centroid at which TRE is predicted (mm)")->capture_default_str();

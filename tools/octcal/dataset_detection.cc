@@ -69,7 +69,7 @@ std::pair<int, int> ParseFrameRange(const std::string& range, int frame_count) {
 
 void ApplyDatasetHints(const Dataset& dataset, bool diameter_given, NeedleDetectorOptions* options) {
   if (!options->insertion_direction && dataset.oct.insertion_direction) {
-    options->insertion_direction = ParseInsertionDirection(*dataset.oct.insertion_direction);
+    options->insertion_direction = Parse(kInsertionDirectionNames, *dataset.oct.insertion_direction);
   }
   if (!diameter_given) options->needle_diameter_mm = dataset.oct.needle_diameter_mm;
 }

@@ -77,7 +77,7 @@ void WritePly(const NeedleDetection& d, const std::string& file) {
 }  // namespace
 
 nlohmann::json DetectionJson(const NeedleDetection& d, const NeedleDetectorOptions& o) {
-  nlohmann::json j{{"status", d.status},
+  nlohmann::json j{{"status", ToString(d.status)},
                    {"method", ToString(o.method)},
                    {"target", o.ball ? "ball" : "needle tip"}};
   if (!d.message.empty()) j["message"] = d.message;
@@ -130,7 +130,7 @@ int Run(DetectArgs& a) {
   nlohmann::json j = DetectionJson(d, a.options);
   j["volume"] = a.volume;
   j["distortion_applied"] = fan.has_value();
-  if (!d.ok()) return Fail(d.status + (d.message.empty() ? "" : ": " + d.message), a.json, j);
+  if (!d.ok()) return Fail(ToString(d.status) + (d.message.empty() ? "" : ": " + d.message), a.json, j);
   std::ostringstream human;
   human << (a.options.ball ? "ball centre" : "needle tip") << " (" << ToString(a.options.method) << "): "
         << d.tip_mm.transpose() << " mm" << (fan ? " (corrected)" : " (no distortion model)") << "\n"

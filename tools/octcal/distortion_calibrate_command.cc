@@ -30,7 +30,7 @@ int Run(DistortionArgs& a) {
   std::vector<const Volume*> pointers;
   for (const Volume& v : volumes) pointers.push_back(&v);
   const SlideCalibrationSummary s = CalibrateFromSlides(pointers, a.options);
-  if (!s.ok) return Fail(s.message, a.json);
+  if (!s.ok()) return Fail(s.message, a.json);
 
   nlohmann::json result = ModelJson(s.model);
   result["status"] = "ok";

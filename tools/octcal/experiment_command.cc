@@ -56,7 +56,7 @@ DetectedRun Detect(const SimulatedWorldOptions& world_options, const std::vector
   NeedleDetectorOptions o;
   o.ball = ball;
   struct Frame {
-    std::string status;  // the detection's
+    DetectionStatus status = DetectionStatus::kNoNeedle;  // the detection's
     PointPair pair;
     Eigen::Vector3d truth_O;
     Eigen::Vector3d target_from_tip_O = Eigen::Vector3d::Zero();
@@ -78,9 +78,9 @@ DetectedRun Detect(const SimulatedWorldOptions& world_options, const std::vector
   DetectedRun run;
   for (const Frame& f : frames) {
     run.detect_s += f.seconds;
-    if (f.status != "ok") {
+    if (f.status != DetectionStatus::kOk) {
       ++run.failed;
-      ++run.refusals[f.status];
+      ++run.refusals[ToString(f.status)];
       continue;
     }
     run.pairs.push_back(f.pair);
@@ -106,7 +106,7 @@ Score Evaluate(const DetectedRun& run, RegistrationMethod method) {
   o.method = method;
   Score s;
   s.summary = Register(run.pairs, o);
-  if (!s.summary.ok) return s;
+  if (!s.summary.ok()) return s;
   const Stats e = Summarise(s.summary.residuals_mm);
   s.mean_um = 1000 * e.mean;
   s.median_um = 1000 * e.median;
@@ -121,7 +121,7 @@ Score Evaluate(const DetectedRun& run, RegistrationMethod method) {
 }
 
 nlohmann::json ScoreJson(const Score& s) {
-  if (!s.summary.ok) return {{"status", s.summary.message}};
+  if (!s.summary.ok()) return {{"status", s.summary.message}};
   return {{"status", "ok"},
           {"residuals_mm", s.summary.residuals_mm},
           {"mean_um", s.mean_um},
@@ -136,7 +136,7 @@ nlohmann::json ScoreJson(const Score& s) {
 int RunExperiment(const ExperimentArgs& a) {
   std::filesystem::create_directories(a.out);
   SimulatedWorldOptions base;
-  base.geometry = PaperGeometry(*ParseVolumeSize(a.size));
+  base.geometry = PaperGeometry(*Parse(kVolumeSizeNames, a.size));
   base.seed = a.seed;
   base.realism.threads = 1;  // frames run in parallel instead
   const std::vector<RegistrationMethod> methods{RegistrationMethod::kSvdt, RegistrationMethod::kQt,
@@ -173,12 +173,12 @@ int RunExperiment(const ExperimentArgs& a) {
         const Score s = Evaluate(run, m);
         t["methods"][ToString(m)] = ScoreJson(s);
         if (traj == "1" && !ball && m == RegistrationOptions{}.method) needle_1 = s.summary;
-        if (s.summary.ok && m == RegistrationMethod::kQkt) {
+        if (s.summary.ok() && m == RegistrationMethod::kQkt) {
           t["oct_in_robot_mm"] = nlohmann::json::array();
           for (const PointPair& p : run.pairs) t["oct_in_robot_mm"].push_back(ToJson(s.summary.Apply(p.p_O)));
         }
         report << "| #" << traj << " | " << target << " | " << ToString(m) << " | ";
-        if (s.summary.ok) {
+        if (s.summary.ok()) {
           report << s.mean_um << " | " << s.median_um << " | " << s.max_um << " | " << std::setprecision(3)
                  << s.rotation_error_deg << " (" << s.summary.rotation_bound90_deg << ")" << std::setprecision(2) << " | "
                  << s.truth_error_um << " | " << (ball ? "7.0" : "9.2") << " |\n";
@@ -202,7 +202,7 @@ int RunExperiment(const ExperimentArgs& a) {
     const DetectedRun held = Detect(base, world.RandomTrajectory(a.held_out_frames, a.held_out_cube_mm), false, a.threads);
     progress.Update(++step);
     std::vector<double> errors_mm;
-    if (needle_1.ok) {
+    if (needle_1.ok()) {
       for (const PointPair& p : held.pairs) errors_mm.push_back((p.p_R - needle_1.Apply(p.p_O)).norm());
     }
     const Stats e = Summarise(errors_mm);
@@ -213,7 +213,7 @@ int RunExperiment(const ExperimentArgs& a) {
     report << "\n## Held out: trajectory #1's calibration (needle, " << ToString(RegistrationOptions{}.method) << ") on "
            << a.held_out_frames << " random positions in a " << a.held_out_cube_mm << " mm cube\n\n";
     if (errors_mm.empty()) {
-      report << "No error: " << (needle_1.ok ? "no tip was found" : "trajectory #1 did not calibrate") << ".\n";
+      report << "No error: " << (needle_1.ok() ? "no tip was found" : "trajectory #1 did not calibrate") << ".\n";
     } else {
       report << "Error |p_robot − X p_oct| over " << errors_mm.size() << " positions ("
              << (refusals.empty() ? std::string("none refused") : "refused: " + refusals) << "): median " << 1000 * e.median << " µm, mean " << 1000 * e.mean << ", max " << 1000 * e.max
@@ -237,9 +237,9 @@ int RunExperiment(const ExperimentArgs& a) {
       progress.Update(++step);
       const Score s = Evaluate(run, RegistrationMethod::kQkt);
       const std::string target = ball ? "ball" : "needle";
-      row[target + "_mean_um"] = s.summary.ok ? nlohmann::json(s.mean_um) : nlohmann::json(nullptr);
+      row[target + "_mean_um"] = s.summary.ok() ? nlohmann::json(s.mean_um) : nlohmann::json(nullptr);
       row[target + "_failed"] = run.failed;
-      report << " | " << (s.summary.ok ? std::to_string(s.mean_um).substr(0, 5) : s.summary.message);
+      report << " | " << (s.summary.ok() ? std::to_string(s.mean_um).substr(0, 5) : s.summary.message);
       if (!ball && sigma == 0.0) needle_at_0 = s.mean_um;
       if (!ball) needle_at_max = s.mean_um;
     }
@@ -263,7 +263,7 @@ int RunExperiment(const ExperimentArgs& a) {
       w.seed = a.seed * 1000 + static_cast<std::uint64_t>(k) + 1;
       const Score s = Evaluate(Detect(w, PaperTrajectory1(), false, a.threads), RegistrationMethod::kRobust);
       progress.Update(++step);
-      if (!s.summary.ok) continue;
+      if (!s.summary.ok()) continue;
       ++solved;
       const bool in = s.rotation_error_deg <= s.summary.rotation_bound90_deg;
       inside += in ? 1 : 0;
@@ -303,7 +303,7 @@ void AddExperimentCommand(CLI::App& app, int* exit_code) {
                     "trajectory, needle and ball, the noise test, detection time, uncertainty over seeds.");
   cmd->add_option("--out", args->out, "Output folder (experiment.json, report.md)")->capture_default_str();
   cmd->add_option("--size", args->size, "Volumes: full, small or tiny")
-      ->check(CLI::IsMember({"full", "small", "tiny"}))->capture_default_str();
+      ->check(CLI::IsMember(Names(kVolumeSizeNames)))->capture_default_str();
   cmd->add_option("--seed", args->seed, "Seed of the simulated world")->capture_default_str();
   cmd->add_option("--threads", args->threads, "Volumes simulated and detected in parallel")
       ->check(CLI::Range(1, 256))->capture_default_str();

@@ -73,7 +73,7 @@ int RunSlides(const SimulateArgs& a, const SimulatedWorldOptions& o) {
 
 int Run(const SimulateArgs& a) {
   SimulatedWorldOptions o;
-  o.geometry = PaperGeometry(*ParseVolumeSize(a.size));
+  o.geometry = PaperGeometry(*Parse(kVolumeSizeNames, a.size));
   if (!a.scanner_distortion.empty()) o.distortion = ReadFanModel(a.scanner_distortion);
   o.realism.added_noise_sigma = a.noise_sigma;
   o.realism.threads = a.threads;
@@ -136,7 +136,7 @@ void AddSimulateCommand(CLI::App& app, int* exit_code) {
                   "1, 2 (the paper's trajectories #1 and #2) or random")
       ->check(CLI::IsMember({"1", "2", "random"}))->capture_default_str();
   cmd->add_option("--size", args->size, "full (512×128×1024), small (256×64×512) or tiny (128×32×256)")
-      ->check(CLI::IsMember({"full", "small", "tiny"}))->capture_default_str();
+      ->check(CLI::IsMember(Names(kVolumeSizeNames)))->capture_default_str();
   cmd->add_option("--noise-sigma", args->noise_sigma,
                   "Gaussian noise added to every B-scan, grey levels (paper: 0…40)")
       ->check(CLI::Range(0.0, 255.0))->capture_default_str();

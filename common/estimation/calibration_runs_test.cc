@@ -1,0 +1,208 @@
+// A calibration run's logic on synthetic pairs with a known transform: pairing in any order,
+// nothing counted twice, completeness, online estimates, the watch's health, and the state.
+
+#include "common/estimation/calibration_runs.h"
+
+#include <algorithm>
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+namespace octcal {
+namespace {
+
+// A known robot ← OCT transform and a 31-move track in the OCT frame (3D, not degenerate).
+struct Truth {
+  Eigen::Matrix3d R = Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, -2, 0.5).normalized()).toRotationMatrix();
+  Eigen::Vector3d T{12.0, -3.5, 40.0};
+  Eigen::Vector3d p_O(int move) const {
+    return Eigen::Vector3d(1.5 + 0.02 * (move % 11), 1.5 + 0.02 * ((move / 3) % 7), 1.0 + 0.015 * ((move / 7) % 5));
+  }
+};
+
+RobotReport Robot(const Truth& t, std::uint32_t run, std::uint32_t move, std::uint32_t moves, bool watch = false,
+                  const Eigen::Vector3d& offset_mm = Eigen::Vector3d::Zero()) {
+  RobotReport r;
+  r.run_id = run;
+  r.move_id = move;
+  r.position_mm = t.R * t.p_O(static_cast<int>(move)) + t.T + offset_mm;
+  r.move_count = moves;
+  r.watch_run = watch;
+  return r;
+}
+
+TipReport Tip(const Truth& t, std::uint32_t run, std::uint32_t move, DetectionStatus status = DetectionStatus::kOk) {
+  TipReport tip;
+  tip.run_id = run;
+  tip.move_id = move;
+  tip.status = status;
+  tip.p_Tip_O_mm = t.p_O(static_cast<int>(move));
+  return tip;
+}
+
+CalibrationRunsOptions Options() {
+  CalibrationRunsOptions o;
+  o.registration.method = RegistrationMethod::kSvdt;
+  o.min_pairs = 6;
+  o.health_threshold_mm = 0.005;
+  o.health_window = 5;
+  return o;
+}
+
+// Feeds every move's halves in a shuffled order, with every robot report and every tip sent
+// twice (as a restarted peer or a late-joining durable reader would): the run completes once,
+// its pairs counted once, and equals the registration of the pairs themselves.
+TEST(CalibrationRunsTest, PairsInAnyOrderAreCountedOnceAndComplete) {
+  const Truth t;
+  CalibrationRuns runs(Options());
+  std::vector<std::pair<bool, std::uint32_t>> events;  // (robot?, move)
+  for (std::uint32_t m = 0; m < 31; ++m) {
+    for (int copy = 0; copy < 2; ++copy) {
+      events.emplace_back(true, m);
+      events.emplace_back(false, m);
+    }
+  }
+  std::shuffle(events.begin(), events.end(), std::mt19937(3));
+  int completions = 0, online = 0;
+  std::optional<RunProgress> last;
+  for (const auto& [robot, move] : events) {
+    // Move 17's detection is a refusal: it completes its move without a pair.
+    const DetectionStatus status = move == 17 ? DetectionStatus::kTipOutOfView : DetectionStatus::kOk;
+    const RunUpdate u = robot ? runs.OnRobot(Robot(t, 7, move, 31)) : runs.OnTip(Tip(t, 7, move, status));
+    if (u.progress) last = u.progress;
+    if (u.calibration) (u.calibration->complete ? completions : online) += 1;
+  }
+  ASSERT_TRUE(last);
+  EXPECT_EQ(last->pairs, 30u);
+  EXPECT_EQ(last->observations, 31u);
+  EXPECT_EQ(last->message, "complete");
+  EXPECT_GE(completions, 1);
+  EXPECT_GT(online, 0);
+  ASSERT_TRUE(runs.complete());
+  std::vector<PointPair> pairs;
+  for (std::uint32_t m = 0; m < 31; ++m) {
+    if (m != 17) pairs.push_back(PairOf(Robot(t, 7, m, 31), Tip(t, 7, m)));
+  }
+  RegistrationOptions ro = Options().registration;
+  const RegistrationSummary direct = Register(pairs, ro);
+  ASSERT_TRUE(direct.ok());
+  EXPECT_LT((runs.complete()->summary.Matrix() - direct.Matrix()).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((runs.complete()->summary.R - t.R).norm(), 1e-9);  // noise-free: the truth
+}
+
+TEST(CalibrationRunsTest, OnlineEstimatesStartWithMinPairs) {
+  const Truth t;
+  CalibrationRuns runs(Options());
+  for (std::uint32_t m = 0; m < 8; ++m) {
+    runs.OnRobot(Robot(t, 1, m, 31));
+    const RunUpdate u = runs.OnTip(Tip(t, 1, m));
+    ASSERT_TRUE(u.progress);
+    EXPECT_EQ(u.calibration.has_value(), m + 1 >= 6) << "move " << m;
+    if (u.calibration) EXPECT_FALSE(u.calibration->complete);
+    if (!u.calibration) EXPECT_EQ(u.progress->message, "waiting for 6 pairs");
+  }
+  EXPECT_FALSE(runs.complete());
+}
+
+// Nothing pairs until the robot has said which kind of run it is.
+TEST(CalibrationRunsTest, TipsWaitForTheRobot) {
+  const Truth t;
+  CalibrationRuns runs(Options());
+  for (std::uint32_t m = 0; m < 6; ++m) EXPECT_FALSE(runs.OnTip(Tip(t, 2, m)).progress);
+  const RunUpdate u = runs.OnRobot(Robot(t, 2, 0, 6));
+  ASSERT_TRUE(u.progress);
+  EXPECT_EQ(u.progress->pairs, 1u);
+}
+
+TEST(CalibrationRunsTest, ANewRunSupersedesAnUnfinishedOne) {
+  const Truth t;
+  CalibrationRuns runs(Options());
+  for (std::uint32_t m = 0; m < 10; ++m) {
+    runs.OnRobot(Robot(t, 1, m, 31));
+    runs.OnTip(Tip(t, 1, m));
+  }
+  runs.OnRobot(Robot(t, 2, 0, 31));
+  const RunUpdate u = runs.OnTip(Tip(t, 2, 0));
+  EXPECT_EQ(runs.active_run(), 2u);
+  ASSERT_TRUE(u.progress);
+  EXPECT_EQ(u.progress->pairs, 1u);  // run 1's pairs are not mixed in
+}
+
+// A watch run after a complete calibration: pairs that agree give errors ~0 and no alarm; a
+// robot that has moved by 20 µm (the setup drifted) raises the alarm once the running mean over
+// the window passes the 5 µm threshold.
+TEST(CalibrationRunsTest, AWatchRunReportsHealthAndAlarms) {
+  const Truth t;
+  CalibrationRuns runs(Options());
+  for (std::uint32_t m = 0; m < 31; ++m) {
+    runs.OnRobot(Robot(t, 1, m, 31));
+    runs.OnTip(Tip(t, 1, m));
+  }
+  ASSERT_TRUE(runs.complete());
+  for (std::uint32_t m = 0; m < 5; ++m) {
+    runs.OnRobot(Robot(t, 9, m, 20, true));
+    const RunUpdate u = runs.OnTip(Tip(t, 9, m));
+    ASSERT_TRUE(u.health);
+    EXPECT_LT(u.health->last_error_mm, 1e-9);
+    EXPECT_FALSE(u.health->alarm);
+    EXPECT_EQ(u.progress->message, "watching");
+    EXPECT_EQ(u.progress->observations, m + 1);
+  }
+  bool alarmed = false;
+  for (std::uint32_t m = 5; m < 10; ++m) {
+    runs.OnRobot(Robot(t, 9, m, 20, true, Eigen::Vector3d(0.02, 0.0, 0.0)));
+    const RunUpdate u = runs.OnTip(Tip(t, 9, m));
+    ASSERT_TRUE(u.health);
+    EXPECT_NEAR(u.health->last_error_mm, 0.02, 1e-9);
+    // The running mean over 5 pairs passes 5 µm at the second offset pair (8 µm).
+    EXPECT_EQ(u.health->alarm, m >= 6) << "move " << m;
+    alarmed = alarmed || u.health->alarm;
+  }
+  EXPECT_TRUE(alarmed);
+  // The watch did not touch the calibration.
+  EXPECT_EQ(runs.complete()->run_id, 1u);
+}
+
+TEST(CalibrationRunsTest, TheStateRestoresTheSameCalibration) {
+  const Truth t;
+  CalibrationRuns runs(Options());
+  for (std::uint32_t m = 0; m < 31; ++m) {
+    runs.OnRobot(Robot(t, 1, m, 31));
+    runs.OnTip(Tip(t, 1, m, m == 4 ? DetectionStatus::kNoNeedle : DetectionStatus::kOk));
+  }
+  RunCommand second;
+  second.run_id = 2;
+  second.method = RegistrationMethod::kQt;
+  runs.OnCommand(second);
+  for (std::uint32_t m = 0; m < 9; ++m) {
+    runs.OnRobot(Robot(t, 2, m, 31));
+    runs.OnTip(Tip(t, 2, m));
+  }
+  const nlohmann::json state = runs.State();
+  CalibrationRuns restored(Options());
+  const std::vector<RunUpdate> updates = restored.Restore(nlohmann::json::parse(state.dump()));
+  ASSERT_EQ(updates.size(), 2u);
+  ASSERT_TRUE(restored.complete());
+  EXPECT_EQ(restored.complete()->run_id, 1u);
+  EXPECT_LT((restored.complete()->summary.Matrix() - runs.complete()->summary.Matrix()).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_EQ(restored.active_run(), 2u);
+  ASSERT_TRUE(updates[1].calibration);
+  EXPECT_EQ(updates[1].calibration->summary.method, RegistrationMethod::kQt);
+  EXPECT_EQ(updates[1].progress->pairs, 9u);
+}
+
+TEST(CalibrationRunsTest, RefusesAStateItCannotHonour) {
+  CalibrationRuns runs(Options());
+  for (const char* bad : {R"({"format": "something else"})", R"({"format": "octcal calibration runs 1", "active": {}})",
+                          R"({"format": "octcal calibration runs 1", "active": {"run_id": 1, "move_count": 3,
+                              "method": "magic", "scale_model": null, "robot": [], "tips": []}})"}) {
+    EXPECT_THROW(runs.Restore(nlohmann::json::parse(bad)), std::invalid_argument) << bad;
+  }
+  CalibrationRunsOptions o = Options();
+  o.min_pairs = 1;
+  EXPECT_THROW(CalibrationRuns{o}, std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace octcal
