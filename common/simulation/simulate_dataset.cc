@@ -24,22 +24,35 @@ nlohmann::json TruthJson(const SimulatedWorld& world, const std::vector<FrameTru
   for (int r = 0; r < 4; ++r) {
     matrix.push_back({X.matrix()(r, 0), X.matrix()(r, 1), X.matrix()(r, 2), X.matrix()(r, 3)});
   }
-  const Eigen::Quaterniond q(X.linear());
   nlohmann::json j;
   j["comment"] = "Ground truth of a simulated octcal run. Estimators must not read this.";
-  j["X_RO"] = {{"matrix", matrix},
-               {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}},
-               {"translation_mm", ToJson(X.translation())}};
+  j["X_RO"] = {{"matrix", matrix}, {"translation_mm", ToJson(X.translation())}};
+  if (X.linear().determinant() > 0.0) {
+    const Eigen::Quaterniond q(X.linear());
+    j["X_RO"]["quaternion_wxyz"] = {q.w(), q.x(), q.y(), q.z()};
+  } else {
+    j["X_RO"]["mirrored"] = true;  // a reflection: no quaternion
+  }
+  const Eigen::Vector3d& scale = world.options().header_spacing_scale;
+  j["header_spacing_scale"] = ToJson(scale);
   j["tool_offset_mm"] = ToJson(world.tool_offset_mm());
   j["full_poses"] = world.options().full_poses;
   j["distortion"] = ToJson(world.options().distortion);
   j["encoder_noise_mm"] = world.options().encoder_noise_mm;
   j["needle_diameter_mm"] = world.options().needle.diameter_mm;
+  const NeedleModel& n = world.options().needle;
+  j["needle"] = {{"diameter_mm", n.diameter_mm}, {"inner_diameter_mm", n.inner_diameter_mm},
+                 {"bevel_angle_deg", n.bevel_angle_deg}, {"bevel_roll_deg", n.bevel_roll_deg},
+                 {"axis_O_at_start", ToJson(n.axis_O.normalized())}};
+  j["distractors"] = {{"vessels", world.options().retina ? world.options().vessels.size() : 0},
+                      {"floaters", world.options().floaters.size()},
+                      {"vitreous_haze", world.options().vitreous_haze_db.has_value()}};
   j["seed"] = world.options().seed;
   nlohmann::json jf = nlohmann::json::array();
   for (const FrameTruth& t : frames) {
     nlohmann::json f{{"p_Tip_O_mm", ToJson(t.p_Tip_O)},
                      {"p_Tip_raw_mm", ToJson(t.p_Tip_raw)},
+                     {"p_Tip_header_mm", ToJson(t.p_Tip_raw.cwiseQuotient(scale))},
                      {"p_Tip_R_mm", ToJson(t.p_Tip_R)},
                      {"axis_O", ToJson(t.axis_O)}};
     if (t.p_Ball_O) f["p_Ball_O_mm"] = ToJson(*t.p_Ball_O);

@@ -74,6 +74,8 @@ bool SimulatedWorldOptions::IsValid(std::string* error) const {
     why << "mount_perturbation_deg = " << mount_perturbation_deg << " is outside [0, 180]";
   } else if (!(pose_rotation_deg >= 0.0 && pose_rotation_deg <= 20.0)) {
     why << "pose_rotation_deg = " << pose_rotation_deg << " is outside [0, 20]";
+  } else if (!(header_spacing_scale.minCoeff() > 0.1 && header_spacing_scale.maxCoeff() < 10.0)) {
+    why << "header_spacing_scale must be in (0.1, 10) on every axis";
   } else {
     return true;
   }
@@ -88,7 +90,8 @@ SimulatedWorld::SimulatedWorld(const SimulatedWorldOptions& options) : options_(
   // Nominal mount: robot z up, OCT z down (a half turn about X), then a random tilt.
   const Eigen::Matrix3d nominal = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
   const double angle = options.mount_perturbation_deg * kDegToRad * (2.0 * rng.Uniform() - 1.0);
-  const Eigen::Matrix3d R_RO = Eigen::AngleAxisd(angle, RandomUnit(&rng)).toRotationMatrix() * nominal;
+  Eigen::Matrix3d R_RO = Eigen::AngleAxisd(angle, RandomUnit(&rng)).toRotationMatrix() * nominal;
+  if (options.mirrored_frame) R_RO = R_RO * Eigen::Vector3d(1.0, -1.0, 1.0).asDiagonal();
   const Eigen::Vector3d t_RO(40.0 * (2.0 * rng.Uniform() - 1.0), 40.0 * (2.0 * rng.Uniform() - 1.0),
                              20.0 + 30.0 * rng.Uniform());
   X_RO_.setIdentity();
@@ -144,6 +147,9 @@ Scene SimulatedWorld::SceneFor(const FrameTruth& truth) const {
   scene.needles = {n};
   if (truth.p_Ball_O) scene.ball = BallModel{*truth.p_Ball_O, 0.25};
   if (options_.retina) scene.retina = options_.retina_model;
+  if (options_.retina) scene.vessels = options_.vessels;
+  scene.floaters = options_.floaters;
+  scene.vitreous_haze_db = options_.vitreous_haze_db;
   return scene;
 }
 
@@ -151,6 +157,13 @@ SimulatedFrame SimulatedWorld::Acquire(const Eigen::Vector3d& offset_mm, int ind
   SimulatedFrame frame = Move(offset_mm, index);
   frame.volume = RenderOctVolume(SceneFor(frame.truth), options_.geometry, options_.distortion,
                                  options_.realism, MixSeed(options_.seed, 1000 + index));
+  if (options_.header_spacing_scale != Eigen::Vector3d::Ones()) {
+    VolumeGeometry header = options_.geometry;
+    header.dx_mm /= options_.header_spacing_scale.x();
+    header.dy_mm /= options_.header_spacing_scale.y();
+    header.dz_mm /= options_.header_spacing_scale.z();
+    frame.volume = Volume(frame.volume.type(), header, frame.volume.ReleaseBytes());
+  }
   return frame;
 }
 

@@ -48,6 +48,17 @@ struct SimulatedWorldOptions {
   bool ball = false;   ///< Glue the 0.5 mm reference ball on the needle's end.
   bool retina = true;  ///< Eye phantom under the needle.
   RetinaModel retina_model;
+  /// Tissue distractors of every volume (scene.h): vessels (with a retina), floaters, haze.
+  std::vector<VesselModel> vessels;
+  std::vector<FloaterModel> floaters;
+  std::optional<double> vitreous_haze_db;
+  /// The scanner's frame is mirrored relative to the robot's (det X_RO = −1: the OCT's y axis is
+  /// reversed before the mount's rotation), as in the real Thorlabs recording.
+  bool mirrored_frame = false;
+  /// True spacing ÷ the spacing the volume's header states, per axis (x, y, z): a scanner whose
+  /// nominal field of view is only approximate. Rendering uses the true spacings (`geometry`);
+  /// the written volumes carry geometry.d / this.
+  Eigen::Vector3d header_spacing_scale = Eigen::Vector3d::Ones();
   double encoder_noise_mm = 0.001;  ///< σ per axis between reported and actual position.
   double mount_perturbation_deg = 20.0;  ///< Random mount: nominal (z flipped) ± this.
   bool full_poses = false;  ///< Robot reports flange poses and rotates the tool.
@@ -70,7 +81,7 @@ SlidePlacement RandomSlide(const VolumeGeometry& geometry, std::uint64_t seed, i
 /// What the world hides: the truth for one acquisition.
 struct FrameTruth {
   Eigen::Vector3d p_Tip_O;          ///< Needle's sharp point, corrected OCT frame (mm).
-  Eigen::Vector3d p_Tip_raw;        ///< Same point in raw (distorted) OCT coordinates.
+  Eigen::Vector3d p_Tip_raw;        ///< Same point in raw (distorted) OCT coordinates (true mm).
   Eigen::Vector3d axis_O;           ///< Needle direction towards the tip.
   std::optional<Eigen::Vector3d> p_Ball_O;  ///< Ball centre when there is a ball.
   Eigen::Vector3d p_Tip_R;          ///< The tip in the robot frame (actual, not reported).
