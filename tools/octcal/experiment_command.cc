@@ -23,6 +23,7 @@
 #include "common/registration/registration.h"
 #include "common/simulation/simulated_world.h"
 #include "tools/octcal/cli_common.h"
+#include "tools/octcal/experiment_sweep.h"
 
 namespace octcal::cli {
 namespace {
@@ -37,6 +38,8 @@ struct ExperimentArgs {
   int uncertainty_seeds = 20;
   int held_out_frames = 20;
   double held_out_cube_mm = 1.6;
+  std::string part = "paper";
+  SweepArgs sweep;
   bool json = false;
 };
 
@@ -314,7 +317,14 @@ void AddExperimentCommand(CLI::App& app, int* exit_code) {
       ->check(CLI::Range(0.01, 3.0))->capture_default_str();
   cmd->add_option("--uncertainty-seeds", args->uncertainty_seeds, "Seeds for the uncertainty table (0: skip)")
       ->check(CLI::Range(0, 1000))->capture_default_str();
-  OnRun(cmd, &args->json, exit_code, [args] { return RunExperiment(*args); });
+  cmd->add_option("--part", args->part,
+                  "paper: the paper's experiments (above); sweep: the variety sweep of issue #23 (bevel roll × bevel "
+                  "angle × seed × σ × detector, resumable, OUT/sweep/sweep.md; --sweep-* options)")
+      ->check(CLI::IsMember({"paper", "sweep"}))->capture_default_str();
+  AddSweepOptions(cmd, &args->sweep);
+  OnRun(cmd, &args->json, exit_code, [args] {
+    return args->part == "sweep" ? RunSweep(args->sweep, args->out, args->threads, args->json) : RunExperiment(*args);
+  });
 }
 
 }  // namespace octcal::cli

@@ -8,9 +8,11 @@
 #include "common/io/dataset.h"
 #include "common/io/nrrd.h"
 #include "common/io/preview.h"
+#include "common/simulation/random.h"
+#include "common/simulation/scanner_profile.h"
+#include "common/simulation/scene_variety.h"
 #include "common/simulation/simulate_dataset.h"
 #include "common/simulation/simulated_world.h"
-#include "common/simulation/random.h"
 #include "tools/octcal/cli_common.h"
 
 namespace octcal::cli {
@@ -35,7 +37,52 @@ struct SimulateArgs {
   double tilt_deg = 1.0;
   int threads = 1;
   bool json = false;
+  // Variety (docs/simulation.md).
+  std::string scanner = "zeiss";
+  std::string needle = "default";
+  NeedleVariety fixed;
+  std::string distractors = "none";
+  bool blooming = false;
 };
+
+// The scene's options from the flags: the scanner profile, then the needle (the profile's, with
+// the fields the flags fix, or drawn from the seed), distractors and blooming.
+SimulatedWorldOptions WorldOptions(const SimulateArgs& a) {
+  SimulatedWorldOptions o;
+  o.realism.added_noise_sigma = a.noise_sigma;
+  o.realism.threads = a.threads;
+  ApplyScannerProfile(*ParseScannerProfile(a.scanner), *ParseVolumeSize(a.size), &o);
+  if (!a.scanner_distortion.empty()) o.distortion = ReadFanModel(a.scanner_distortion);
+  o.ball = a.ball;
+  if (a.no_retina) o.retina = false;
+  o.full_poses = a.poses;
+  o.seed = a.seed;
+  o.needle = a.needle == "random" ? RandomNeedle(o.needle, a.fixed, a.seed) : FixNeedle(o.needle, a.fixed);
+  if (a.distractors == "random") {
+    const Distractors d = RandomDistractors(o.geometry, o.retina_model, a.seed, &o.needle);
+    o.vessels = d.vessels;
+    o.floaters = d.floaters;
+    o.vitreous_haze_db = d.vitreous_haze_db;
+  }
+  if (a.blooming) EnableBlooming(&o.realism);
+  return o;
+}
+
+nlohmann::json SceneJson(const SimulatedWorldOptions& o, const SimulateArgs& a) {
+  const Eigen::Vector3d axis = o.needle.axis_O.normalized();
+  return {{"scanner", a.scanner},
+          {"needle", a.needle},
+          {"diameter_mm", o.needle.diameter_mm},
+          {"inner_diameter_mm", o.needle.inner_diameter_mm},
+          {"bevel_angle_deg", o.needle.bevel_angle_deg},
+          {"bevel_roll_deg", o.needle.bevel_roll_deg},
+          {"pitch_deg", std::asin(axis.z()) * 180.0 / M_PI},
+          {"yaw_deg", std::atan2(axis.x(), axis.y()) * 180.0 / M_PI},
+          {"vessels", o.retina ? o.vessels.size() : 0},
+          {"floaters", o.floaters.size()},
+          {"vitreous_haze_db", o.vitreous_haze_db ? nlohmann::json(*o.vitreous_haze_db) : nlohmann::json(nullptr)},
+          {"blooming", o.realism.saturation_db.has_value()}};
+}
 
 int RunSlides(const SimulateArgs& a, const SimulatedWorldOptions& o) {
   // Slide volumes at random tilts up to ±tilt_deg about both lateral axes, for
@@ -72,15 +119,7 @@ int RunSlides(const SimulateArgs& a, const SimulatedWorldOptions& o) {
 }
 
 int Run(const SimulateArgs& a) {
-  SimulatedWorldOptions o;
-  o.geometry = PaperGeometry(*ParseVolumeSize(a.size));
-  if (!a.scanner_distortion.empty()) o.distortion = ReadFanModel(a.scanner_distortion);
-  o.realism.added_noise_sigma = a.noise_sigma;
-  o.realism.threads = a.threads;
-  o.ball = a.ball;
-  o.retina = !a.no_retina;
-  o.full_poses = a.poses;
-  o.seed = a.seed;
+  const SimulatedWorldOptions o = WorldOptions(a);
   if (a.scene == "slide") return RunSlides(a, o);
 
   const SimulatedWorld world(o);
@@ -90,8 +129,9 @@ int Run(const SimulateArgs& a) {
   else trajectory = world.RandomTrajectory(a.frames, a.cube_mm);
 
   // What the dataset says about the scanner's distortion: the scanner's own model (a
-  // perfectly calibrated OCT), none, or a model from a file (e.g. distortion-calibrate).
-  const bool write_scanner_model = a.dataset_distortion == "scanner";
+  // perfectly calibrated OCT), none, or a model from a file (e.g. distortion-calibrate). No
+  // model is known for the Thorlabs scanner, so its datasets carry none unless given a FILE.
+  const bool write_scanner_model = a.dataset_distortion == "scanner" && a.scanner == "zeiss";
   const std::string preview = a.preview ? (std::filesystem::path(a.out_dir) / "preview").string() : "";
   Progress progress("simulating", static_cast<int>(trajectory.size()));
   const SimulateDatasetSummary s = SimulateDataset(
@@ -111,11 +151,13 @@ int Run(const SimulateArgs& a) {
                         {"noise_sigma", a.noise_sigma},
                         {"ball", a.ball},
                         {"full_poses", a.poses},
+                        {"scene", SceneJson(o, a)},
                         {"render_seconds_per_frame", s.render_seconds / std::max(1, s.frames)}};
   std::ostringstream human;
+  const nlohmann::json scene = SceneJson(o, a);
   human << "wrote " << s.frames << " frames to " << s.dataset_folder.string() << " ("
         << s.render_seconds / std::max(1, s.frames) << " s per volume); ground truth in "
-        << s.truth_file.string() << "\n";
+        << s.truth_file.string() << "\nscene: " << scene.dump() << "\n";
   Emit(result, human.str(), a.json);
   return kExitOk;
 }
@@ -161,7 +203,36 @@ void AddSimulateCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--tilt-deg", args->tilt_deg, "Largest slide tilt about each lateral axis (degrees)")
       ->check(CLI::Range(0.0, 10.0))->capture_default_str();
   cmd->add_option("--threads", args->threads, "Rendering threads")->check(CLI::Range(1, 64))->capture_default_str();
-  OnRun(cmd, &args->json, exit_code, [args] { return Run(*args); });
+  // Variety: every scene is reproducible from --seed; docs/simulation.md describes each.
+  cmd->add_option("--scanner", args->scanner,
+                  "Scanner profile: zeiss (the paper's RESCAN 700, 512×128×1024 at full size) or thorlabs (the real "
+                  "recording's OCS1300SS: 64×64×512 whatever --size, approximate header spacings, mirrored frame, "
+                  "background zeroed, needle in air with its second band; its datasets carry no fan model)")
+      ->check(CLI::IsMember({"zeiss", "thorlabs"}))->capture_default_str();
+  cmd->add_option("--needle", args->needle,
+                  "default: the scanner's needle (zeiss: 30G solid, bevel up, pitch 15°, yaw 0); random: drawn from "
+                  "--seed — bevel roll 0–360°, bevel angle 12–30°, gauge 25G–33G with its lumen, pitch 3–25°, "
+                  "yaw ±15°. The flags below fix single fields of either")
+      ->check(CLI::IsMember({"default", "random"}))->capture_default_str();
+  cmd->add_option("--bevel-roll-deg", args->fixed.bevel_roll_deg, "Bevel roll about the axis (0 = facing up)");
+  cmd->add_option("--bevel-angle-deg", args->fixed.bevel_angle_deg, "Angle between bevel and axis")
+      ->check(CLI::Range(5.0, 90.0));
+  cmd->add_option("--gauge", args->fixed.gauge, "Needle gauge, with its lumen")->check(CLI::Range(25, 33));
+  cmd->add_option("--pitch-deg", args->fixed.pitch_deg, "Needle pitch below the horizontal")->check(CLI::Range(0.0, 60.0));
+  cmd->add_option("--yaw-deg", args->fixed.yaw_deg, "Needle yaw from +y towards +x")->check(CLI::Range(-60.0, 60.0));
+  cmd->add_option("--distractors", args->distractors,
+                  "none, or random: 1–3 retinal vessels with their shadows, 1–4 vitreous floaters clear of the "
+                  "needle, vitreous haze (drawn from --seed)")
+      ->check(CLI::IsMember({"none", "random"}))->capture_default_str();
+  cmd->add_flag("--blooming", args->blooming,
+                "Detector saturation: A-scans whose specular echo exceeds the display's range get a streak "
+                "(on by default for thorlabs)");
+  OnRun(cmd, &args->json, exit_code, [args, cmd] {
+    if (args->scanner == "thorlabs" && cmd->count("--size") > 0) {
+      throw std::invalid_argument("--size does not apply to --scanner thorlabs (64×64×512)");
+    }
+    return Run(*args);
+  });
 }
 
 }  // namespace octcal::cli
