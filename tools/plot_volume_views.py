@@ -54,6 +54,7 @@ def main():
     parser.add_argument("volumes", nargs="+", help="LABEL=VOLUME.nrrd")
     parser.add_argument("--skip-rows", type=int, default=0)
     parser.add_argument("--mark", action="append", default=[])
+    parser.add_argument("--dpi", type=int, default=62)
     args = parser.parse_args()
     marks = {}
     for m in args.mark:
@@ -108,7 +109,7 @@ def main():
         if row_marks:
             axes[r, 0].legend(fontsize=7, loc="lower right")
     fig.tight_layout()
-    fig.savefig(args.out, dpi=62)
+    fig.savefig(args.out, dpi=args.dpi)
 
 
 if __name__ == "__main__":

@@ -41,25 +41,35 @@ void ApplyScannerProfile(ScannerProfile profile, VolumeSize size, SimulatedWorld
     // No fan model is known for this scanner; a mild one of the same kind as the paper's.
     const Eigen::Vector3d extent = options->geometry.Extent_mm();
     options->distortion = FanModel{0.5 * extent.x(), 150.0, 0.5 * extent.y(), 300.0};
+    // Tuned so that a frame's statistics match the recording's (scanner_profile_test,
+    // docs/simulation.md): the zeroed background, the fixed rows, the needle's bright, thick,
+    // mostly saturated arc and its second band.
     OctRealism r;
-    r.axial_resolution_fwhm_mm = 0.008;  // the recording's fixed rows fall ~22 dB in one 5.7 µm sample
-    r.beam_waist_mm = 0.0125;            // OCS1300SS: ~25 µm lateral resolution
-    // Grey = −64 + 9.1 grey/dB: the zeroing level 10 is 8.1 dB above the floor (0.3 % of pure
-    // noise samples pass it), 255 is 35 dB above: metal facing the beam saturates.
-    r.noise_floor_grey = -64.0;
-    r.dynamic_range_db = 35.0;
+    // The recording's fixed rows fall ~23 dB from one 5.7 µm sample to the next (row 21 → 20),
+    // which a 12 µm PSF (the scanner's datasheet) cannot do: 5 µm FWHM.
+    r.axial_resolution_fwhm_mm = 0.005;
+    r.beam_waist_mm = 0.0125;  // OCS1300SS: ~25 µm lateral resolution
+    // Grey = −170 + 21.25 grey/dB: the zeroing level 10 is 8.5 dB above the floor (0.09 % of pure
+    // noise samples pass it, the recording's specks), 255 is 20 dB above: metal saturates.
+    r.noise_floor_grey = -170.0;
+    r.dynamic_range_db = 20.0;
     r.zero_below_grey = 10.0;
+    // Rough tubing: a wide specular lobe, so most of the upper half of the needle saturates
+    // (70 % of the recording's needle voxels are 255).
     r.metal_specular_db = 58.0;
-    r.metal_diffuse_db = 20.0;
-    // The recording's fixed rows: 0–6 saturated, 20–23, and a faint one at 134 (every frame).
+    r.metal_specular_exponent = 5.0;
+    r.metal_diffuse_db = 18.0;
+    // The recording's fixed rows: 0–6 saturated, 21–22 saturated with 20 and 23 in about half
+    // the A-scans, 134 in about a fifth (every frame).
     const double dz = options->geometry.dz_mm;
-    r.fixed_reflections = {{1.5 * dz, 50.0}, {4.0 * dz, 45.0}, {21.5 * dz, 31.0}, {134.0 * dz, 9.0}};
-    // Its saturated echoes are 8–10 samples (~50 µm) thick and a few A-scans streak through the
-    // whole depth: strong blooming, a faint long streak.
+    r.fixed_reflections = {{0.5 * dz, 45.0}, {2.0 * dz, 45.0}, {3.5 * dz, 45.0}, {4.8 * dz, 31.0},
+                           {21.5 * dz, 32.0}, {134.0 * dz, 8.0}};
+    // Its saturated echoes are 8–10 samples (~50 µm) thick and a few A-scans streak deep down:
+    // strong blooming, a faint long streak.
     EnableBlooming(&r);
-    r.blooming_fraction = 2.4e-3;
-    r.blooming_length_mm = 0.010;
-    r.streak_fraction = 1e-5;
+    r.blooming_fraction = 3e-3;
+    r.blooming_length_mm = 0.009;
+    r.streak_fraction = 5e-6;
     r.streak_length_mm = 1.0;
     options->realism = r;
     options->retina = false;  // the needle moves in air
@@ -69,9 +79,9 @@ void ApplyScannerProfile(ScannerProfile profile, VolumeSize size, SimulatedWorld
     n.inner_diameter_mm = g.inner_mm;
     n.bevel_angle_deg = 20.0;
     // The recording's needle enters from the field's low-x, low-y corner, its tip near the
-    // centre: in true mm the axis is ~56° from +y towards +x and ~8° down.
+    // centre, its top line 0.65–1.6 mm deep: in true mm the axis is ~56° from +y towards +x and ~8° down.
     n.axis_O = NeedleAxis(8.0, 56.0);
-    n.p_Tip_O = Eigen::Vector3d(0.6 * extent.x(), 0.75 * extent.y(), 0.85);
+    n.p_Tip_O = Eigen::Vector3d(0.6 * extent.x(), 0.75 * extent.y(), 1.55);
     n.secondary_line = SecondaryLineModel{};
     options->needle = n;
   }

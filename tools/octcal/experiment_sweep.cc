@@ -243,27 +243,34 @@ int RunSweep(const SweepArgs& a, const std::string& out, int threads, bool json)
      << "| size | roll ° | bevel ° | σ | method | seeds | scatter x / y / z | along / across / vertical | mean e_i | "
         "refused | target | small ÷ full e_i | σ40 ÷ σ0 e_i |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   nlohmann::json jcells = nlohmann::json::array();
-  int passing = 0;
+  int passing = 0, judged_cells = 0;
   for (const auto& [key, c] : cells) {
     const auto& [size, roll, bevel, sigma, method] = key;
     const Eigen::Vector3d s = c.Scatter(), nd = c.Needle();
     std::string refused;
     for (const auto& [status, count] : c.refusals) refused += (refused.empty() ? "" : ", ") + std::to_string(count) + " " + status;
-    std::optional<double> size_ratio, noise_ratio;
+    std::optional<double> size_ratio, scatter_ratio, noise_ratio;
     if (size == "small" && c.Ei()) {
       const auto full = cells.find({"full", roll, bevel, sigma, method});
-      if (full != cells.end() && full->second.Ei()) size_ratio = *c.Ei() / *full->second.Ei();
+      if (full != cells.end() && full->second.Ei()) {
+        size_ratio = *c.Ei() / *full->second.Ei();
+        scatter_ratio = s.cwiseQuotient(full->second.Scatter().cwiseMax(1e-9)).maxCoeff();
+      }
     }
     if (sigma == 40.0 && c.Ei()) {
       const auto zero = cells.find({size, roll, bevel, 0.0, method});
       if (zero != cells.end() && zero->second.Ei()) noise_ratio = *c.Ei() / *zero->second.Ei();
     }
-    passing += c.Passes() ? 1 : 0;
+    // The absolute targets are full size's; other sizes are judged by their ratio to it.
+    const bool judged = size == "full";
+    passing += judged && c.Passes() ? 1 : 0;
+    judged_cells += judged ? 1 : 0;
     md << "| " << size << " | " << roll << " | " << bevel << " | " << sigma << " | " << method << " | " << c.seeds << " | "
        << Fixed(s.x(), 2) << " / " << Fixed(s.y(), 2) << " / " << Fixed(s.z(), 2) << " | " << Fixed(nd.x(), 2) << " / "
        << Fixed(nd.y(), 2) << " / " << Fixed(nd.z(), 2) << " | " << (c.Ei() ? Fixed(*c.Ei(), 2) : "—") << " | "
        << (refused.empty() ? "0" : std::to_string(c.frames - c.detected) + " (" + refused + ")") << " | "
-       << (c.Passes() ? "met" : "**missed**") << " | " << (size_ratio ? Fixed(*size_ratio, 2) : "") << " | "
+       << (!judged ? "—" : c.Passes() ? "met" : "**missed**") << " | "
+       << (size_ratio ? Fixed(*size_ratio, 2) + " (scatter ≤ " + Fixed(*scatter_ratio, 2) + ")" : "") << " | "
        << (noise_ratio ? Fixed(*noise_ratio, 2) : "") << " |\n";
     jcells.push_back({{"size", size}, {"bevel_roll_deg", roll}, {"bevel_angle_deg", bevel}, {"sigma", sigma},
                       {"method", method}, {"seeds", c.seeds}, {"frames", c.frames}, {"detected", c.detected},
@@ -272,11 +279,13 @@ int RunSweep(const SweepArgs& a, const std::string& out, int threads, bool json)
                       {"scatter_needle_um", {nd.x(), nd.y(), nd.z()}},
                       {"mean_ei_um", c.Ei() ? nlohmann::json(*c.Ei()) : nlohmann::json(nullptr)},
                       {"mean_ei_worst_seed_um", c.ei_count > 0 ? nlohmann::json(c.ei_worst) : nlohmann::json(nullptr)},
-                      {"meets_target", c.Passes()},
+                      {"meets_target", judged ? nlohmann::json(c.Passes()) : nlohmann::json(nullptr)},
+                      {"small_over_full_scatter_max", scatter_ratio ? nlohmann::json(*scatter_ratio) : nlohmann::json(nullptr)},
                       {"small_over_full_ei", size_ratio ? nlohmann::json(*size_ratio) : nlohmann::json(nullptr)},
                       {"sigma40_over_sigma0_ei", noise_ratio ? nlohmann::json(*noise_ratio) : nlohmann::json(nullptr)}});
   }
-  md << "\n" << passing << " of " << cells.size() << " cells meet the target.\n";
+  md << "\n" << passing << " of " << judged_cells << " full-size cells meet the target (small ÷ full: target ≤ 2.5; "
+     << "σ40 ÷ σ0: target ≤ 1.5).\n";
   WriteJsonFile({{"status", "ok"}, {"cells", jcells}}, folder / "sweep.json");
   {
     std::ofstream f(folder / "sweep.md");
@@ -286,10 +295,10 @@ int RunSweep(const SweepArgs& a, const std::string& out, int threads, bool json)
   const bool complete = left == 0;
   std::ostringstream human;
   human << "sweep: " << ran << " scenes run, " << skipped << " already done, " << left << " left"
-        << (complete ? "" : " (budget reached: run again to continue)") << "; " << passing << " of " << cells.size()
-        << " cells meet the target; table in " << (folder / "sweep.md").string() << "\n";
+        << (complete ? "" : " (budget reached: run again to continue)") << "; " << passing << " of " << judged_cells
+        << " full-size cells meet the target; table in " << (folder / "sweep.md").string() << "\n";
   Emit({{"status", "ok"}, {"scenes_run", ran}, {"scenes_done_before", skipped}, {"scenes_left", left},
-        {"complete", complete}, {"cells", cells.size()}, {"cells_meeting_target", passing},
+        {"complete", complete}, {"cells", cells.size()}, {"full_size_cells", judged_cells}, {"cells_meeting_target", passing},
         {"table", (folder / "sweep.md").string()}},
        human.str(), json);
   return kExitOk;
