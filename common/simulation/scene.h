@@ -73,7 +73,7 @@ struct RetinaModel {
 struct VesselModel {
   Eigen::Vector2d p_Point_O = Eigen::Vector2d(1.5, 1.55);  ///< En-face point on its centre line (x, y mm).
   double direction_deg = 0.0;        ///< En-face direction of the centre line from +x towards +y.
-  double depth_mm = 0.05;            ///< Centre below the retina's surface, along the beam.
+  double depth_mm = 0.05;            ///< Centre below the retina's surface, along its normal.
   double radius_mm = 0.03;
   double relative_db = 4.0;          ///< Backscatter of blood relative to the nerve fibre layer.
   double attenuation_per_mm = 25.0;  ///< μ_t of whole blood (~1 µm wavelength: 20–30 /mm).

@@ -13,7 +13,6 @@
 #include <fstream>
 #include <iomanip>
 #include <map>
-#include <set>
 #include <sstream>
 
 #include "common/io/dataset.h"
@@ -163,7 +162,6 @@ int RunSweep(const SweepArgs& a, const std::string& out, int threads, bool json)
   }
   int ran = 0, skipped = 0, left = 0;
   Progress progress("sweep", static_cast<int>(scenes.size()));
-  std::vector<SweepSceneResult> results;
   for (std::size_t n = 0; n < scenes.size(); ++n) {
     const SweepScene& scene = scenes[n];
     const fs::path file = folder / (scene.Key() + ".json");
@@ -185,14 +183,12 @@ int RunSweep(const SweepArgs& a, const std::string& out, int threads, bool json)
     }
     if (missing_sigmas.empty()) {
       ++skipped;
-      results.push_back(*have);
       progress.Update(static_cast<int>(n + 1));
       continue;
     }
     const double minutes = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / 60.0;
     if (minutes >= a.budget_min) {
       ++left;
-      if (have) results.push_back(*have);
       continue;
     }
     missing.sigmas = missing_sigmas;
@@ -207,13 +203,12 @@ int RunSweep(const SweepArgs& a, const std::string& out, int threads, bool json)
     const fs::path tmp = file.string() + ".tmp";
     WriteJsonFile(ToJson(r), tmp);
     fs::rename(tmp, file);
-    results.push_back(std::move(r));
     ++ran;
     progress.Update(static_cast<int>(n + 1));
   }
 
   // Every scene file in the folder counts in the table, so pieces run with other grids add up.
-  results.clear();
+  std::vector<SweepSceneResult> results;
   for (const fs::directory_entry& e : fs::directory_iterator(folder)) {
     if (e.path().extension() == ".json" && e.path().filename() != "sweep.json") results.push_back(Load(e.path()));
   }
