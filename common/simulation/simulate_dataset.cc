@@ -41,8 +41,14 @@ nlohmann::json TruthJson(const SimulatedWorld& world, const std::vector<FrameTru
     nlohmann::json f{{"p_Tip_O_mm", ToJson(t.p_Tip_O)},
                      {"p_Tip_raw_mm", ToJson(t.p_Tip_raw)},
                      {"p_Tip_R_mm", ToJson(t.p_Tip_R)},
-                     {"axis_O", ToJson(t.axis_O)}};
+                     {"axis_O", ToJson(t.axis_O)},
+                     {"time_s", t.time_s}};
     if (t.p_Ball_O) f["p_Ball_O_mm"] = ToJson(*t.p_Ball_O);
+    if (world.options().mount_drift.Moves()) {  // the mount of this frame
+      nlohmann::json m = nlohmann::json::array();
+      for (int r = 0; r < 4; ++r) m.push_back({t.X_RO.matrix()(r, 0), t.X_RO.matrix()(r, 1), t.X_RO.matrix()(r, 2), t.X_RO.matrix()(r, 3)});
+      f["X_RO_matrix"] = m;
+    }
     jf.push_back(f);
   }
   j["frames"] = jf;
@@ -77,6 +83,7 @@ SimulateDatasetSummary SimulateDataset(const SimulatedWorld& world,
     if (f == 0 && !preview_prefix.empty()) WritePreview(frame.volume, preview_prefix);
     DatasetFrame df;
     df.volume = name;
+    df.extra["time_s"] = frame.truth.time_s;
     if (frame.reported_rotation) {
       df.robot_pose = RobotPose{frame.reported_position_mm, *frame.reported_rotation};
     } else {

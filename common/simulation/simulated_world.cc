@@ -57,6 +57,26 @@ VolumeGeometry PaperGeometry(VolumeSize size) {
   return VolumeGeometry{nx, ny, nz, 3.01 / (nx - 1), 3.10 / (ny - 1), 2.60 / (nz - 1)};
 }
 
+bool MountDrift::Moves() const {
+  return !translation_mm_per_h.isZero() || !rotation_deg_per_h.isZero() ||
+         (step_time_s && (!step_translation_mm.isZero() || !step_rotation_deg.isZero()));
+}
+
+bool MountDrift::IsValid(std::string* error) const {
+  const bool finite = translation_mm_per_h.allFinite() && rotation_deg_per_h.allFinite() &&
+                      step_translation_mm.allFinite() && step_rotation_deg.allFinite();
+  if (!finite || (step_time_s && !(std::isfinite(*step_time_s) && *step_time_s >= 0.0))) {
+    if (error) *error = "mount drift: rates and step must be finite, the step time ≥ 0";
+    return false;
+  }
+  if (translation_mm_per_h.norm() > 10.0 || rotation_deg_per_h.norm() > 10.0 || step_translation_mm.norm() > 10.0 ||
+      step_rotation_deg.norm() > 10.0) {
+    if (error) *error = "mount drift: rates beyond 10 mm/h or 10°/h, or steps beyond 10 mm or 10°, leave the field";
+    return false;
+  }
+  return true;
+}
+
 bool SimulatedWorldOptions::IsValid(std::string* error) const {
   std::ostringstream why;
   std::string sub;
@@ -74,6 +94,10 @@ bool SimulatedWorldOptions::IsValid(std::string* error) const {
     why << "mount_perturbation_deg = " << mount_perturbation_deg << " is outside [0, 180]";
   } else if (!(pose_rotation_deg >= 0.0 && pose_rotation_deg <= 20.0)) {
     why << "pose_rotation_deg = " << pose_rotation_deg << " is outside [0, 20]";
+  } else if (!mount_drift.IsValid(&sub)) {
+    why << sub;
+  } else if (!(frame_period_s > 0.0 && frame_period_s < 1e6)) {
+    why << "frame_period_s = " << frame_period_s << " is outside (0, 1e6)";
   } else {
     return true;
   }
@@ -117,11 +141,30 @@ Eigen::Matrix3d SimulatedWorld::RotationForFrame(int index) const {
   return Eigen::AngleAxisd(rotation_vector.norm(), rotation_vector.normalized()).toRotationMatrix();
 }
 
-FrameTruth SimulatedWorld::TruthAt(const Eigen::Vector3d& offset_mm,
-                                   const Eigen::Matrix3d& R_flange) const {
+Eigen::Isometry3d SimulatedWorld::X_RO_At(double time_s) const {
+  const MountDrift& d = options_.mount_drift;
+  if (!d.Moves()) return X_RO_;
+  // A rigid motion of the mount about the tip's start position p: x ↦ Rot·(x − p) + p + shift.
+  auto about_tip = [&](const Eigen::Vector3d& rotation_deg, const Eigen::Vector3d& shift_mm) {
+    Eigen::Isometry3d D = Eigen::Isometry3d::Identity();
+    const Eigen::Vector3d w = rotation_deg * kDegToRad;
+    if (w.norm() > 0.0) D.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
+    D.translation() = start_tip_R_ - D.linear() * start_tip_R_ + shift_mm;
+    return D;
+  };
+  const double hours = time_s / 3600.0;
+  Eigen::Isometry3d D = about_tip(hours * d.rotation_deg_per_h, hours * d.translation_mm_per_h);
+  if (d.step_time_s && time_s >= *d.step_time_s) D = about_tip(d.step_rotation_deg, d.step_translation_mm) * D;
+  return D * X_RO_;
+}
+
+FrameTruth SimulatedWorld::TruthAt(const Eigen::Vector3d& offset_mm, const Eigen::Matrix3d& R_flange,
+                                   double time_s) const {
   FrameTruth t;
+  t.time_s = time_s;
+  t.X_RO = X_RO_At(time_s);
   t.p_Tip_R = R_flange * tool_offset_mm_ + start_R_ + offset_mm;
-  const Eigen::Isometry3d X_OR = X_RO_.inverse();
+  const Eigen::Isometry3d X_OR = t.X_RO.inverse();
   t.p_Tip_O = X_OR * t.p_Tip_R;
   t.p_Tip_raw = options_.distortion.Distort(t.p_Tip_O);
   t.axis_O = X_OR.linear() * (R_flange * axis_tool_);
@@ -161,7 +204,7 @@ SimulatedFrame SimulatedWorld::Move(const Eigen::Vector3d& offset_mm, int index)
   SimulatedFrame frame;
   frame.reported_position_mm = start_R_ + offset_mm;
   if (options_.full_poses) frame.reported_rotation = Eigen::Quaterniond(R_flange);
-  frame.truth = TruthAt(offset_mm + options_.encoder_noise_mm * encoder_error, R_flange);
+  frame.truth = TruthAt(offset_mm + options_.encoder_noise_mm * encoder_error, R_flange, index * options_.frame_period_s);
   return frame;
 }
 

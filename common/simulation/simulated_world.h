@@ -33,6 +33,21 @@ std::vector<Eigen::Vector3d> PaperTrajectory1(double step_mm = 0.02);
 /// (31 positions).
 std::vector<Eigen::Vector3d> PaperTrajectory2(double step_mm = 0.02);
 
+/// A mount that moves (for online calibration): X_RO(t) = D(t) · X_RO(0), where D(t) turns
+/// about the needle tip's start position in R by `rotation_deg_per_h`·t (a rotation vector)
+/// and shifts by `translation_mm_per_h`·t (t in hours), and from `step_time_s` on also by the
+/// step (`step_rotation_deg` about the same point, then `step_translation_mm`).
+struct MountDrift {
+  Eigen::Vector3d translation_mm_per_h = Eigen::Vector3d::Zero();
+  Eigen::Vector3d rotation_deg_per_h = Eigen::Vector3d::Zero();
+  std::optional<double> step_time_s;
+  Eigen::Vector3d step_translation_mm = Eigen::Vector3d::Zero();
+  Eigen::Vector3d step_rotation_deg = Eigen::Vector3d::Zero();
+
+  bool Moves() const;
+  bool IsValid(std::string* error) const;
+};
+
 enum class VolumeSize { kFull, kSmall, kTiny };
 /// "full", "small", "tiny".
 std::optional<VolumeSize> ParseVolumeSize(const std::string& name);
@@ -52,6 +67,8 @@ struct SimulatedWorldOptions {
   double mount_perturbation_deg = 20.0;  ///< Random mount: nominal (z flipped) ± this.
   bool full_poses = false;  ///< Robot reports flange poses and rotates the tool.
   double pose_rotation_deg = 3.0;  ///< σ of the random tool rotation per frame (full poses).
+  MountDrift mount_drift;          ///< None by default: X_RO is constant.
+  double frame_period_s = 15.0;    ///< Frame i is acquired at i · frame_period_s.
   std::uint64_t seed = 1;
 
   bool IsValid(std::string* error) const;
@@ -74,6 +91,8 @@ struct FrameTruth {
   Eigen::Vector3d axis_O;           ///< Needle direction towards the tip.
   std::optional<Eigen::Vector3d> p_Ball_O;  ///< Ball centre when there is a ball.
   Eigen::Vector3d p_Tip_R;          ///< The tip in the robot frame (actual, not reported).
+  double time_s = 0.0;              ///< Acquisition time.
+  Eigen::Isometry3d X_RO = Eigen::Isometry3d::Identity();  ///< The mount at that time.
 };
 
 /// One acquisition: the robot's report and the OCT volume taken there, plus the truth.
@@ -97,9 +116,12 @@ class SimulatedWorld {
   SimulatedFrame Move(const Eigen::Vector3d& offset_mm, int index) const;
 
   /// The truth at `offset_mm` without rendering (for choosing feasible targets).
-  FrameTruth TruthAt(const Eigen::Vector3d& offset_mm, const Eigen::Matrix3d& R_flange) const;
+  FrameTruth TruthAt(const Eigen::Vector3d& offset_mm, const Eigen::Matrix3d& R_flange, double time_s = 0.0) const;
 
+  /// The mount at the start (time 0).
   const Eigen::Isometry3d& X_RO() const { return X_RO_; }
+  /// The mount at `time_s` (options().mount_drift).
+  Eigen::Isometry3d X_RO_At(double time_s) const;
   const Eigen::Vector3d& tool_offset_mm() const { return tool_offset_mm_; }
   const Eigen::Vector3d& start_position_mm() const { return start_R_; }
   const SimulatedWorldOptions& options() const { return options_; }

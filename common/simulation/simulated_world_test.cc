@@ -1,5 +1,7 @@
 #include "common/simulation/simulated_world.h"
 
+#include <cmath>
+
 #include <gtest/gtest.h>
 
 namespace octcal {
@@ -37,6 +39,35 @@ TEST(SimulatedWorldTest, TipFollowsTheRobotThroughTheHiddenMount) {
   // A 20 µm robot step moves the tip 20 µm in OCT, along R_OR · x.
   EXPECT_NEAR((b.p_Tip_O - a.p_Tip_O - R.transpose() * Eigen::Vector3d(0.02, 0, 0)).norm(), 0.0, 1e-12);
   EXPECT_NEAR((world.X_RO() * b.p_Tip_O - b.p_Tip_R).norm(), 0.0, 1e-12);
+}
+
+// The mount drifts at the set rates about the tip's start position and jumps at the step time;
+// the tip seen by the OCT moves accordingly while the robot's report does not.
+TEST(SimulatedWorldTest, TheMountDriftsAndStepsAsSet) {
+  SimulatedWorldOptions o = TinyWorld();
+  o.encoder_noise_mm = 0.0;
+  o.mount_drift.translation_mm_per_h = Eigen::Vector3d(0.010, 0.0, 0.0);  // 10 µm/h along robot x
+  o.mount_drift.rotation_deg_per_h = Eigen::Vector3d(0.0, 0.0, 0.1);
+  o.mount_drift.step_time_s = 7200.0;
+  o.mount_drift.step_translation_mm = Eigen::Vector3d(0.0, 0.05, 0.0);
+  const SimulatedWorld world(o);
+  const Eigen::Vector3d tip_R = world.X_RO() * o.needle.p_Tip_O;
+  // At the pivot (the tip's start) the rotation moves nothing: 10 µm after an hour, x only.
+  EXPECT_NEAR((world.X_RO_At(3600.0) * o.needle.p_Tip_O - tip_R - Eigen::Vector3d(0.010, 0, 0)).norm(), 0.0, 1e-12);
+  const Eigen::Matrix3d turned = world.X_RO_At(3600.0).linear() * world.X_RO().linear().transpose();
+  EXPECT_NEAR(Eigen::AngleAxisd(turned).angle() * 180.0 / M_PI, 0.1, 1e-9);
+  // Just before and at the step: a 50 µm jump along y on top of 20 µm of drift along x.
+  const Eigen::Vector3d before = world.X_RO_At(7199.999) * o.needle.p_Tip_O - tip_R;
+  const Eigen::Vector3d after = world.X_RO_At(7200.0) * o.needle.p_Tip_O - tip_R;
+  EXPECT_NEAR((after - before - Eigen::Vector3d(0.0, 0.05, 0.0)).norm(), 0.0, 1e-8);
+  // Frames carry their time (index · period) and the mount of that time; the report stays put.
+  const SimulatedFrame f = world.Move(Eigen::Vector3d::Zero(), 480);  // 480 × 15 s = 2 h
+  EXPECT_DOUBLE_EQ(f.truth.time_s, 7200.0);
+  EXPECT_TRUE(f.truth.X_RO.isApprox(world.X_RO_At(7200.0), 1e-12));
+  EXPECT_NEAR((f.truth.X_RO * f.truth.p_Tip_O - f.truth.p_Tip_R).norm(), 0.0, 1e-9);
+  EXPECT_TRUE(f.reported_position_mm.isApprox(world.start_position_mm(), 1e-15));
+  o.mount_drift.step_time_s = -1.0;
+  EXPECT_THROW(SimulatedWorld{o}, std::invalid_argument);
 }
 
 TEST(SimulatedWorldTest, ReportsCleanPositionsWhileTheToolCarriesEncoderNoise) {
