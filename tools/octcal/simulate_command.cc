@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "common/io/dataset.h"
+#include "common/io/input_error.h"
 #include "common/io/nrrd.h"
 #include "common/io/preview.h"
 #include "common/simulation/simulate_dataset.h"
@@ -34,8 +35,16 @@ struct SimulateArgs {
   bool no_retina = false;
   double tilt_deg = 1.0;
   int threads = 1;
+  // The mount's drift and step (robot frame; rotations about the tip's start position).
+  std::vector<double> drift_mm_per_h, drift_deg_per_h, jump_mm, jump_deg;
+  double jump_time_s = -1.0;  // < 0: no jump
+  double frame_period_s = 15.0;
   bool json = false;
 };
+
+Eigen::Vector3d VectorOr0(const std::vector<double>& v) {
+  return v.empty() ? Eigen::Vector3d::Zero() : Eigen::Vector3d(v[0], v[1], v[2]);
+}
 
 int RunSlides(const SimulateArgs& a, const SimulatedWorldOptions& o) {
   // Slide volumes at random tilts up to ±tilt_deg about both lateral axes, for
@@ -81,6 +90,16 @@ int Run(const SimulateArgs& a) {
   o.retina = !a.no_retina;
   o.full_poses = a.poses;
   o.seed = a.seed;
+  o.frame_period_s = a.frame_period_s;
+  o.mount_drift.translation_mm_per_h = VectorOr0(a.drift_mm_per_h);
+  o.mount_drift.rotation_deg_per_h = VectorOr0(a.drift_deg_per_h);
+  o.mount_drift.step_translation_mm = VectorOr0(a.jump_mm);
+  o.mount_drift.step_rotation_deg = VectorOr0(a.jump_deg);
+  if (a.jump_time_s >= 0.0) o.mount_drift.step_time_s = a.jump_time_s;
+  if ((!a.jump_mm.empty() || !a.jump_deg.empty()) && a.jump_time_s < 0.0) {
+    throw InputError("--jump-mm / --jump-deg need --jump-time-s (when the mount jumps)");
+  }
+  if (std::string why; !o.IsValid(&why)) throw InputError("simulated world: " + why);
   if (a.scene == "slide") return RunSlides(a, o);
 
   const SimulatedWorld world(o);
@@ -161,6 +180,18 @@ void AddSimulateCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--tilt-deg", args->tilt_deg, "Largest slide tilt about each lateral axis (degrees)")
       ->check(CLI::Range(0.0, 10.0))->capture_default_str();
   cmd->add_option("--threads", args->threads, "Rendering threads")->check(CLI::Range(1, 64))->capture_default_str();
+  cmd->add_option("--frame-period-s", args->frame_period_s, "Seconds between frames (each frame's time_s)")
+      ->check(CLI::PositiveNumber)->capture_default_str();
+  cmd->add_option("--drift-mm-per-h", args->drift_mm_per_h, "The mount drifts: DX DY DZ mm per hour (robot frame)")
+      ->expected(3);
+  cmd->add_option("--drift-deg-per-h", args->drift_deg_per_h,
+                  "The mount turns: rotation vector WX WY WZ in degrees per hour, about the tip's start")
+      ->expected(3);
+  cmd->add_option("--jump-time-s", args->jump_time_s, "The mount jumps (a step) at this time (s)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--jump-mm", args->jump_mm, "The jump's translation DX DY DZ (mm, robot frame)")->expected(3);
+  cmd->add_option("--jump-deg", args->jump_deg, "The jump's rotation vector WX WY WZ (degrees, about the tip's start)")
+      ->expected(3);
   OnRun(cmd, &args->json, exit_code, [args] { return Run(*args); });
 }
 
