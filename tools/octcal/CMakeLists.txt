@@ -1,5 +1,6 @@
 add_executable(octcal main.cc cli_common.cc simulate_command.cc distortion_calibrate_command.cc
-               detect_command.cc dataset_detection.cc calibrate_command.cc live_commands.cc replay_command.cc experiment_command.cc)
-target_link_libraries(octcal PRIVATE octcal::simulation octcal::distortion octcal::io octcal::detection octcal::registration octcal::service_support octcal::recorder CLI11::CLI11
+               detect_command.cc dataset_detection.cc calibrate_command.cc live_commands.cc replay_command.cc experiment_command.cc
+               track_command.cc track_plot.cc)
+target_link_libraries(octcal PRIVATE octcal::simulation octcal::distortion octcal::io octcal::detection octcal::registration octcal::estimation octcal::service_support octcal::recorder CLI11::CLI11
                       pcl_io
                       octcal_warnings)

@@ -67,5 +67,6 @@ void AddTopicsCommand(CLI::App& app, int* exit_code);
 void AddEchoCommand(CLI::App& app, int* exit_code);
 void AddReplayCommand(CLI::App& app, int* exit_code);
 void AddExperimentCommand(CLI::App& app, int* exit_code);
+void AddTrackCommand(CLI::App& app, int* exit_code);
 
 }  // namespace octcal::cli

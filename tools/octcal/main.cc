@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   octcal::cli::AddEchoCommand(app, &exit_code);
   octcal::cli::AddReplayCommand(app, &exit_code);
   octcal::cli::AddExperimentCommand(app, &exit_code);
+  octcal::cli::AddTrackCommand(app, &exit_code);
   CLI11_PARSE(app, argc, argv);
   return exit_code;
 }
