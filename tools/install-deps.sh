@@ -14,6 +14,7 @@ packages=(
   libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   libteem-dev zlib1g-dev libzstd-dev
   libceres-dev
+  libboost-dev
   libopenigtlink-dev
   python3-matplotlib
 )
