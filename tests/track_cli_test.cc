@@ -141,21 +141,22 @@ TEST_F(TrackCliTest, RefusesFoldersWithoutTimesAndMixedRobotReports) {
 }
 
 // Simulated drift end to end (rendered volumes, the detector, the tracker): the mount jumps by
-// 50 µm at frame 60 (900 s); track takes the step in within a few frames of it, and the calibration it
-// ends with agrees with the hidden mount of the last frame.
+// 50 µm at frame 115 (1725 s; steps are tested once the noise is learned, at 100 pairs); track
+// takes the step in within a few frames of it, and the calibration it ends with agrees with the
+// hidden mount of the last frame.
 TEST_F(TrackCliTest, TakesASimulatedStepInAndEndsOnTheTruth) {
   const fs::path ds = dir_ / "stepped";
   CommandResult r = Octcal("simulate " + ds.string() +
-                           " --size small --trajectory random --frames 90 --no-retina --cube-mm 0.8"
-                           " --jump-time-s 900 --jump-mm 0.03 0 -0.04 --threads 2 --json");
+                           " --size small --trajectory random --frames 150 --no-retina --cube-mm 0.8"
+                           " --jump-time-s 1725 --jump-mm 0.03 0 -0.04 --threads 2 --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   r = Octcal("track " + ds.string() + " --detector axis --json --threads 2");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   ASSERT_GE(j.at("steps").size(), 1u) << r.out.substr(0, 2000);
   const double step_time = j.at("steps")[0].at("time_s").get<double>();
-  EXPECT_GE(step_time, 900.0);
-  EXPECT_LE(step_time, 900.0 + 6 * 15.0);  // within 6 frames of the jump
+  EXPECT_GE(step_time, 1725.0);
+  EXPECT_LE(step_time, 1725.0 + 6 * 15.0);  // within 6 frames of the jump
   const Eigen::Vector3d step(j["steps"][0]["step_mm"][0], j["steps"][0]["step_mm"][1], j["steps"][0]["step_mm"][2]);
   EXPECT_LT((step - Eigen::Vector3d(0.03, 0.0, -0.04)).norm(), 0.015) << step.transpose();
 
@@ -174,7 +175,7 @@ TEST_F(TrackCliTest, TakesASimulatedStepInAndEndsOnTheTruth) {
                              last["tool_at_working_point_mm"][2]);
   std::printf("simulated step: taken in at %.0f s, %.1f um; final error at the working point %.2f um\n", step_time,
               1000 * step.norm(), 1000 * (tool - tool_true).norm());
-  // 30 pairs since the step with the detector's few µm of noise: well within 10 µm.
+  // 35 pairs since the step with the detector's few µm of noise: well within 10 µm.
   EXPECT_LT((tool - tool_true).norm(), 0.010);
 }
 
