@@ -39,7 +39,7 @@ void Score(const std::vector<NeedleDetection>& detections, const std::vector<Sim
   for (std::size_t f = 0; f < frames.size(); ++f) {
     const NeedleDetection& d = detections[f];
     SweepFrame pf;
-    pf.status = d.status;
+    pf.status = ToString(d.status);
     pf.needle_ellipses = d.needle_ellipses;
     pf.needle_votes = d.needle_votes;
     pf.footprint_a_scans = d.footprint_a_scans;
@@ -53,7 +53,7 @@ void Score(const std::vector<NeedleDetection>& detections, const std::vector<Sim
       pairs.push_back({d.tip_mm, frames[f].reported_position_mm, std::nullopt});
       axis_sum += frames[f].truth.axis_O;
     } else {
-      ++score->refusals[d.status];
+      ++score->refusals[ToString(d.status)];
     }
     score->per_frame.push_back(pf);
   }
@@ -82,7 +82,7 @@ void Score(const std::vector<NeedleDetection>& detections, const std::vector<Sim
   ro.method = RegistrationMethod::kQkt;
   if (pairs.size() >= 4) {
     const RegistrationSummary r = Register(pairs, ro);
-    if (r.ok) {
+    if (r.ok()) {
       double sum = 0.0;
       for (double e : r.residuals_mm) sum += e;
       score->mean_ei_um = 1000.0 * sum / static_cast<double>(r.residuals_mm.size());
