@@ -14,6 +14,17 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(OCTCAL_BUILD_TESTS "Build the test suite" ON)
 option(OCTCAL_WERROR "Treat warnings as errors" OFF)
+set(OCTCAL_SANITIZER "" CACHE STRING "Instrument everything: address (AddressSanitizer with UndefinedBehaviorSanitizer) or thread")
+set_property(CACHE OCTCAL_SANITIZER PROPERTY STRINGS "" address thread)
+if(OCTCAL_SANITIZER STREQUAL "address")
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+elseif(OCTCAL_SANITIZER STREQUAL "thread")
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+elseif(NOT OCTCAL_SANITIZER STREQUAL "")
+  message(FATAL_ERROR "OCTCAL_SANITIZER=${OCTCAL_SANITIZER}: use address, thread or nothing")
+endif()
 
 # Warnings for our own targets only (third-party headers are included as SYSTEM).
 add_library(octcal_warnings INTERFACE)
@@ -64,3 +75,21 @@ add_subdirectory(tools)
 if(OCTCAL_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
+
+# Installation: the services and the command line (bin/), the algorithm libraries of common/
+# with their headers and an exported package (find_package(octcal): octcal::registration, …),
+# the IDL and the deployment files the programs find at run time (share/octcal/).
+install(DIRECTORY common/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/octcal/common
+        FILES_MATCHING PATTERN "*.h" PATTERN "*_test*" EXCLUDE PATTERN "test_*" EXCLUDE)
+install(FILES idl/octcal.idl DESTINATION ${CMAKE_INSTALL_DATADIR}/octcal/idl)
+install(FILES deploy/fastdds_profiles.xml DESTINATION ${CMAKE_INSTALL_DATADIR}/octcal/deploy)
+install(PROGRAMS deploy/run-pipeline.sh deploy/tune-host.sh DESTINATION ${CMAKE_INSTALL_DATADIR}/octcal/deploy)
+install(EXPORT octcalTargets NAMESPACE octcal:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/octcal)
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/octcalConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/octcalConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/octcal
+                              PATH_VARS CMAKE_INSTALL_DATADIR)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/octcalConfigVersion.cmake
+                                 COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/octcalConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/octcalConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/octcal)

@@ -1,10 +1,20 @@
+include(GNUInstallDirs)
+
 # octcal_library(NAME SOURCES ... DEPS ...): a library octcal_NAME with alias octcal::NAME.
+# The libraries of common/ are the installed C++ API (exported as octcal::NAME with their
+# headers under include/octcal/); the services' and tools' libraries stay inside the build.
 function(octcal_library name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
   add_library(octcal_${name} ${ARG_SOURCES})
   add_library(octcal::${name} ALIAS octcal_${name})
-  target_include_directories(octcal_${name} PUBLIC ${PROJECT_SOURCE_DIR})
-  target_link_libraries(octcal_${name} PUBLIC ${ARG_DEPS} PRIVATE octcal_warnings)
+  target_include_directories(octcal_${name} PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+                             $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/octcal>)
+  target_link_libraries(octcal_${name} PUBLIC ${ARG_DEPS} PRIVATE $<BUILD_INTERFACE:octcal_warnings>)
+  file(RELATIVE_PATH folder ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
+  if(folder MATCHES "^common/")
+    set_target_properties(octcal_${name} PROPERTIES EXPORT_NAME ${name})
+    install(TARGETS octcal_${name} EXPORT octcalTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  endif()
 endfunction()
 
 # octcal_test(NAME SOURCES ... DEPS ...): a GoogleTest binary whose tests CTest discovers.

@@ -10,6 +10,7 @@ function(octcal_service name binary)
   octcal_library(${name} SOURCES ${ARG_SOURCES} DEPS octcal::dds ${ARG_DEPS})
   add_executable(${binary} ${name}/main.cc)
   target_link_libraries(${binary} PRIVATE octcal::${name} octcal_warnings)
+  install(TARGETS ${binary} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endfunction()
 
 octcal_service(robot_controller octcal-robot SOURCES robot_controller/robot_controller.cc

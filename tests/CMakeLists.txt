@@ -13,3 +13,7 @@ add_dependencies(pipeline_test octcal octcal-recorder octcal-robot octcal-acquis
 octcal_test(track_cli_test SOURCES track_cli_test.cc DEPS Eigen3::Eigen nlohmann_json::nlohmann_json)
 target_compile_definitions(track_cli_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>")
 add_dependencies(track_cli_test octcal)
+# The installed package and an out-of-tree consumer of it (find_package(octcal)).
+add_test(NAME PackageTest.InstallsAndAConsumerBuildsAgainstIt
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(PackageTest.InstallsAndAConsumerBuildsAgainstIt PROPERTIES LABELS package TIMEOUT 600)

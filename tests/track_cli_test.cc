@@ -160,23 +160,32 @@ TEST_F(TrackCliTest, TakesASimulatedStepInAndEndsOnTheTruth) {
   const Eigen::Vector3d step(j["steps"][0]["step_mm"][0], j["steps"][0]["step_mm"][1], j["steps"][0]["step_mm"][2]);
   EXPECT_LT((step - Eigen::Vector3d(0.03, 0.0, -0.04)).norm(), 0.015) << step.transpose();
 
-  // The truth of the last frame: where the tool must be for the tip to be at the working point.
+  // The truth: where the tool must be for the tip to be at the working point, per frame.
   const nlohmann::json truth = nlohmann::json::parse(Slurp(dir_ / "stepped.truth.json"));
-  Eigen::Matrix4d X = Eigen::Matrix4d::Identity();
-  for (int a = 0; a < 4; ++a)
-    for (int c = 0; c < 4; ++c) X(a, c) = truth["frames"].back()["X_RO_matrix"][a][c].get<double>();
   const Eigen::Vector3d p_w(j["working_point_O_mm"][0], j["working_point_O_mm"][1], j["working_point_O_mm"][2]);
   // The robot reports its tool reference point, the tip's offset from it (absorbed by T) aside.
   EXPECT_FALSE(j.contains("working_rotation_F"));
   const Eigen::Vector3d o(truth["tool_offset_mm"][0], truth["tool_offset_mm"][1], truth["tool_offset_mm"][2]);
-  const Eigen::Vector3d tool_true = X.topLeftCorner<3, 3>() * p_w + X.topRightCorner<3, 1>() - o;
-  const nlohmann::json& last = j["frames"].back();
-  const Eigen::Vector3d tool(last["tool_at_working_point_mm"][0], last["tool_at_working_point_mm"][1],
-                             last["tool_at_working_point_mm"][2]);
-  std::printf("simulated step: taken in at %.0f s, %.1f um; final error at the working point %.2f um\n", step_time,
-              1000 * step.norm(), 1000 * (tool - tool_true).norm());
-  // 35 pairs since the step with the detector's few µm of noise: well within 10 µm.
-  EXPECT_LT((tool - tool_true).norm(), 0.010);
+  auto error_at = [&](std::size_t frame) -> Eigen::Vector3d {
+    Eigen::Matrix4d X = Eigen::Matrix4d::Identity();
+    for (int a = 0; a < 4; ++a)
+      for (int c = 0; c < 4; ++c) X(a, c) = truth["frames"][frame]["X_RO_matrix"][a][c].get<double>();
+    const Eigen::Vector3d tool_true = X.topLeftCorner<3, 3>() * p_w + X.topRightCorner<3, 1>() - o;
+    const nlohmann::json& f = j["frames"][frame];
+    return Eigen::Vector3d(f["tool_at_working_point_mm"][0], f["tool_at_working_point_mm"][1],
+                           f["tool_at_working_point_mm"][2]) - tool_true;
+  };
+  // A constant bias b of the detected tip (the axis locator's, a few µm at small size) is
+  // invisible to any calibration: T absorbs it and the tool is off by R·b at every frame. What
+  // the tracker must get right is the step: the error it ends with equals the one it had just
+  // before the jump (frame 114, 1710 s), up to the averaging of 35 pairs of a few µm of scatter.
+  const Eigen::Vector3d before = error_at(114), after = error_at(j["frames"].size() - 1);
+  std::printf("simulated step: taken in at %.0f s, %.1f um; error at the working point %.2f um before it, "
+              "%.2f um at the end (change %.2f um)\n",
+              step_time, 1000 * step.norm(), 1000 * before.norm(), 1000 * after.norm(), 1000 * (after - before).norm());
+  EXPECT_LT((after - before).norm(), 0.003);
+  // The bias itself stays within a third of a B-scan spacing (48 µm at small size).
+  EXPECT_LT(after.norm(), 0.016);
 }
 
 }  // namespace

@@ -31,6 +31,18 @@ void LoadProfiles(const std::string& file) {
   loaded = file;
 }
 
+// The profiles installed beside the program (bin/../share/octcal/deploy/), else the source tree's.
+std::string DefaultProfilesFile() {
+  std::error_code error;
+  const std::filesystem::path program = std::filesystem::read_symlink("/proc/self/exe", error);
+  if (!error) {
+    const std::filesystem::path installed =
+        program.parent_path().parent_path() / "share" / "octcal" / "deploy" / "fastdds_profiles.xml";
+    if (std::filesystem::is_regular_file(installed)) return installed.string();
+  }
+  return OCTCAL_DEFAULT_PROFILES_FILE;
+}
+
 }  // namespace
 
 bool NodeOptions::IsValid(std::string* error) const {
@@ -51,7 +63,7 @@ void DeliverBetweenParticipantsAsBetweenProcesses() {
 std::string ProfilesFileInUse(const NodeOptions& options) {
   if (!options.profiles_file.empty()) return options.profiles_file;
   if (const char* env = std::getenv("FASTRTPS_DEFAULT_PROFILES_FILE"); env && *env) return env;
-  return OCTCAL_DEFAULT_PROFILES_FILE;
+  return DefaultProfilesFile();
 }
 
 Node::Node(const NodeOptions& options, eprosima::fastdds::dds::DomainParticipantListener* listener)

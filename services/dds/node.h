@@ -5,7 +5,8 @@
 /// the XML profiles (deploy/fastdds_profiles.xml): code names a profile, never a QoS value.
 ///
 /// Profiles: NodeOptions::profiles_file if set; else the file in FASTRTPS_DEFAULT_PROFILES_FILE
-/// (Fast DDS loads it itself); else the project's deploy/fastdds_profiles.xml.
+/// (Fast DDS loads it itself); else the installed share/octcal/deploy/fastdds_profiles.xml beside
+/// the program (bin/../share/octcal/); else the source tree's deploy/fastdds_profiles.xml.
 
 #include <algorithm>
 #include <atomic>

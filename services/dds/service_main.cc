@@ -65,7 +65,8 @@ void AddNodeOptions(CLI::App& app, NodeOptions* options) {
       ->check(CLI::Range(0, 232))
       ->capture_default_str();
   app.add_option("--profile", options->profiles_file,
-                 "Fast DDS XML profiles (default: $FASTRTPS_DEFAULT_PROFILES_FILE or deploy/fastdds_profiles.xml)")
+                 "Fast DDS XML profiles (default: $FASTRTPS_DEFAULT_PROFILES_FILE, else the installed "
+                 "share/octcal/deploy/fastdds_profiles.xml beside the program, else the source tree's)")
       ->check(CLI::ExistingFile);
 }
 

@@ -4,3 +4,4 @@ add_executable(octcal main.cc cli_common.cc simulate_command.cc distortion_calib
 target_link_libraries(octcal PRIVATE octcal::simulation octcal::evaluation octcal::distortion octcal::io octcal::detection octcal::registration octcal::estimation octcal::dds octcal::detector_options octcal::session CLI11::CLI11
                       pcl_io
                       octcal_warnings)
+install(TARGETS octcal RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
