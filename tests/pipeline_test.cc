@@ -209,6 +209,13 @@ TEST_F(PipelineTest, SimulatedRunMatchesTheTruthAndWatchReportsHealth) {
   // The watch error is a held-out error: above the threshold, within a few tiny-volume voxels.
   EXPECT_GT(health.at("running_error_mm").get<double>(), 0.0001);
   EXPECT_LT(health.at("running_error_mm").get<double>(), 0.1);
+  // The drift tracker of the watch: started on the calibration's pairs, each watch pair scored
+  // by the tracked calibration before it (held out as well: above 0.1 µm, within 0.1 mm).
+  EXPECT_EQ(health.at("tracking").get<std::string>(), "alarm");
+  ASSERT_FALSE(health.at("prequential_error_mm").is_null()) << health.dump();
+  EXPECT_GT(health.at("prequential_error_mm").get<double>(), 0.0001);
+  EXPECT_LT(health.at("prequential_error_mm").get<double>(), 0.1);
+  EXPECT_GT(health.at("predicted_error_mm").get<double>(), 0.0);
   StopAll();
 }
 

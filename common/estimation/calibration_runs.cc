@@ -1,5 +1,8 @@
 #include "common/estimation/calibration_runs.h"
 
+#include <algorithm>
+#include <cmath>
+#include <iomanip>
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
@@ -23,6 +26,13 @@ Eigen::Vector3d VectorFrom(const nlohmann::json& j, const char* what) {
   return v;
 }
 
+// The watch runs' tracker alarms at the health threshold.
+DriftTrackerOptions TrackerOptions(const CalibrationRunsOptions& o) {
+  DriftTrackerOptions t = o.tracking;
+  t.alarm_threshold_mm = o.health_threshold_mm;
+  return t;
+}
+
 }  // namespace
 
 bool CalibrationRunsOptions::IsValid(std::string* error) const {
@@ -35,6 +45,8 @@ bool CalibrationRunsOptions::IsValid(std::string* error) const {
     why = "health threshold " + std::to_string(health_threshold_mm) + " mm is outside (0, 100)";
   } else if (health_window < 1 || health_window > 10000) {
     why = "health window " + std::to_string(health_window) + " is outside [1, 10000]";
+  } else if (!TrackerOptions(*this).IsValid(&why)) {
+    why = "tracking: " + why;
   } else {
     return true;
   }
@@ -88,7 +100,7 @@ RunUpdate CalibrationRuns::Update(Run& run, std::uint32_t move) {
   if (run.watch) {
     RunUpdate update;
     if (!run.robot.count(move) || !run.tips.count(move)) return update;
-    update.health = CheckHealth(run, move);
+    update.health = CheckHealth(run, move, &update);
     run.robot.erase(move);  // checked: a long watch keeps nothing
     run.tips.erase(move);
     ++run.watched;
@@ -134,13 +146,15 @@ RunUpdate CalibrationRuns::Solve(Run& run) {
   if (static_cast<int>(pairs.size()) >= options_.min_pairs || complete) {
     const RegistrationSummary s = Register(pairs, OptionsFor(run));
     if (s.ok()) {
-      update.calibration = CalibrationEstimate{run.run_id, complete, s};
+      update.calibration = CalibrationEstimate{run.run_id, complete, false, s};
       progress.mean_residual_mm = Mean(s.residuals_mm);
       progress.message = complete ? "complete" : "online estimate";
       if (complete) {
         complete_ = update.calibration;
         complete_run_ = run;
         health_errors_mm_.clear();
+        recent_errors_mm_.clear();
+        StartTracking(run);
       }
     } else {
       progress.message = s.message;
@@ -152,10 +166,24 @@ RunUpdate CalibrationRuns::Solve(Run& run) {
   return update;
 }
 
-std::optional<HealthReport> CalibrationRuns::CheckHealth(const Run& run, std::uint32_t move) {
+// The tracker starts on the complete run's pairs, in move order at the robot's times, with the
+// registration the run was calibrated with.
+void CalibrationRuns::StartTracking(const Run& run) {
+  DriftTrackerOptions o = TrackerOptions(options_);
+  o.start = OptionsFor(run);
+  tracker_.emplace(o);
+  for (const auto& [move, tip] : run.tips) {
+    const auto robot = run.robot.find(move);
+    if (robot == run.robot.end() || tip.status != DetectionStatus::kOk) continue;
+    tracker_->Add(robot->second.time_s, PairOf(robot->second, tip));
+  }
+}
+
+std::optional<HealthReport> CalibrationRuns::CheckHealth(const Run& run, std::uint32_t move, RunUpdate* update) {
   const TipReport& tip = run.tips.at(move);
   if (!complete_ || tip.status != DetectionStatus::kOk) return std::nullopt;
-  const PointPair pair = PairOf(run.robot.at(move), tip);
+  const RobotReport& robot = run.robot.at(move);
+  const PointPair pair = PairOf(robot, tip);
   const RegistrationSummary& s = complete_->summary;
   // A pair of another kind (tip position vs full pose) than the calibration's cannot be checked.
   if (pair.R_flange.has_value() != s.tool_offset_mm.has_value()) return std::nullopt;
@@ -171,6 +199,38 @@ std::optional<HealthReport> CalibrationRuns::CheckHealth(const Run& run, std::ui
   h.window = static_cast<std::uint32_t>(health_errors_mm_.size());
   h.threshold_mm = options_.health_threshold_mm;
   h.alarm = h.running_error_mm > options_.health_threshold_mm;
+  if (!tracker_) {
+    h.message = "no drift tracking";
+    return h;
+  }
+  const DriftTrackerUpdate scored = tracker_->Add(robot.time_s, pair);
+  const DriftTrackerSummary now = tracker_->Summary(robot.time_s);
+  h.tracking = now.status;
+  h.message = now.message;
+  if (!tracker_->started()) return h;
+  h.prequential_error_mm = scored.error_mm;
+  h.predicted_error_mm = now.predicted_error_mm;
+  h.drift_rate_mm_per_h = now.drift_rate_mm_per_h;
+  h.drift_rate_sigma_mm_per_h = now.drift_rate_sigma_mm_per_h;
+  // The alarm: the model's claim (the predicted error) or the evidence against it — the median
+  // of the last three prequential errors above the threshold: two pairs in a row that disagree
+  // (a step the tracker has not yet taken in, before it has learned its noise to test steps)
+  // raise it, one wrong tip does not, and it falls two pairs after the pairs agree again.
+  if (scored.error_mm) {
+    recent_errors_mm_.push_back(*scored.error_mm);
+    if (recent_errors_mm_.size() > 3) recent_errors_mm_.erase(recent_errors_mm_.begin());
+  }
+  std::vector<double> sorted = recent_errors_mm_;
+  std::sort(sorted.begin(), sorted.end());
+  const bool disagree = sorted.size() == 3 && sorted[1] > options_.health_threshold_mm;
+  h.alarm = now.alarm || disagree;
+  if (disagree && !now.alarm) {
+    std::ostringstream why;
+    why << std::fixed << std::setprecision(1) << "the last pairs disagree with the tracked calibration by "
+        << 1000 * sorted[1] << " µm (median of 3): re-anchor with a few moves, or check the tips";
+    h.message = why.str();
+  }
+  if (now.calibration.ok()) update->calibration = CalibrationEstimate{run.run_id, true, true, now.calibration};
   return h;
 }
 
@@ -186,7 +246,7 @@ nlohmann::json RunJson(std::uint32_t run_id, std::uint32_t move_count, const std
                    {"robot", nlohmann::json::array()},
                    {"tips", nlohmann::json::array()}};
   for (const auto& [move, r] : robot) {
-    nlohmann::json report{{"move_id", move}, {"position_mm", Vector(r.position_mm)}};
+    nlohmann::json report{{"move_id", move}, {"position_mm", Vector(r.position_mm)}, {"time_s", r.time_s}};
     if (r.q_flange) report["quaternion_wxyz"] = {r.q_flange->w(), r.q_flange->x(), r.q_flange->y(), r.q_flange->z()};
     j["robot"].push_back(report);
   }
@@ -231,6 +291,8 @@ std::vector<RunUpdate> CalibrationRuns::Restore(const nlohmann::json& state) {
       report.move_id = s.at("move_id").get<std::uint32_t>();
       report.position_mm = VectorFrom(s, "position_mm");
       report.move_count = run.move_count;
+      report.time_s = s.value("time_s", 0.0);
+      if (!std::isfinite(report.time_s)) throw std::invalid_argument("time_s of move " + std::to_string(report.move_id) + " is not finite");
       if (s.contains("quaternion_wxyz")) {
         const auto q = s.at("quaternion_wxyz").get<std::array<double, 4>>();
         report.q_flange = Eigen::Quaterniond(q[0], q[1], q[2], q[3]);

@@ -10,10 +10,17 @@
 ///   a tip (a refusal) completes its move without a pair.
 /// - A calibration run re-estimates robot ← OCT after every new pair once it has `min_pairs`
 ///   (an online estimate) and is complete when every move of the run has both halves.
-/// - A watch run checks every pair against the last complete calibration: the newest error, the
-///   running mean over `health_window` pairs, and an alarm past `health_threshold_mm`.
+/// - A watch run checks every pair against the last complete calibration (the newest error and
+///   the running mean over `health_window` pairs) and follows drift: a DriftTracker
+///   (drift_tracker.h), started on the complete run's pairs, scores each watch pair with the
+///   calibration known before it (the prequential error), takes it in and gives the current
+///   calibration (published as tracked), its predicted error at the working point and the
+///   drift rate. The alarm: the tracked calibration's predicted error above
+///   `health_threshold_mm`, or the median of its last three prequential errors above it (before
+///   the tracker has started: the running error above it).
 /// - State: every report of the active and of the last complete run, as JSON, from which a
-///   restarted estimator re-solves to the same calibration.
+///   restarted estimator re-solves to the same calibration (and restarts the tracker on it: the
+///   watch pairs since are not kept).
 
 #include <cstdint>
 #include <map>
@@ -26,6 +33,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/detection/detection_status.h"
+#include "common/estimation/drift_tracker.h"
 #include "common/registration/registration.h"
 
 namespace octcal {
@@ -39,6 +47,7 @@ struct RobotReport {
   std::optional<Eigen::Quaterniond> q_flange;  ///< Full pose: the flange's rotation.
   std::uint32_t move_count = 0;                ///< Moves in the run.
   bool watch_run = false;
+  double time_s = 0.0;                         ///< When the robot reported (its clock).
 };
 
 /// One corrected tip observation of one move (OCT frame, mm).
@@ -60,6 +69,7 @@ struct RunCommand {
 struct CalibrationEstimate {
   std::uint32_t run_id = 0;
   bool complete = false;  ///< Every move of the run is in (else an online estimate).
+  bool tracked = false;   ///< The complete calibration followed through a watch run's pairs.
   RegistrationSummary summary;
 };
 
@@ -81,6 +91,13 @@ struct HealthReport {
   std::uint32_t window = 0;
   double threshold_mm = 0.0;
   bool alarm = false;
+  /// Drift tracking (all zero while the tracker collects its start pairs).
+  DriftTrackerStatus tracking = DriftTrackerStatus::kCollecting;
+  std::optional<double> prequential_error_mm;  ///< Newest pair by the tracked calibration before it.
+  double predicted_error_mm = 0.0;              ///< Tracked calibration at the working point (RMS).
+  Eigen::Vector3d drift_rate_mm_per_h = Eigen::Vector3d::Zero();  ///< Robot frame, at the working point.
+  double drift_rate_sigma_mm_per_h = 0.0;
+  std::string message;  ///< The state and what to do (a few moves re-anchor an alarm).
 };
 
 /// What one report changed, for the service to publish.
@@ -93,8 +110,13 @@ struct RunUpdate {
 struct CalibrationRunsOptions {
   RegistrationOptions registration;  ///< Default method and scale; a run's command overrides them.
   int min_pairs = 6;                 ///< Online estimates start with this many pairs.
-  double health_threshold_mm = 0.02; ///< Alarm when the running error exceeds this.
+  /// Alarm when the tracked calibration's predicted error at the working point exceeds this
+  /// (the clinical need: the tip placed to ~10 µm).
+  double health_threshold_mm = 0.010;
   int health_window = 10;            ///< Pairs in the running error.
+  /// The drift tracker of watch runs (its alarm threshold is health_threshold_mm; it starts
+  /// with the complete run's registration options).
+  DriftTrackerOptions tracking;
 
   bool IsValid(std::string* error) const;
 };
@@ -135,7 +157,8 @@ class CalibrationRuns {
   Run& RunFor(std::uint32_t run_id);
   RunUpdate Update(Run& run, std::uint32_t move);
   RunUpdate Solve(Run& run);
-  std::optional<HealthReport> CheckHealth(const Run& run, std::uint32_t move);
+  std::optional<HealthReport> CheckHealth(const Run& run, std::uint32_t move, RunUpdate* update);
+  void StartTracking(const Run& run);
   RegistrationOptions OptionsFor(const Run& run) const;
 
   CalibrationRunsOptions options_;
@@ -144,6 +167,8 @@ class CalibrationRuns {
   std::optional<Run> complete_run_;
   std::optional<CalibrationEstimate> complete_;
   std::vector<double> health_errors_mm_;  ///< The watch's last `health_window` errors.
+  std::optional<DriftTracker> tracker_;    ///< Since the last complete calibration.
+  std::vector<double> recent_errors_mm_;   ///< The tracker's last three prequential errors.
 };
 
 /// The pair of a robot report and a tip (the tip's point in the OCT frame).

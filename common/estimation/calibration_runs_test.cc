@@ -132,7 +132,9 @@ TEST(CalibrationRunsTest, ANewRunSupersedesAnUnfinishedOne) {
 // A watch run after a complete calibration: pairs that agree give errors ~0 and no alarm; a
 // robot that has moved by 20 µm (the setup drifted) raises the alarm once the running mean over
 // the window passes the 5 µm threshold.
-TEST(CalibrationRunsTest, AWatchRunReportsHealthAndAlarms) {
+// The watch's plain check: each pair's error against the complete calibration and the running
+// mean over the window (noise-free pairs: the error is exactly the robot's offset).
+TEST(CalibrationRunsTest, AWatchRunReportsTheErrorOfTheCompleteCalibration) {
   const Truth t;
   CalibrationRuns runs(Options());
   for (std::uint32_t m = 0; m < 31; ++m) {
@@ -145,22 +147,100 @@ TEST(CalibrationRunsTest, AWatchRunReportsHealthAndAlarms) {
     const RunUpdate u = runs.OnTip(Tip(t, 9, m));
     ASSERT_TRUE(u.health);
     EXPECT_LT(u.health->last_error_mm, 1e-9);
-    EXPECT_FALSE(u.health->alarm);
     EXPECT_EQ(u.progress->message, "watching");
     EXPECT_EQ(u.progress->observations, m + 1);
   }
-  bool alarmed = false;
   for (std::uint32_t m = 5; m < 10; ++m) {
     runs.OnRobot(Robot(t, 9, m, 20, true, Eigen::Vector3d(0.02, 0.0, 0.0)));
     const RunUpdate u = runs.OnTip(Tip(t, 9, m));
     ASSERT_TRUE(u.health);
     EXPECT_NEAR(u.health->last_error_mm, 0.02, 1e-9);
-    // The running mean over 5 pairs passes 5 µm at the second offset pair (8 µm).
-    EXPECT_EQ(u.health->alarm, m >= 6) << "move " << m;
-    alarmed = alarmed || u.health->alarm;
+    EXPECT_NEAR(u.health->running_error_mm, 0.02 * (m - 4) / 5.0, 1e-9) << "move " << m;
   }
-  EXPECT_TRUE(alarmed);
-  // The watch did not touch the calibration.
+  // The watch did not touch the complete calibration.
+  EXPECT_EQ(runs.complete()->run_id, 1u);
+}
+
+// Drift tracking in a watch run: tips with 1 µm of noise, one pair every 15 s; after 60 watch
+// pairs the mount jumps by 50 µm (the robot must go 50 µm elsewhere for the same OCT tip). The
+// health reports each pair's prequential error; the alarm (10 µm) is off while the calibration
+// holds, on within two pairs of the tracked calibration's true error crossing the threshold (the
+// step) and off within two pairs of it falling back (the tracker has taken the step in), and the
+// tracked calibration then sends the tool to the new truth.
+TEST(CalibrationRunsTest, AWatchRunFollowsAStepOfTheMountAndItsAlarmFollowsTheTruth) {
+  const Truth t;
+  CalibrationRunsOptions o = Options();
+  o.registration.method = RegistrationMethod::kRobust;
+  o.health_threshold_mm = 0.010;
+  CalibrationRuns runs(o);
+  std::mt19937 random(11);
+  std::normal_distribution<double> noise_mm(0.0, 0.001);
+  auto noisy_tip = [&](std::uint32_t run, std::uint32_t move) {
+    TipReport tip = Tip(t, run, move);
+    tip.p_Tip_O_mm += Eigen::Vector3d(noise_mm(random), noise_mm(random), noise_mm(random));
+    return tip;
+  };
+  double time_s = 0.0;
+  for (std::uint32_t m = 0; m < 31; ++m, time_s += 15.0) {
+    RobotReport r = Robot(t, 1, m, 31);
+    r.time_s = time_s;
+    runs.OnRobot(r);
+    runs.OnTip(noisy_tip(1, m));
+  }
+  ASSERT_TRUE(runs.complete());
+  const Eigen::Vector3d step_mm(0.03, 0.0, -0.04);
+  constexpr std::uint32_t kStepMove = 60, kMoves = 160;
+  std::optional<std::uint32_t> first_alarm, last_alarm, stepped_until;
+  bool taken_in_after = false;
+  std::optional<CalibrationEstimate> tracked;
+  for (std::uint32_t m = 0; m < kMoves; ++m, time_s += 15.0) {
+    const bool stepped = m >= kStepMove;
+    RobotReport r = Robot(t, 9, m % 31, kMoves, true, stepped ? step_mm : Eigen::Vector3d::Zero());
+    r.move_id = m;
+    r.time_s = time_s;
+    runs.OnRobot(r);
+    TipReport tip = noisy_tip(9, m % 31);
+    tip.move_id = m;
+    const RunUpdate u = runs.OnTip(tip);
+    ASSERT_TRUE(u.health) << "move " << m;
+    const HealthReport& h = *u.health;
+    EXPECT_NE(h.tracking, DriftTrackerStatus::kCollecting) << "move " << m;
+    ASSERT_TRUE(h.prequential_error_mm) << "move " << m;
+    if (m + 10 < kStepMove) {
+      EXPECT_FALSE(h.alarm) << "move " << m << ": predicted " << h.predicted_error_mm << " mm";
+      EXPECT_LT(*h.prequential_error_mm, 0.006) << "move " << m;  // 1 µm per axis: 6 µm is 3.5 σ of |e|
+    }
+    if (m == kStepMove) {
+      EXPECT_NEAR(*h.prequential_error_mm, step_mm.norm(), 0.006);
+    }
+    if (h.alarm) {
+      if (!first_alarm) first_alarm = m;
+      last_alarm = m;
+    }
+    // The truth of the calibration this pair was scored with: stepped and not yet taken in.
+    const bool truth_above = stepped && *h.prequential_error_mm > 0.025;
+    if (truth_above && !taken_in_after) stepped_until = m;
+    if (stepped && !truth_above) taken_in_after = true;
+    if (u.calibration) {
+      EXPECT_TRUE(u.calibration->tracked);
+      tracked = u.calibration;
+    }
+  }
+  ASSERT_TRUE(first_alarm) << "the step never raised the alarm";
+  EXPECT_GE(*first_alarm, kStepMove);
+  EXPECT_LE(*first_alarm, kStepMove + 2);
+  ASSERT_TRUE(last_alarm && stepped_until);
+  EXPECT_GE(*last_alarm, *stepped_until) << "the alarm fell before the step was taken in";
+  EXPECT_LE(*last_alarm, *stepped_until + 2) << "the alarm did not fall once the step was taken in";
+  // The tracked calibration at the end: the tool sent to where the stepped truth puts the tip,
+  // within 3 µm (60 + pairs since the step at 1 µm noise average far below that).
+  ASSERT_TRUE(tracked);
+  double worst_mm = 0.0;
+  for (int m = 0; m < 31; ++m) {
+    const Eigen::Vector3d truth = t.R * t.p_O(m) + t.T + step_mm;
+    worst_mm = std::max(worst_mm, (tracked->summary.Apply(t.p_O(m)) - truth).norm());
+  }
+  EXPECT_LT(worst_mm, 0.003);
   EXPECT_EQ(runs.complete()->run_id, 1u);
 }
 

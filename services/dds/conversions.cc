@@ -244,6 +244,7 @@ nlohmann::json ToJson(const msg::HandEyeCalibration& s) {
   for (int r = 0; r < 3; ++r) rotation.push_back({R(r, 0), R(r, 1), R(r, 2)});
   nlohmann::json j{{"header", ToJson(s.header())},
                    {"complete", s.complete()},
+                   {"tracked", s.tracked()},
                    {"rotation", rotation},
                    {"method", s.method().to_string()},
                    {"matrix", rows},
@@ -264,9 +265,19 @@ nlohmann::json ToJson(const msg::CalibrationProgress& s) {
           {"message", s.message().to_string()}};
 }
 nlohmann::json ToJson(const msg::CalibrationHealth& s) {
-  return {{"header", ToJson(s.header())},       {"last_error_mm", s.last_error_mm()},
-          {"running_error_mm", s.running_error_mm()}, {"window", s.window()},
-          {"threshold_mm", s.threshold_mm()},   {"alarm", s.alarm()}};
+  return {{"header", ToJson(s.header())},
+          {"last_error_mm", s.last_error_mm()},
+          {"running_error_mm", s.running_error_mm()},
+          {"window", s.window()},
+          {"threshold_mm", s.threshold_mm()},
+          {"alarm", s.alarm()},
+          {"tracking", NameOrValue(kTrackingStatusNames, s.tracking())},
+          {"prequential_error_mm", s.prequential_error_mm() < 0 ? nlohmann::json(nullptr)
+                                                                 : nlohmann::json(s.prequential_error_mm())},
+          {"predicted_error_mm", s.predicted_error_mm()},
+          {"drift_rate_mm_per_h", Array(s.drift_rate_mm_per_h())},
+          {"drift_rate_sigma_mm_per_h", s.drift_rate_sigma_mm_per_h()},
+          {"message", s.message().to_string()}};
 }
 
 }  // namespace octcal::dds

@@ -58,6 +58,9 @@ inline constexpr EnumNames<msg::ControlCommand, 3> kControlCommandNames{
     {{msg::CONTROL_START, "start"}, {msg::CONTROL_WATCH, "watch"}, {msg::CONTROL_STOP, "stop"}}};
 inline constexpr EnumNames<msg::AcquisitionOutcome, 2> kAcquisitionOutcomeNames{
     {{msg::ACQUISITION_OK, "ok"}, {msg::ACQUISITION_FAILED, "failed"}}};
+/// As the drift tracker's statuses are named (common/estimation/drift_tracker.h).
+inline constexpr EnumNames<msg::TrackingStatus, 3> kTrackingStatusNames{
+    {{msg::TRACKING_COLLECTING, "collecting"}, {msg::TRACKING_OK, "tracking"}, {msg::TRACKING_ALARM, "alarm"}}};
 
 FanModel FromMsg(const msg::DistortionModel& sample);
 msg::DistortionModel ToMsg(const FanModel& model, double flatness_rms_mm, const msg::SampleHeader& header);

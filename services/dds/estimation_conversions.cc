@@ -37,6 +37,7 @@ std::optional<RobotReport> FromMsg(const msg::RobotState& s, std::string* why) {
   r.position_mm = ToEigen(s.position_mm());
   r.move_count = s.move_count();
   r.watch_run = s.watch_run();
+  r.time_s = 1e-9 * static_cast<double>(h.source_time_ns());
   if (s.has_rotation()) {
     const auto& q = s.quaternion_wxyz();
     const Eigen::Quaterniond rotation(q[0], q[1], q[2], q[3]);
@@ -87,8 +88,19 @@ std::optional<RunCommand> FromMsg(const msg::CalibrationControl& c, std::string*
   return command;
 }
 
+msg::TrackingStatus ToMsg(DriftTrackerStatus status) {
+  switch (status) {
+    case DriftTrackerStatus::kCollecting: return msg::TRACKING_COLLECTING;
+    case DriftTrackerStatus::kTracking: return msg::TRACKING_OK;
+    case DriftTrackerStatus::kAlarm: return msg::TRACKING_ALARM;
+  }
+  throw std::logic_error("drift tracker status " + std::to_string(static_cast<int>(status)) + " has no message value");
+}
+
 msg::HandEyeCalibration ToMsg(const CalibrationEstimate& e) {
-  return ToMsg(e.summary, e.complete, MakeHeader(e.run_id, 0));
+  msg::HandEyeCalibration s = ToMsg(e.summary, e.complete, MakeHeader(e.run_id, 0));
+  s.tracked(e.tracked);
+  return s;
 }
 
 msg::CalibrationProgress ToMsg(const RunProgress& p) {
@@ -110,6 +122,12 @@ msg::CalibrationHealth ToMsg(const HealthReport& h) {
   s.window(h.window);
   s.threshold_mm(h.threshold_mm);
   s.alarm(h.alarm);
+  s.tracking(ToMsg(h.tracking));
+  s.prequential_error_mm(h.prequential_error_mm.value_or(-1.0));
+  s.predicted_error_mm(h.predicted_error_mm);
+  s.drift_rate_mm_per_h({h.drift_rate_mm_per_h.x(), h.drift_rate_mm_per_h.y(), h.drift_rate_mm_per_h.z()});
+  s.drift_rate_sigma_mm_per_h(h.drift_rate_sigma_mm_per_h);
+  s.message(h.message.substr(0, 255));
   return s;
 }
 

@@ -29,5 +29,6 @@ std::optional<RunCommand> FromMsg(const msg::CalibrationControl& control, std::s
 msg::HandEyeCalibration ToMsg(const CalibrationEstimate& estimate);
 msg::CalibrationProgress ToMsg(const RunProgress& progress);
 msg::CalibrationHealth ToMsg(const HealthReport& health);
+msg::TrackingStatus ToMsg(DriftTrackerStatus status);
 
 }  // namespace octcal::dds

@@ -15,7 +15,9 @@ int main(int argc, char** argv) {
                              "Default scale model: rigid, similarity or per-axis");
   app.add_option("--min-pairs", o.runs.min_pairs, "Pairs before the first online estimate")->capture_default_str();
   app.add_option("--state", o.state_file, "Persist the observations here and restore them on restart");
-  app.add_option("--health-threshold", o.runs.health_threshold_mm, "Alarm above this running error (mm)")
+  app.add_option("--health-threshold", o.runs.health_threshold_mm,
+                 "Alarm when the tracked calibration's predicted error at the working point exceeds this (mm; the "
+                 "running error before the tracker has its start pairs)")
       ->capture_default_str();
   app.add_option("--health-window", o.runs.health_window, "Pairs in the running error")->capture_default_str();
   return octcal::dds::ServiceMain<octcal::TransformEstimation>(

@@ -126,7 +126,8 @@ int RunLive(const CalibrateArgs& a) {
   std::optional<msg::CalibrationProgress> progress;
   dds::Reader<msg::HandEyeCalibrationPubSubType> calibration_reader(
       node, dds::kCalibration, [&](std::shared_ptr<const msg::HandEyeCalibration> c) {
-        if (c->header().run_id() != run_id || !c->complete()) return;
+        // The run's complete calibration (a watch run's tracked estimates are its health's).
+        if (c->header().run_id() != run_id || !c->complete() || c->tracked()) return;
         std::lock_guard<std::mutex> lock(mutex);
         result = *c;
         cv.notify_all();
@@ -194,9 +195,16 @@ int RunLive(const CalibrateArgs& a) {
     j["run_id"] = run_id;
     j["pairs_checked"] = health_samples;
     std::ostringstream h;
-    h << std::fixed << std::setprecision(2) << "calibration health after " << health_samples << " checked pairs: running error "
-      << 1000 * health->running_error_mm() << " µm (threshold " << 1000 * health->threshold_mm() << " µm)"
-      << (health->alarm() ? " — ALARM: recalibrate\n" : " — ok\n");
+    h << std::fixed << std::setprecision(2) << "calibration health after " << health_samples
+      << " checked pairs: running error " << 1000 * health->running_error_mm() << " µm";
+    if (health->tracking() != msg::TRACKING_COLLECTING) {
+      const auto& rate = health->drift_rate_mm_per_h();
+      h << "; tracked calibration: predicted error " << 1000 * health->predicted_error_mm() << " µm, drift "
+        << 1000 * Eigen::Vector3d(rate[0], rate[1], rate[2]).norm() << " ± " << 1000 * health->drift_rate_sigma_mm_per_h()
+        << " µm/h";
+    }
+    h << " (threshold " << 1000 * health->threshold_mm() << " µm)"
+      << (health->alarm() ? " — ALARM: " : " — ok: ") << health->message().to_string() << "\n";
     Emit(j, h.str(), a.json);
     return kExitOk;
   }
