@@ -1,7 +1,7 @@
 #pragma once
 
 /// @file
-/// Online robot ← OCT calibration that follows drift (issue 21). Fed pair by pair, in time
+/// Online robot ← OCT calibration that follows drift (docs/tracking.md). Fed pair by pair, in time
 /// order, it returns for each pair first the error of the calibration known before it (the
 /// prequential error |p_tip,R − X p_O|, design.md §3), then takes the pair in. It keeps:
 ///

@@ -1,7 +1,7 @@
 #pragma once
 
 /// @file
-/// The variety sweep (issue #23): how the tip detectors hold across needles rolled and bevelled
+/// The variety sweep (docs/simulation.md): how the tip detectors hold across needles rolled and bevelled
 /// any way. One sweep scene is the default simulated world (Zeiss profile, retina, trajectory #1)
 /// with a 30G needle with its lumen at a given bevel roll and bevel angle, under a given seed;
 /// every one of its 31 volumes is rendered once, and for each test noise σ a copy gets the

@@ -1,5 +1,5 @@
 // The closed-form solvers agree with PCL's TransformationEstimationSVD and OpenCV's Umeyama
-// (cv::estimateAffine3D with force_rotation) on noise-free point sets (issue #5).
+// (cv::estimateAffine3D with force_rotation) on noise-free point sets.
 
 #include <random>
 

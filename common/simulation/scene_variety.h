@@ -41,7 +41,7 @@ struct NeedleVariety {
   bool IsValid(std::string* error) const;
 };
 
-/// The ranges RandomNeedle draws from (issue #23: the needles surgeons use and how they hold them).
+/// The ranges RandomNeedle draws from (the needles surgeons use and how they hold them).
 struct NeedleRanges {
   double bevel_angle_min_deg = 12.0, bevel_angle_max_deg = 30.0;
   int gauge_min = 25, gauge_max = 33;

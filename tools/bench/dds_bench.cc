@@ -1,4 +1,4 @@
-// DDS volume transport (issue #4, benchmark 3): full-size volumes (512 × 128 × 1024 uint8,
+// DDS volume transport on one host (docs/performance.md): full-size volumes (512 × 128 × 1024 uint8,
 // 64 MiB) from a writer to a reader on one host, through deploy/fastdds_profiles.xml's volume
 // profile (reliable, KEEP_ALL of 1, data sharing), read in place as the tip detection reads
 // them, then read through and checked (and, to compare, deserialised into the reader's own

@@ -1,4 +1,4 @@
-// DDS volume transport between two hosts (issue #4, benchmark 3, second half): full-size
+// DDS volume transport between two hosts (docs/performance.md): full-size
 // volumes (64 MiB) through the volume profile over the network, and, as its yardstick, the raw
 // TCP throughput of the same link measured by this same program. One process sends, another
 // receives; the receiver prints one JSON line. tools/bench/netns-bench.sh runs the four in two

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Volume transport across two network namespaces (issue #4, benchmark 3): two namespaces joined
+# Volume transport across two network namespaces (docs/performance.md): two namespaces joined
 # by a veth pair stand for the OCT workstation and the detection workstation. Measures, with
 # the same program (octcal_net_bench), the raw TCP throughput of the link and the DDS volume
 # throughput through deploy/fastdds_profiles.xml's volume profile (its participant switched to

@@ -1,4 +1,4 @@
-// octcal's benchmarks (issue #4): times in one process, reported as ratios to a streaming pass
+// octcal's benchmarks (docs/performance.md): times in one process, reported as ratios to a streaming pass
 // over the same full-size volume, so that they mean the same on any machine. Speed lives here,
 // never in tests.
 //

@@ -51,7 +51,7 @@ inline int RunBenchmarksWithRatios(int argc, char** argv, const std::function<vo
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   RatioReporter reporter;
   benchmark::RunSpecifiedBenchmarks(&reporter);
-  std::printf("\nRatios measured in this run (issue #4's targets in parentheses):\n");
+  std::printf("\nRatios measured in this run (the targets of docs/performance.md in parentheses):\n");
   print_ratios(reporter);
   benchmark::Shutdown();
   return 0;

@@ -320,7 +320,7 @@ void AddExperimentCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--uncertainty-seeds", args->uncertainty_seeds, "Seeds for the uncertainty table (0: skip)")
       ->check(CLI::Range(0, 1000))->capture_default_str();
   cmd->add_option("--part", args->part,
-                  "paper: the paper's experiments (above); sweep: the variety sweep of issue #23 (bevel roll × bevel "
+                  "paper: the paper's experiments (above); sweep: the variety sweep (bevel roll × bevel "
                   "angle × seed × σ × detector, resumable, OUT/sweep/sweep.md; --sweep-* options)")
       ->check(CLI::IsMember({"paper", "sweep"}))->capture_default_str();
   AddSweepOptions(cmd, &args->sweep);

@@ -1,4 +1,4 @@
-// octcal experiment --part sweep: the variety sweep of issue #23 (common/evaluation/variety_sweep.h)
+// octcal experiment --part sweep: the variety sweep (common/evaluation/variety_sweep.h)
 // — bevel roll × bevel angle × seed scenes, each scored at several noise σ by several detectors —
 // resumable: every scene's result is its own file under OUT/sweep/, a run skips the scenes already
 // there and stops starting new ones after --sweep-budget-min, so the sweep runs in pieces of a
@@ -231,7 +231,7 @@ int RunSweep(const SweepArgs& a, const std::string& out, int threads, bool json)
     }
   }
   std::ostringstream md;
-  md << "# Variety sweep (issue #23)\n\n"
+  md << "# Variety sweep\n\n"
      << "Trajectory #1, 30G needle with its lumen, Zeiss profile with retina; per cell the mean over its seeds of the "
         "per-seed figures. Scatter: median |e − ē| per axis (µm), e = detected − true tip; along / across / vertical: "
         "the same in the needle's frame. e_i: mean QKT residual (µm). Target: x, z ≤ 1, y ≤ 2, e_i ≤ 2.5, no refusal.\n\n"

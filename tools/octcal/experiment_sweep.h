@@ -1,7 +1,7 @@
 #pragma once
 
 /// @file
-/// `octcal experiment --part sweep`: the variety sweep of issue #23, resumable in pieces.
+/// `octcal experiment --part sweep`: the variety sweep (docs/simulation.md), resumable in pieces.
 
 #include <string>
 
