@@ -26,5 +26,8 @@ add_library(octcal::session_proto ALIAS octcal_session_proto)
 target_include_directories(octcal_session_proto SYSTEM PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(octcal_session_proto PUBLIC protobuf::libprotobuf)
 
-# The session file (length-delimited Records): written by the recorder, read by `octcal replay`.
-octcal_library(session SOURCES session_file.cc DEPS octcal::session_proto)
+# The session file (length-delimited Records, large samples optionally zstd-compressed): written
+# by the recorder, read by `octcal replay`.
+find_package(zstd REQUIRED)
+octcal_library(session SOURCES session_file.cc DEPS octcal::session_proto zstd::libzstd_shared)
+octcal_test(session_file_test SOURCES session_file_test.cc DEPS octcal::session)

@@ -13,3 +13,9 @@ add_dependencies(pipeline_test octcal octcal-recorder octcal-robot octcal-acquis
 octcal_test(track_cli_test SOURCES track_cli_test.cc DEPS Eigen3::Eigen nlohmann_json::nlohmann_json)
 target_compile_definitions(track_cli_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>")
 add_dependencies(track_cli_test octcal)
+octcal_test(replay_test SOURCES replay_test.cc process.cc DEPS nlohmann_json::nlohmann_json)
+target_include_directories(replay_test PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(replay_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>"
+  OCTCAL_SERVICES_DIR="$<TARGET_FILE_DIR:octcal-robot>")
+add_dependencies(replay_test octcal octcal-recorder octcal-robot octcal-acquisition octcal-tip-detection octcal-distortion
+  octcal-estimation)

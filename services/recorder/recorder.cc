@@ -8,12 +8,23 @@
 #include "services/dds/topic_types.h"
 
 namespace octcal {
+namespace {
+
+SessionWriterOptions WriterOptions(const RecorderOptions& o) {
+  SessionWriterOptions w;
+  w.domain_id = o.node.domain_id;
+  w.zstd_level = o.zstd_level;
+  return w;
+}
+
+}  // namespace
 
 bool RecorderOptions::IsValid(std::string* error) const {
   std::string sub;
   if (!node.IsValid(&sub)) {
   } else if (out.empty()) {
     sub = "no session file to write";
+  } else if (!WriterOptions(*this).IsValid(&sub)) {
   } else {
     for (const std::string& t : topics) {
       if (!dds::VisitTopic(t, [](auto, const dds::TopicSpec&) {})) {
@@ -28,7 +39,9 @@ bool RecorderOptions::IsValid(std::string* error) const {
 }
 
 Recorder::Recorder(const RecorderOptions& options)
-    : options_(dds::Validated(options, "recorder")), writer_(options.out, options.node.domain_id), node_(dds::NamedNode(options.node, "octcal recorder")) {
+    : options_(dds::Validated(options, "recorder")),
+      writer_(options.out, WriterOptions(options_)),
+      node_(dds::NamedNode(options.node, "octcal recorder")) {
   for (const dds::TopicSpec& spec : dds::kAllTopics) {
     const std::string name(spec.name);
     if (!options_.topics.empty() && std::find(options_.topics.begin(), options_.topics.end(), name) == options_.topics.end()) {
@@ -60,7 +73,8 @@ int Recorder::Run() {
   queue_.Run(std::chrono::milliseconds(500), [this] { writer_.Flush(); });
   readers_.clear();
   writer_.Flush();
-  spdlog::info("recorded {} samples to {}", writer_.samples(), options_.out);
+  spdlog::info("recorded {} samples to {} ({:.1f} MB of CDR stored in {:.1f} MB)", writer_.samples(), options_.out,
+               static_cast<double>(writer_.cdr_bytes()) * 1e-6, static_cast<double>(writer_.stored_bytes()) * 1e-6);
   return 0;
 }
 

@@ -1,0 +1,174 @@
+// Recording and replay of volumes (issue #22): the live pipeline's volumes recorded by
+// octcal-recorder (zstd-compressed) and replayed by `octcal replay --rate 0` into a fresh tip
+// detection give the live run's tips to the last digit, at tiny and small size; a truncated
+// session fails with one line naming the file and the record.
+
+#include <signal.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "tests/process.h"
+
+namespace octcal {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::Process;
+using namespace std::chrono_literals;
+
+const std::string kServices = OCTCAL_SERVICES_DIR;
+const std::string kOctcal = OCTCAL_BINARY;
+constexpr int kFrames = 31;  // trajectory #1
+
+class ReplayTest : public ::testing::TestWithParam<std::string> {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("octcal_replay_test_" + std::to_string(::getpid()) + "_" + GetParam());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    if (HasFailure()) {
+      for (std::size_t k = 0; k < processes_.size(); ++k) {
+        const std::string err = processes_[k]->Stderr();
+        std::cerr << "---- " << names_[k] << " (last lines of stderr)\n" << err.substr(err.size() > 3000 ? err.size() - 3000 : 0) << "\n";
+      }
+    }
+    processes_.clear();  // kills what still runs
+    fs::remove_all(dir_);
+  }
+
+  Process& Start(const std::string& binary, std::vector<std::string> args, int domain) {
+    args.insert(args.begin(), binary.rfind("octcal-", 0) == 0 ? kServices + "/" + binary : kOctcal);
+    args.push_back("--domain");
+    args.push_back(std::to_string(domain));
+    const std::string name = binary + std::to_string(processes_.size());
+    processes_.push_back(std::make_unique<Process>(args, (dir_ / name).string()));
+    names_.push_back(name + " on domain " + std::to_string(domain));
+    return *processes_.back();
+  }
+  int Octcal(std::vector<std::string> args, int domain, nlohmann::json* result, const std::string& log) {
+    args.insert(args.begin(), kOctcal);
+    for (const std::string& a : std::vector<std::string>{"--domain", std::to_string(domain), "--json"}) args.push_back(a);
+    std::string out;
+    const int code = testing::RunToEnd(args, (dir_ / log).string(), &out);
+    if (!out.empty()) *result = nlohmann::json::parse(out.substr(0, out.find('\n')));
+    return code;
+  }
+  // Waits (up to 30 s) until `topic` has at least `readers` readers on the domain, so that a
+  // volatile volume written afterwards reaches every one of them.
+  void WaitForReaders(int domain, const std::string& topic, int readers) {
+    for (int attempt = 0; attempt < 30; ++attempt) {
+      nlohmann::json topics;
+      ASSERT_EQ(Octcal({"topics", "--wait", "1"}, domain, &topics, "topics"), 0);
+      for (const auto& t : topics.at("topics")) {
+        if (t.at("name") == topic && t.at("readers").get<int>() >= readers) return;
+      }
+    }
+    FAIL() << topic << " never had " << readers << " readers on domain " << domain;
+  }
+  // The tips an `octcal echo` process printed, in order.
+  static std::vector<nlohmann::json> Tips(const Process& echo) {
+    std::vector<nlohmann::json> tips;
+    std::istringstream lines(echo.Stdout());
+    for (std::string line; std::getline(lines, line);) {
+      if (!line.empty()) tips.push_back(nlohmann::json::parse(line));
+    }
+    return tips;
+  }
+  void Stop(Process& p) {
+    p.Signal(SIGINT);
+    const auto code = p.WaitFor(5000ms);
+    ASSERT_TRUE(code.has_value()) << "did not stop within 5 s: " << p.Stderr();
+    EXPECT_EQ(*code, 0) << p.Stderr();
+  }
+
+  fs::path dir_;
+  std::vector<std::unique_ptr<Process>> processes_;
+  std::vector<std::string> names_;
+};
+
+TEST_P(ReplayTest, ReplayedVolumesGiveTheLiveTips) {
+  const std::string size = GetParam();
+  const int live_domain = size == "tiny" ? 71 : 73, replay_domain = live_domain + 1;
+  const std::string run = (dir_ / "run").string();
+  std::string out;
+  ASSERT_EQ(testing::RunToEnd({kOctcal, "simulate", run, "--size", size, "--seed", "5", "--json"},
+                              (dir_ / "simulate").string(), &out),
+            0)
+      << out;
+  const std::string session = (dir_ / "session.pb").string();
+
+  // Live: the recorder and the tip detection both read the volumes, the echo the tips.
+  Process& recorder = Start("octcal-recorder", {"--out", session}, live_domain);
+  Process& live_tips = Start("echo", {"echo", "octcal/tip/raw", "--count", std::to_string(kFrames), "--timeout", "600"},
+                             live_domain);
+  Start("octcal-estimation", {}, live_domain);
+  Start("octcal-distortion", {"--model", run + "/dataset.json"}, live_domain);
+  Start("octcal-tip-detection", {}, live_domain);
+  ASSERT_NO_FATAL_FAILURE(WaitForReaders(live_domain, "octcal/oct/volume", 2));
+  Start("octcal-acquisition", {"--dataset", run}, live_domain);
+  Start("octcal-robot", {"--dataset", run}, live_domain);
+  nlohmann::json live;
+  ASSERT_EQ(Octcal({"calibrate", "--live", "--trajectory", "dataset", "--timeout", "600"}, live_domain, &live, "live"), 0)
+      << live.dump();
+  ASSERT_EQ(live_tips.WaitFor(60s).value_or(-1), 0) << live_tips.Stderr();
+  ASSERT_NO_FATAL_FAILURE(Stop(recorder));
+  const std::vector<nlohmann::json> expected = Tips(live_tips);
+  ASSERT_EQ(expected.size(), static_cast<std::size_t>(kFrames));
+  EXPECT_NE(recorder.Stderr().find("recorded "), std::string::npos) << recorder.Stderr();
+
+  // Replay: only the volumes, as fast as a fresh tip detection takes them.
+  Start("octcal-distortion", {"--model", run + "/dataset.json"}, replay_domain);
+  Start("octcal-tip-detection", {}, replay_domain);
+  Process& replay_tips = Start(
+      "echo", {"echo", "octcal/tip/raw", "--count", std::to_string(kFrames), "--timeout", "600"}, replay_domain);
+  ASSERT_NO_FATAL_FAILURE(WaitForReaders(replay_domain, "octcal/tip/raw", 2));  // the distortion and the echo
+  nlohmann::json replay;
+  ASSERT_EQ(Octcal({"replay", session, "--rate", "0", "--topics", "octcal/oct/volume"}, replay_domain, &replay, "replay"),
+            0)
+      << replay.dump();
+  EXPECT_EQ(replay.at("topics").at("octcal/oct/volume"), kFrames);
+  ASSERT_EQ(replay_tips.WaitFor(120s).value_or(-1), 0) << replay_tips.Stderr();
+  const std::vector<nlohmann::json> tips = Tips(replay_tips);
+  ASSERT_EQ(tips.size(), expected.size());
+  // The same voxels through the same detector and model: the same doubles, bit for bit (the
+  // JSON prints them to round-trip precision).
+  int found = 0;
+  for (std::size_t k = 0; k < tips.size(); ++k) {
+    EXPECT_EQ(tips[k].at("header").at("move_id"), expected[k].at("header").at("move_id")) << k;
+    EXPECT_EQ(tips[k].at("volume_time_ns"), expected[k].at("volume_time_ns")) << k;
+    EXPECT_EQ(tips[k].at("status"), expected[k].at("status")) << k;
+    EXPECT_EQ(tips[k].at("tip_mm"), expected[k].at("tip_mm")) << k;
+    EXPECT_EQ(tips[k].at("tip_raw_mm"), expected[k].at("tip_raw_mm")) << k;
+    found += tips[k].at("status") == "ok";
+  }
+  EXPECT_GE(found, kFrames - 2) << "the simulated needle's tip is in view in (nearly) every frame: a replay of failures proves little";
+
+  // A session cut inside a volume's record: one line naming the file and the record.
+  const std::string cut = (dir_ / "cut.pb").string();
+  fs::copy_file(session, cut);
+  fs::resize_file(cut, fs::file_size(cut) / 2);
+  nlohmann::json failed;
+  EXPECT_NE(Octcal({"replay", cut, "--rate", "0", "--wait", "0"}, replay_domain + 10, &failed, "cut"), 0);
+  const std::string status = failed.value("status", "");
+  EXPECT_EQ(status.rfind(cut + ": record ", 0), 0) << status;
+  EXPECT_NE(status.find("truncated"), std::string::npos) << status;
+}
+
+INSTANTIATE_TEST_SUITE_P(Sizes, ReplayTest, ::testing::Values("tiny", "small"),
+                         [](const ::testing::TestParamInfo<std::string>& param) { return param.param; });
+
+}  // namespace
+}  // namespace octcal
