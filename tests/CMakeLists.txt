@@ -13,3 +13,16 @@ add_dependencies(pipeline_test octcal octcal-recorder octcal-robot octcal-acquis
 octcal_test(track_cli_test SOURCES track_cli_test.cc DEPS Eigen3::Eigen nlohmann_json::nlohmann_json)
 target_compile_definitions(track_cli_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>")
 add_dependencies(track_cli_test octcal)
+
+# Fault tests (label "faults": `ctest -L faults`): real processes killed or leaving mid-stream.
+if(OCTCAL_BUILD_TESTS)
+  add_executable(volume_writer_helper volume_writer_helper.cc)
+  target_link_libraries(volume_writer_helper PRIVATE octcal::dds octcal_warnings)
+  target_include_directories(volume_writer_helper PRIVATE ${PROJECT_SOURCE_DIR})
+  add_executable(writer_exit_test writer_exit_test.cc process.cc)
+  target_link_libraries(writer_exit_test PRIVATE octcal::dds GTest::gtest GTest::gtest_main octcal_warnings)
+  target_include_directories(writer_exit_test PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(writer_exit_test PRIVATE OCTCAL_VOLUME_WRITER_HELPER="$<TARGET_FILE:volume_writer_helper>")
+  add_dependencies(writer_exit_test volume_writer_helper)
+  gtest_discover_tests(writer_exit_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS faults)
+endif()

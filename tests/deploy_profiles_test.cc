@@ -91,9 +91,16 @@ TEST_F(DeployProfilesTest, VolumesAreLosslessAndBounded) {
   // On one host by data sharing, with pool slots beyond the writer's history for the volume the
   // tip detection reads in place, the one in its history and the one being written (a slot
   // reused earlier overwrites a volume while it is read: in_place_volume_test).
+  eprosima::fastdds::dds::DataReaderQos in_place;
+  ASSERT_EQ(subscriber_->get_datareader_qos_from_profile("octcal_volumes_in_place", in_place), ReturnCode_t::RETCODE_OK);
   EXPECT_EQ(w.data_sharing().kind(), eprosima::fastdds::dds::AUTO);
-  EXPECT_EQ(r.data_sharing().kind(), eprosima::fastdds::dds::AUTO);
-  EXPECT_GE(w.resource_limits().extra_samples, r.resource_limits().max_samples + 2);
+  EXPECT_EQ(in_place.data_sharing().kind(), eprosima::fastdds::dds::AUTO);
+  EXPECT_EQ(in_place.history().kind, eprosima::fastdds::dds::KEEP_ALL_HISTORY_QOS);
+  EXPECT_EQ(in_place.resource_limits().max_samples, 1);
+  EXPECT_GE(w.resource_limits().extra_samples, in_place.resource_limits().max_samples + 2);
+  // Every other reader of a volume topic copies through a transport: one data-sharing reader per
+  // writer (Fast DDS 2.9 stalls with two, docs/faults.md).
+  EXPECT_EQ(r.data_sharing().kind(), eprosima::fastdds::dds::OFF);
 }
 
 TEST_F(DeployProfilesTest, StreamsKeepARunForLateJoiners) {

@@ -34,7 +34,8 @@ Acquisition::Acquisition(const AcquisitionOptions& options)
         node.writes_volumes = true;
         return node;
       }()),
-      volume_writer_(node_, dds::kVolume),
+      volume_writer_(std::make_unique<VolumeWriter>(node_, dds::kVolume)),
+      slide_writer_(std::make_unique<VolumeWriter>(node_, dds::kSlide)),
       status_writer_(node_, dds::kAcquisitionStatus),
       motion_reader_(node_, dds::kSimRobotMotion,
                      [this](std::shared_ptr<const msg::SimRobotMotion> m) {
@@ -117,10 +118,12 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
     }
     reason = "no robot motion for this move";
   }
-  if (volume && !volume_writer_.WaitForReaders(
+  std::unique_ptr<VolumeWriter>& writer = request.flat_slide() ? slide_writer_ : volume_writer_;
+  const dds::TopicSpec& spec = request.flat_slide() ? dds::kSlide : dds::kVolume;
+  if (volume && !writer->WaitForReaders(
                     1, std::chrono::milliseconds(static_cast<long>(1000 * options_.subscriber_wait_s)),
                     queue_.stop_flag())) {
-    reason = "no subscriber for volumes";
+    reason = "no subscriber for " + std::string(spec.name);
     volume.reset();
   }
   std::optional<msg::OctVolume> sample;
@@ -135,15 +138,11 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
     }
   }
   if (sample) {
-    // A refused write means the readers' histories are full (the detection is behind): wait for
-    // it, which paces the robot, up to the subscriber wait.
-    const bool written = volume_writer_.WriteWithin(
-        *sample, std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(options_.subscriber_wait_s)),
-        std::chrono::milliseconds(20), queue_.stop_flag());
-    if (written) {
+    if (WriteOrRenew(&writer, spec, *sample)) {
       status.outcome(msg::ACQUISITION_OK);
     } else {
-      reason = "the volume subscribers did not keep up for " + std::to_string(options_.subscriber_wait_s) + " s";
+      reason = std::string(spec.name) + ": the subscribers did not take the volume for " +
+               std::to_string(options_.subscriber_wait_s) + " s (its writer was made anew)";
       volume.reset();
     }
   }
@@ -160,6 +159,23 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
     served_ok_[key] = status;
   }
   status_writer_.Write(status);
+}
+
+bool Acquisition::WriteOrRenew(std::unique_ptr<VolumeWriter>* writer, const dds::TopicSpec& spec,
+                               msg::OctVolume& sample) {
+  // A refused write means the readers' histories are full (the detection is behind): wait for
+  // it, which paces the robot, up to the subscriber wait.
+  const auto limit = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+      std::chrono::duration<double>(options_.subscriber_wait_s));
+  if ((*writer)->WriteWithin(sample, limit, std::chrono::milliseconds(20), queue_.stop_flag())) return true;
+  if (queue_.stopped()) return false;
+  // Watchdog: a reader that stalled (or died with the volume unacknowledged) holds this writer's
+  // history; a new writer starts clean and its readers match it afresh.
+  spdlog::error("{}: write refused for {} s with {} reader(s) matched: a reader stalled or died; making the writer anew",
+                spec.name, options_.subscriber_wait_s, (*writer)->matched_readers());
+  writer->reset();
+  *writer = std::make_unique<VolumeWriter>(node_, spec);
+  return false;
 }
 
 int Acquisition::Run() {

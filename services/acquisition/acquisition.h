@@ -10,8 +10,15 @@
 /// served "ok" gets the same status again without a second volume. A failed request is served
 /// again when asked again (that is the robot's retry).
 ///
+/// Flat-slide volumes go on their own topic (octcal/oct/slide, the distortion service's), the
+/// trajectory's on octcal/oct/volume (the tip detection's): one in-place reader per writer
+/// (services/dds/topics.h). A write still refused after `subscriber_wait_s` (a reader that
+/// stalled or died) is a watchdog's business: it is logged, the request fails with that reason
+/// on the status topic (the robot asks again), and the writer is made anew, so that the next
+/// request is not held by the stalled reader's state in the old one.
+///
 /// Subscribes: octcal/acquisition/request, octcal/sim/robot_motion (simulated OCT only).
-/// Publishes: octcal/oct/volume, octcal/acquisition/status.
+/// Publishes: octcal/oct/volume, octcal/oct/slide, octcal/acquisition/status.
 
 #include <map>
 #include <memory>
@@ -35,7 +42,7 @@ struct AcquisitionOptions {
   cli::WorldArgs world;
   double slide_tilt_deg = 1.0;  ///< Simulated flat slides: tilt bound about both lateral axes.
   /// How long a request waits for the simulated robot's motion, and a volume for its first
-  /// subscriber, before the request fails with a status.
+  /// subscriber or for its write to be accepted, before the request fails with a status.
   double motion_wait_s = 10.0;
   double subscriber_wait_s = 30.0;
 
@@ -58,6 +65,10 @@ class Acquisition {
   void Serve(const msg::AcquisitionRequest& request, std::chrono::steady_clock::time_point received);
   /// The volume for a request, or the reason there is none.
   std::optional<Volume> Take(const msg::AcquisitionRequest& request, std::string* status);
+  using VolumeWriter = dds::Writer<dds::OctVolumeTypeSupport>;
+  /// Writes `sample` to `*writer` within the subscriber wait; false (logged) when it was refused
+  /// all that time, and then `*writer` is a new writer of the same topic.
+  bool WriteOrRenew(std::unique_ptr<VolumeWriter>* writer, const dds::TopicSpec& spec, msg::OctVolume& sample);
 
   AcquisitionOptions options_;
   std::optional<Dataset> dataset_;
@@ -68,7 +79,8 @@ class Acquisition {
   std::map<MoveKey, msg::AcquisitionStatus> served_ok_;  ///< The latest run's.
 
   dds::Node node_;
-  dds::Writer<dds::OctVolumeTypeSupport> volume_writer_;
+  std::unique_ptr<VolumeWriter> volume_writer_;  ///< octcal/oct/volume
+  std::unique_ptr<VolumeWriter> slide_writer_;   ///< octcal/oct/slide
   dds::Writer<msg::AcquisitionStatusPubSubType> status_writer_;
   dds::Reader<msg::SimRobotMotionPubSubType> motion_reader_;
   dds::Reader<msg::AcquisitionRequestPubSubType> request_reader_;

@@ -28,7 +28,7 @@ TEST(AcquisitionTest, AnswersARepeatedRequestWithItsStatusAndNoSecondVolume) {
   dds::Node robot(robot_options);
   dds::Writer<msg::AcquisitionRequestPubSubType> requests(robot, dds::kAcquisitionRequest);
   dds::Reader<msg::AcquisitionStatusPubSubType> statuses(robot, dds::kAcquisitionStatus);
-  dds::Reader<dds::OctVolumeTypeSupport> volumes(robot, dds::kVolume);
+  dds::Reader<dds::OctVolumeTypeSupport> volumes(robot, dds::kSlide);  // flat slides have a topic of their own
   ASSERT_TRUE(requests.WaitForReaders(1, std::chrono::seconds(10)));
   // The acquisition's reader may match this writer a little after this writer matched it, and a
   // request written in between is lost (eProsima/Fast-DDS#2641): what the repeats are for.

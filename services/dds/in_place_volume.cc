@@ -46,21 +46,38 @@ InPlaceFields ParseInPlace(const std::uint8_t* cdr) {
 
 LoanedVolume::LoanedVolume(eprosima::fastdds::dds::DataReader* reader, SharedPageReleaser* releaser,
                            std::unique_ptr<Sequence> samples,
-                           std::unique_ptr<eprosima::fastdds::dds::SampleInfoSeq> infos)
-    : reader_(reader), releaser_(releaser), samples_(std::move(samples)), infos_(std::move(infos)) {
+                           std::unique_ptr<eprosima::fastdds::dds::SampleInfoSeq> infos,
+                           std::shared_ptr<const SharedMappingCopy> pool, bool gone)
+    : reader_(reader), releaser_(releaser), pool_(std::move(pool)), samples_(std::move(samples)), infos_(std::move(infos)) {
+  if (gone) {
+    problem_ = "OctVolume: its writer left before it was read (the writer's pool is unmapped)";
+    return;
+  }
   // The loaned pointer is just past the encapsulation (Fast DDS's plain-type loans).
   const auto* cdr = static_cast<const std::uint8_t*>(sample()) -
                     eprosima::fastrtps::rtps::SerializedPayload_t::representation_header_size;
   try {
     parsed_ = ParseInPlace(cdr);
+    const void* original_voxels = static_cast<const std::uint8_t*>(samples_->buffer()[0]) +
+                                  (parsed_.voxels - static_cast<const std::uint8_t*>(sample()));
+    if (pool_ && !pool_->Holds(original_voxels, parsed_.voxel_bytes)) {
+      throw std::invalid_argument("OctVolume: its " + std::to_string(parsed_.voxel_bytes) +
+                                  " voxel bytes run past the writer's pool");
+    }
   } catch (const std::invalid_argument& e) {
     problem_ = e.what();
   }
 }
 
+const void* LoanedVolume::sample() const {
+  const void* loaned = samples_->buffer()[0];
+  return pool_ ? pool_->Translate(loaned) : loaned;
+}
+
 LoanedVolume::LoanedVolume(LoanedVolume&& other) noexcept
     : reader_(std::exchange(other.reader_, nullptr)),
       releaser_(other.releaser_),
+      pool_(std::move(other.pool_)),
       samples_(std::move(other.samples_)),
       infos_(std::move(other.infos_)),
       parsed_(std::move(other.parsed_)),
@@ -80,12 +97,15 @@ Volume LoanedVolume::View() const {
   return view;
 }
 
-bool LoanedVolume::StillValid() const { return reader_->is_sample_valid(sample(), &(*infos_)[0]); }
+// Fast DDS finds the slot's sequence number at a fixed offset before the sample: given the
+// copy's address, it reads the copy, never its own mapping, which may be gone. A loan whose
+// bytes were never read (View throws) has nothing to invalidate.
+bool LoanedVolume::StillValid() const { return !problem_.empty() || reader_->is_sample_valid(sample(), &(*infos_)[0]); }
 
 InPlaceVolumeReader::InPlaceVolumeReader(Node& node, const TopicSpec& spec, PageRelease page_release)
     : node_(node), releaser_(page_release) {
   auto* topic = node.TopicFor(spec, new OctVolumeInPlaceTypeSupport());
-  reader_ = node.CreateReader(spec, topic, nullptr);
+  reader_ = node.CreateReader(TopicSpec{spec.name, spec.type, kInPlaceVolumeReaderProfile}, topic, nullptr);
 }
 
 InPlaceVolumeReader::~InPlaceVolumeReader() { node_.DeleteReader(reader_); }
@@ -99,8 +119,23 @@ std::optional<LoanedVolume> InPlaceVolumeReader::TakeNext(std::chrono::milliseco
     auto samples = std::make_unique<LoanedVolume::Sequence>();
     auto infos = std::make_unique<eprosima::fastdds::dds::SampleInfoSeq>();
     while (reader_->take(*samples, *infos, 1) == ReturnCode_t::RETCODE_OK) {
-      if ((*infos)[0].valid_data) return LoanedVolume(reader_, &releaser_, std::move(samples), std::move(infos));
-      reader_->return_loan(*samples, *infos);
+      if (!(*infos)[0].valid_data) {
+        reader_->return_loan(*samples, *infos);
+        continue;
+      }
+      // Read through this process's own copy of the writer's pool (see the file comment): made
+      // once per writer (a new writer has a new pool), before a byte of the sample is read.
+      const auto* cdr = static_cast<const std::uint8_t*>(samples->buffer()[0]) -
+                        eprosima::fastrtps::rtps::SerializedPayload_t::representation_header_size;
+      const auto& writer = (*infos)[0].sample_identity.writer_guid();
+      bool gone = false;
+      if (!pool_ || !(pool_writer_ == writer) || !pool_->Holds(cdr, kInPlaceFieldBytes)) {
+        SharedMappingCopy::Outcome outcome;
+        pool_ = SharedMappingCopy::Of(cdr, kInPlaceFieldBytes, &outcome);
+        pool_writer_ = writer;
+        gone = outcome == SharedMappingCopy::Outcome::kGone;
+      }
+      return LoanedVolume(reader_, &releaser_, std::move(samples), std::move(infos), pool_, gone);
     }
   } while (WaitForUnread(reader_, deadline));
   return std::nullopt;

@@ -13,6 +13,10 @@
 /// topic (recorder, echo, distortion correction) deserialises as usual: only this process's view
 /// of the bytes differs. Fast DDS's own zero-copy loans need a fixed-size type, which would put
 /// the 256 MiB bound on the wire for every volume.
+///
+/// A volume in the writer's pool is read through this process's own mapping of the pool
+/// (SharedMappingCopy), never through Fast DDS's: Fast DDS unmaps the pool when the writer
+/// leaves, and a volume being read then must not take the reader down with it (issue #22).
 
 #include <chrono>
 #include <cstddef>
@@ -76,17 +80,24 @@ class LoanedVolume {
   Volume View() const;
   /// False when the writer has reused the shared pool's slot since the loan was taken (data
   /// sharing): what was read from the voxels since may be another volume's. Ask after reading.
+  /// (Fast DDS checks only while the writer is matched: a writer that reused the slot and then
+  /// left between the loan and this call goes unnoticed.) True for a loan that View refuses.
   bool StillValid() const;
 
  private:
   friend class InPlaceVolumeReader;
   using Sequence = eprosima::fastdds::dds::LoanableSequence<msg::OctVolume>;
+  /// `pool`: this process's copy of the writer's pool that holds the sample, or nullptr when the
+  /// sample is in private memory; `gone`: the sample's memory is unmapped already (not read).
   LoanedVolume(eprosima::fastdds::dds::DataReader* reader, SharedPageReleaser* releaser,
-               std::unique_ptr<Sequence> samples, std::unique_ptr<eprosima::fastdds::dds::SampleInfoSeq> infos);
-  const void* sample() const { return samples_->buffer()[0]; }
+               std::unique_ptr<Sequence> samples, std::unique_ptr<eprosima::fastdds::dds::SampleInfoSeq> infos,
+               std::shared_ptr<const SharedMappingCopy> pool, bool gone);
+  /// The loaned sample (just past the encapsulation) where this process reads it.
+  const void* sample() const;
 
   eprosima::fastdds::dds::DataReader* reader_;
   SharedPageReleaser* releaser_;
+  std::shared_ptr<const SharedMappingCopy> pool_;  ///< Outlives Fast DDS's mapping of the pool.
   std::unique_ptr<Sequence> samples_;
   std::unique_ptr<eprosima::fastdds::dds::SampleInfoSeq> infos_;
   InPlaceFields parsed_;
@@ -114,6 +125,8 @@ class InPlaceVolumeReader {
   Node& node_;
   SharedPageReleaser releaser_;
   eprosima::fastdds::dds::DataReader* reader_ = nullptr;
+  std::shared_ptr<const SharedMappingCopy> pool_;  ///< The copy of the last writer's pool.
+  eprosima::fastrtps::rtps::GUID_t pool_writer_;   ///< That writer.
 };
 
 }  // namespace octcal::dds

@@ -2,7 +2,9 @@
 
 #include <pthread.h>
 #include <signal.h>
+#include <unistd.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <thread>
 
@@ -20,6 +22,27 @@ sigset_t StopSignals() {
   return set;
 }
 
+// Ends the process when it has not ended `deadline` after stopping began, or at once on a
+// further SIGINT/SIGTERM (the signals stay blocked in every thread, so only this thread's
+// sigtimedwait receives them now). Detached: the process's end ends it. _exit, because what
+// blocks is Fast DDS, whose destructors would block exit() as well.
+void StartStopWatchdog(std::chrono::milliseconds deadline) {
+  std::thread([deadline] {
+    const sigset_t set = StopSignals();
+    const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(deadline).count();
+    const timespec wait{static_cast<time_t>(ns / 1'000'000'000), static_cast<long>(ns % 1'000'000'000)};
+    const int signal = sigtimedwait(&set, nullptr, &wait);
+    if (signal == SIGINT || signal == SIGTERM) {
+      std::fprintf(stderr, "signal %d while stopping: exiting at once\n", signal);
+    } else {
+      std::fprintf(stderr, "still not stopped %.1f s after stopping began (Fast DDS blocked?): exiting at once\n",
+                   static_cast<double>(deadline.count()) / 1000.0);
+    }
+    std::fflush(stderr);
+    _exit(3);
+  }).detach();
+}
+
 }  // namespace
 
 void BlockStopSignals() {
@@ -27,7 +50,8 @@ void BlockStopSignals() {
   pthread_sigmask(SIG_BLOCK, &set, nullptr);
 }
 
-int RunUntilSignal(const std::function<int()>& run, const std::function<void()>& stop) {
+int RunUntilSignal(const std::function<int()>& run, const std::function<void()>& stop,
+                   std::chrono::milliseconds stop_deadline) {
   std::atomic<bool> finished{false};
   int code = 0;
   std::thread worker([&] {
@@ -45,10 +69,12 @@ int RunUntilSignal(const std::function<int()>& run, const std::function<void()>&
     const int signal = sigtimedwait(&set, nullptr, &period);
     if (signal == SIGINT || signal == SIGTERM) {
       spdlog::info("signal {}: stopping", signal);
+      StartStopWatchdog(stop_deadline);
       stop();
       break;
     }
   }
+  if (finished) StartStopWatchdog(stop_deadline);
   worker.join();
   return code;
 }

@@ -39,9 +39,18 @@ inline NodeOptions NamedNode(NodeOptions options, const std::string& name) {
 /// only RunUntilSignal's sigtimedwait receives them. Call first in main.
 void BlockStopSignals();
 
+/// How long a service has to end once it stops (by a signal, or its Run returning) before the
+/// watchdog ends the process: Fast DDS 2.9 can block a write, a read or the deletion of a reader
+/// for ever (docs/faults.md), and a service must still stop.
+inline constexpr std::chrono::milliseconds kStopDeadline{10000};
+
 /// Runs `run` on a thread until it returns or SIGINT/SIGTERM arrives (then calls `stop` and
 /// waits for `run`). Returns run's exit code (0 after a signal unless run says otherwise).
-int RunUntilSignal(const std::function<int()>& run, const std::function<void()>& stop);
+/// From then on a watchdog runs: if the process has not ended `stop_deadline` later (what
+/// follows, e.g. the service's DDS entities being deleted, included), or when a second
+/// SIGINT/SIGTERM comes, it logs why and ends the process at once (_exit, code 3).
+int RunUntilSignal(const std::function<int()>& run, const std::function<void()>& stop,
+                   std::chrono::milliseconds stop_deadline = kStopDeadline);
 
 /// Logs go to stderr (stdout is for results), each line tagged with the service's name.
 void UseStderrLog(const std::string& name);
@@ -68,7 +77,9 @@ int ServiceMain(CLI::App& app, int argc, char** argv, const std::function<std::u
     std::fprintf(stderr, "%s: %s\n", app.get_name().c_str(), e.what());
     return 1;
   }
-  return RunUntilSignal([&] { return service->Run(); }, [&] { service->Stop(); });
+  const int code = RunUntilSignal([&] { return service->Run(); }, [&] { service->Stop(); });
+  service.reset();  // its DDS entities deleted while the stop watchdog runs
+  return code;
 }
 
 /// A service's own thread: listener callbacks Post work, Run executes it in order.

@@ -85,6 +85,29 @@ std::optional<MappedRegion> MappingOf(const void* address) {
   return std::nullopt;
 }
 
+std::unique_ptr<SharedMappingCopy> SharedMappingCopy::Of(const void* data, std::size_t bytes, Outcome* outcome) {
+  *outcome = Outcome::kGone;
+  std::optional<MappedRegion> region;
+  try {
+    region = MappingOf(data);
+  } catch (const std::runtime_error&) {
+    return nullptr;
+  }
+  if (!region || !region->Holds(data, bytes)) return nullptr;
+  if (!region->shared) {
+    *outcome = Outcome::kPrivate;
+    return nullptr;
+  }
+  // An old size of 0 maps the same pages of a shared mapping again, at an address of the
+  // kernel's choosing. It fails (EFAULT, EINVAL) if Fast DDS unmapped the region meanwhile.
+  void* copy = mremap(reinterpret_cast<void*>(region->begin), 0, region->end - region->begin, MREMAP_MAYMOVE);
+  if (copy == MAP_FAILED) return nullptr;
+  *outcome = Outcome::kCopied;
+  return std::unique_ptr<SharedMappingCopy>(new SharedMappingCopy(*region, static_cast<std::uint8_t*>(copy)));
+}
+
+SharedMappingCopy::~SharedMappingCopy() { munmap(copy_, original_.end - original_.begin); }
+
 Residency ResidencyOf(const MappedRegion& region) {
   std::ifstream smaps("/proc/self/smaps");
   if (!smaps) throw std::runtime_error("cannot read /proc/self/smaps");

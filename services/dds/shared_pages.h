@@ -22,6 +22,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -47,6 +48,41 @@ struct MappedRegion {
 /// The mapping that holds `address`, or nullopt when none does. Reads /proc/self/maps (no page
 /// walk: cheap enough per volume). Throws std::runtime_error when it cannot be read.
 std::optional<MappedRegion> MappingOf(const void* address);
+
+/// This process's second mapping of the same pages as a shared mapping (mremap with an old size
+/// of 0), so that what is read through it stays readable after the first is unmapped. Fast DDS
+/// unmaps a writer's data-sharing pool as soon as the writer leaves, even while a volume loaned
+/// from it is being read: the tip detection died with SIGSEGV when a replay ended (issue #22).
+/// Read through the copy, a volume outlives its writer. Pages cost nothing until touched, and
+/// stay mapped in the copy from volume to volume (SharedPageReleaser gives them back as in the
+/// first). Thread-compatible; the copy is unmapped when this is destroyed.
+class SharedMappingCopy {
+ public:
+  enum class Outcome {
+    kCopied,   ///< The range lies in one shared mapping, now copied.
+    kPrivate,  ///< The range is in private memory (e.g. a reader's own history): nothing to copy.
+    kGone,     ///< No mapping holds the range (unmapped just now, e.g. its writer left): do not read it.
+  };
+  /// A copy of the shared mapping that holds [data, data + bytes), when the range lies in one;
+  /// *outcome says what was found. Never throws (nullptr and kGone when /proc cannot be read).
+  static std::unique_ptr<SharedMappingCopy> Of(const void* data, std::size_t bytes, Outcome* outcome);
+  ~SharedMappingCopy();
+  SharedMappingCopy(const SharedMappingCopy&) = delete;
+  SharedMappingCopy& operator=(const SharedMappingCopy&) = delete;
+
+  /// Whether [original, original + bytes) lies in the mapping that was copied (its addresses
+  /// then, which Fast DDS may have unmapped since).
+  bool Holds(const void* original, std::size_t bytes) const { return original_.Holds(original, bytes); }
+  /// The copy's address of the byte at `original` (which Holds).
+  const std::uint8_t* Translate(const void* original) const {
+    return copy_ + (reinterpret_cast<std::uintptr_t>(original) - original_.begin);
+  }
+
+ private:
+  SharedMappingCopy(const MappedRegion& original, std::uint8_t* copy) : original_(original), copy_(copy) {}
+  MappedRegion original_;
+  std::uint8_t* copy_;
+};
 
 /// How much of a mapping is resident in this process.
 struct Residency {

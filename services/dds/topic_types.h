@@ -45,6 +45,7 @@ bool VisitTopic(const std::string& name, F&& f) {
   else if (name == kAcquisitionStatus.name) f(TypeTag<AcquisitionStatusPubSubType>{}, kAcquisitionStatus);
   else if (name == kSimRobotMotion.name) f(TypeTag<SimRobotMotionPubSubType>{}, kSimRobotMotion);
   else if (name == kVolume.name) f(TypeTag<OctVolumeTypeSupport>{}, kVolume);
+  else if (name == kSlide.name) f(TypeTag<OctVolumeTypeSupport>{}, kSlide);
   else if (name == kDistortion.name) f(TypeTag<DistortionModelPubSubType>{}, kDistortion);
   else if (name == kTipRaw.name) f(TypeTag<TipObservationPubSubType>{}, kTipRaw);
   else if (name == kTipCorrected.name) f(TypeTag<TipObservationPubSubType>{}, kTipCorrected);

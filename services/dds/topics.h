@@ -22,7 +22,16 @@ inline constexpr TopicSpec kAcquisitionStatus{"octcal/acquisition/status", "octc
                                               "octcal_events"};
 inline constexpr TopicSpec kSimRobotMotion{"octcal/sim/robot_motion", "octcal::msg::SimRobotMotion",
                                            "octcal_stream"};
+/// Volumes of the trajectory (the tip detection's) and flat-slide volumes (the distortion
+/// service's) travel on two topics, so that each volume writer has exactly one reader that reads
+/// it in place by data sharing (InPlaceVolumeReader, profile "octcal_volumes_in_place"; every
+/// other reader of these topics, e.g. the recorder, copies through a transport). Fast DDS 2.9
+/// couples the data-sharing readers of one writer through its pool: a second one stalled the
+/// first now and then (docs/faults.md).
 inline constexpr TopicSpec kVolume{"octcal/oct/volume", "octcal::msg::OctVolume", "octcal_volumes"};
+inline constexpr TopicSpec kSlide{"octcal/oct/slide", "octcal::msg::OctVolume", "octcal_volumes"};
+/// The reader profile of a volume topic's one in-place (data-sharing) reader.
+inline constexpr std::string_view kInPlaceVolumeReaderProfile = "octcal_volumes_in_place";
 inline constexpr TopicSpec kDistortion{"octcal/oct/distortion", "octcal::msg::DistortionModel", "octcal_durable"};
 inline constexpr TopicSpec kTipRaw{"octcal/tip/raw", "octcal::msg::TipObservation", "octcal_stream"};
 inline constexpr TopicSpec kTipCorrected{"octcal/tip/corrected", "octcal::msg::TipObservation", "octcal_stream"};
@@ -35,9 +44,13 @@ inline constexpr TopicSpec kProgress{"octcal/calibration/progress", "octcal::msg
 inline constexpr TopicSpec kHealth{"octcal/calibration/health", "octcal::msg::CalibrationHealth",
                                    "octcal_durable"};
 
-inline constexpr std::array<TopicSpec, 12> kAllTopics{kRobotState,  kAcquisitionRequest, kAcquisitionStatus,
-                                                      kSimRobotMotion, kVolume,        kDistortion,
-                                                      kTipRaw,      kTipCorrected,      kControl,
-                                                      kCalibration, kProgress,          kHealth};
+inline constexpr std::array<TopicSpec, 13> kAllTopics{kRobotState,  kAcquisitionRequest, kAcquisitionStatus,
+                                                      kSimRobotMotion, kVolume,        kSlide,
+                                                      kDistortion,  kTipRaw,            kTipCorrected,
+                                                      kControl,     kCalibration,       kProgress,
+                                                      kHealth};
+
+/// Whether `name` is a topic of volumes (large samples).
+inline constexpr bool IsVolumeTopic(std::string_view name) { return name == kVolume.name || name == kSlide.name; }
 
 }  // namespace octcal::dds

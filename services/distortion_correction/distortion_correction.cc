@@ -6,6 +6,7 @@
 
 #include "common/io/dataset.h"
 #include "services/dds/conversions.h"
+#include "services/dds/sample_checks.h"
 
 namespace octcal {
 
@@ -36,13 +37,17 @@ DistortionCorrection::DistortionCorrection(const DistortionCorrectionOptions& op
       model_writer_(node_, dds::kDistortion),
       corrected_writer_(node_, dds::kTipCorrected),
       raw_reader_(node_, dds::kTipRaw, [this](std::shared_ptr<const msg::TipObservation> t) {
+        if (std::string why; !dds::IsValidSample(*t, &why)) {
+          spdlog::error("refused a raw tip (run {} move {}): {}", t->header().run_id(), t->header().move_id(), why);
+          return;
+        }
         queue_.Post([this, t] { Correct(*t); });
       }) {
   if (options_.model) {
     Publish(*options_.model, 0.0);
   } else if (options_.calibrate_slides > 0) {
     // A few slides, read once each: their pages of the pool are always given back.
-    volume_reader_ = std::make_unique<dds::InPlaceVolumeReader>(node_, dds::kVolume, PageRelease::kAlways);
+    volume_reader_ = std::make_unique<dds::InPlaceVolumeReader>(node_, dds::kSlide, PageRelease::kAlways);
   }
 }
 

@@ -11,14 +11,13 @@
 /// comes; with `identity` they pass through uncorrected (a scanner without a model).
 ///
 /// In calibration mode a thread of its own reads each slide volume in place in the acquisition's
-/// pool and keeps only its surface (a few MiB, not the volume). Once the model is made it keeps
-/// taking volumes and returning them at once, so that it does not hold the acquisition back:
-/// deleting the reader instead, while the acquisition wrote, stalled the tip detection's
-/// data-sharing reader of the same writer in 7 of 34 runs of the tiny pipeline (Fast DDS 2.9:
-/// it never saw the next volume, whose write then blocked the acquisition), keeping it in 1 of
-/// 28 (README, known limitation).
+/// pool and keeps only its surface (a few MiB, not the volume). Slides come on a topic of their
+/// own (octcal/oct/slide), so that this service and the tip detection are each the only
+/// data-sharing reader of their writer: with both on one topic the tiny pipeline stalled in 1 of
+/// 28 runs (Fast DDS 2.9, docs/faults.md). Once the model is made it keeps taking slides and
+/// returning them at once (it never holds the acquisition back).
 ///
-/// Subscribes: octcal/tip/raw; octcal/oct/volume (calibration mode only).
+/// Subscribes: octcal/tip/raw; octcal/oct/slide (calibration mode only).
 /// Publishes: octcal/tip/corrected, octcal/oct/distortion.
 
 #include <atomic>

@@ -1,8 +1,8 @@
-// The distortion correction service in calibration mode, fed by a volume writer as the
+// The distortion correction service in calibration mode, fed by slide and volume writers as the
 // acquisition's: it reads each slide in place, keeps only its surface, and publishes the model
 // the offline fit gives on the same slides; the tip it was sent before the model waits for it;
-// afterwards it takes every volume and returns it at once, holding back neither the
-// acquisition nor the tip detection's reader of the same writer.
+// afterwards it takes every slide and returns it at once, holding back neither the acquisition
+// nor the tip detection's reader of the trajectory's volumes.
 
 #include "services/distortion_correction/distortion_correction.h"
 
@@ -10,6 +10,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -55,7 +56,8 @@ TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipT
   acquisition_options.domain_id = 66;
   acquisition_options.writes_volumes = true;
   dds::Node acquisition(acquisition_options);
-  dds::Writer<dds::OctVolumeTypeSupport> volumes(acquisition, dds::kVolume);
+  dds::Writer<dds::OctVolumeTypeSupport> slide_writer(acquisition, dds::kSlide);
+  dds::Writer<dds::OctVolumeTypeSupport> volume_writer(acquisition, dds::kVolume);
   dds::Writer<msg::TipObservationPubSubType> raw_tips(acquisition, dds::kTipRaw);
   dds::Reader<msg::TipObservationPubSubType> corrected_tips(acquisition, dds::kTipCorrected);
   dds::Reader<msg::DistortionModelPubSubType> models(acquisition, dds::kDistortion);
@@ -63,7 +65,8 @@ TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipT
   detection_options.domain_id = 66;
   dds::Node detection(detection_options);
   dds::InPlaceVolumeReader detection_volumes(detection, dds::kVolume);  // as the tip detection's
-  ASSERT_TRUE(volumes.WaitForReaders(2, std::chrono::seconds(10)));
+  ASSERT_TRUE(slide_writer.WaitForReaders(1, std::chrono::seconds(10)));
+  ASSERT_TRUE(volume_writer.WaitForReaders(1, std::chrono::seconds(10)));
   // The service's reader may match this writer a little after this writer matched it, and a
   // volatile volume written in between never reaches it (eProsima/Fast-DDS#2641).
   std::this_thread::sleep_for(std::chrono::seconds(1));
@@ -77,20 +80,28 @@ TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipT
 
   const VolumeGeometry tiny = PaperGeometry(VolumeSize::kTiny);
   const std::vector<Volume> slides{Slide(tiny, 0), Slide(tiny, 1)};
-  // A write waits until both readers have taken the volume before (histories of 1), so the
-  // tip detection's reader takes each as it comes.
-  const auto write = [&](const Volume& v, bool flat_slide, std::uint32_t move) {
+  // Slides on their own topic (the service is its one reader), trajectory volumes on theirs (the
+  // tip detection's), written in turn: each writer has one in-place reader, and a write waits
+  // until it has taken the volume before (histories of 1).
+  const auto write_slide = [&](const Volume& v, bool flat_slide, std::uint32_t move) {
     msg::OctVolume sample = dds::ToMsg(v, dds::MakeHeader(3, move, move + 1), flat_slide);
-    ASSERT_TRUE(volumes.WriteWithin(sample, std::chrono::seconds(10), std::chrono::milliseconds(5)))
+    ASSERT_TRUE(slide_writer.WriteWithin(sample, std::chrono::seconds(10), std::chrono::milliseconds(5)))
+        << "slide " << move << " held back";
+  };
+  const auto write_volume = [&](const Volume& v, std::uint32_t move) {
+    msg::OctVolume sample = dds::ToMsg(v, dds::MakeHeader(3, move, move + 1), false);
+    ASSERT_TRUE(volume_writer.WriteWithin(sample, std::chrono::seconds(10), std::chrono::milliseconds(5)))
         << "volume " << move << " held back";
     std::optional<dds::LoanedVolume> seen = detection_volumes.TakeNext(std::chrono::seconds(10));
     ASSERT_TRUE(seen) << "the tip detection missed volume " << move;
     EXPECT_EQ(seen->fields().header().move_id(), move);
   };
-  write(slides[0], false, 40);                                    // not a slide: not used
-  write(slides[0], true, 41);
-  write(Slide(PaperGeometry(VolumeSize::kSmall), 9), true, 42);  // another geometry: refused
-  write(slides[1], true, 43);
+  write_slide(slides[0], false, 40);                                    // not flagged a slide: not used
+  write_volume(slides[0], 40);
+  write_slide(slides[0], true, 41);
+  write_slide(Slide(PaperGeometry(VolumeSize::kSmall), 9), true, 42);  // another geometry: refused
+  write_volume(slides[1], 42);
+  write_slide(slides[1], true, 43);
 
   std::shared_ptr<msg::DistortionModel> published = models.TakeNext(std::chrono::seconds(30));
   ASSERT_TRUE(published) << "no model published";
@@ -110,13 +121,72 @@ TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipT
   EXPECT_TRUE(corrected->corrected());
   EXPECT_LT((dds::ToEigen(corrected->tip_mm()) - offline.model.Correct(p_raw_mm)).norm(), 1e-12);
 
-  // Calibrated, it keeps its reader (deleting it stalled the tip detection's reader of the
-  // same writer in some runs, see distortion_correction.h) but takes every volume and returns
-  // it at once: the writes go on, the tip detection gets each volume, and a slide now makes no
-  // second model.
-  for (std::uint32_t move = 0; move < 4; ++move) write(slides[move % 2], move == 3, move);
+  // Calibrated, it keeps its reader but takes every slide and returns it at once: the writes go
+  // on, the tip detection gets each of its volumes, and a slide now makes no second model.
+  for (std::uint32_t move = 0; move < 4; ++move) {
+    write_slide(slides[move % 2], true, move);
+    write_volume(slides[move % 2], move);
+  }
   EXPECT_FALSE(models.TakeNext(std::chrono::milliseconds(500))) << "a second model";
   fs::remove(model_file);
+}
+
+// Hostile raw tips (docs/faults.md), each from a raw writer of its own: refused and logged,
+// never corrected and passed on; the service goes on and corrects the next good one.
+TEST(DistortionCorrectionTest, RefusesHostileRawTipsAndGoesOn) {
+  DistortionCorrectionOptions options;
+  options.node.domain_id = 67;
+  options.model = FanModel{1.5, 150.0, 1.5, 400.0};
+  DistortionCorrection service(options);
+  std::thread run([&] { service.Run(); });
+  struct StopAtExit {
+    DistortionCorrection& service;
+    std::thread& run;
+    ~StopAtExit() {
+      service.Stop();
+      run.join();
+    }
+  } stop_at_exit{service, run};
+
+  dds::NodeOptions node_options;
+  node_options.domain_id = 67;
+  dds::Node node(node_options);
+  dds::Reader<msg::TipObservationPubSubType> corrected_tips(node, dds::kTipCorrected);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const auto good = [](std::uint32_t move) {
+    msg::TipObservation t;
+    t.header(dds::MakeHeader(3, move));
+    t.status(msg::TIP_OK);
+    t.tip_raw_mm({1.2, 0.9, 1.3});
+    t.tip_mm({1.2, 0.9, 1.3});
+    return t;
+  };
+  std::vector<msg::TipObservation> hostile;
+  hostile.push_back(good(1));
+  hostile.back().header().run_id(0);
+  hostile.push_back(good(2));
+  hostile.back().tip_raw_mm({nan, 0.9, 1.3});
+  hostile.push_back(good(3));
+  hostile.back().tip_mm({1.2, std::numeric_limits<double>::infinity(), 1.3});
+  hostile.push_back(good(4));
+  hostile.back().status(static_cast<msg::TipStatus>(1234));
+  hostile.push_back(good(5));
+  hostile.back().tip_raw_mm({1.2, 0.9, 5e6});
+  for (msg::TipObservation& t : hostile) {
+    dds::Writer<msg::TipObservationPubSubType> raw(node, dds::kTipRaw);
+    ASSERT_TRUE(raw.WaitForReaders(1, std::chrono::seconds(10)));
+    raw.Write(t);
+    ASSERT_TRUE(raw.WaitForAcknowledgments(std::chrono::milliseconds(5000)));
+  }
+  dds::Writer<msg::TipObservationPubSubType> raw(node, dds::kTipRaw);
+  ASSERT_TRUE(raw.WaitForReaders(1, std::chrono::seconds(10)));
+  msg::TipObservation tip = good(9);
+  raw.Write(tip);
+  std::shared_ptr<msg::TipObservation> corrected = corrected_tips.TakeNext(std::chrono::seconds(10));
+  ASSERT_TRUE(corrected) << "the good tip after the hostile ones was not corrected";
+  EXPECT_EQ(corrected->header().move_id(), 9u) << "a hostile tip was passed on";
+  EXPECT_LT((dds::ToEigen(corrected->tip_mm()) - options.model->Correct(Eigen::Vector3d(1.2, 0.9, 1.3))).norm(), 1e-12);
+  EXPECT_FALSE(corrected_tips.TakeNext(std::chrono::milliseconds(300))) << "a hostile tip was passed on";
 }
 
 }  // namespace

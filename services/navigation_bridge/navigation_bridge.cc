@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 
 #include "services/dds/conversions.h"
+#include "services/dds/sample_checks.h"
 
 namespace octcal {
 
@@ -37,6 +38,10 @@ NavigationBridge::NavigationBridge(const NavigationBridgeOptions& options)
       calibration_reader_(node_, dds::kCalibration,
                           [this](std::shared_ptr<const msg::HandEyeCalibration> c) {
                             if (!c->complete() && !options_.include_online_estimates) return;
+                            if (std::string why; !dds::IsValidSample(*c, &why)) {
+                              spdlog::error("refused a calibration sample: {}", why);
+                              return;
+                            }
                             queue_.Post([this, c] {
                               calibration_ = dds::MatrixOf(*c);
                               SendToAll("OctToRobot", *calibration_);
@@ -44,6 +49,10 @@ NavigationBridge::NavigationBridge(const NavigationBridgeOptions& options)
                           }),
       tip_reader_(node_, dds::kTipCorrected, [this](std::shared_ptr<const msg::TipObservation> t) {
         if (t->status() != msg::TIP_OK) return;
+        if (std::string why; !dds::IsValidSample(*t, &why)) {
+          spdlog::error("refused a tip sample: {}", why);
+          return;
+        }
         queue_.Post([this, t] {
           if (!calibration_) return;
           Eigen::Matrix4d tip = Eigen::Matrix4d::Identity();

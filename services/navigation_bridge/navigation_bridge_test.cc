@@ -4,6 +4,7 @@
 #include "services/navigation_bridge/navigation_bridge.h"
 
 #include <cstring>
+#include <limits>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -88,6 +89,35 @@ TEST(NavigationBridgeTest, SendsTheCalibrationAtOnceAndThenTheLiveTip) {
   ASSERT_TRUE(got_tip);
   EXPECT_LT((M.topRightCorner<3, 1>() - r.Apply(p_Tip_O)).norm(), 1e-5);
   EXPECT_TRUE((M.topLeftCorner<3, 3>().isIdentity(1e-7)));
+
+  // Hostile samples (docs/faults.md): a calibration with a NaN in its matrix and a tip at NaN
+  // are refused. Nothing that is not the good calibration goes out, and the next tip is mapped
+  // by the good one.
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  msg::HandEyeCalibration bad_calibration = calibration;
+  bad_calibration.matrix()[5] = nan;
+  calibration_writer.Write(bad_calibration);
+  msg::TipObservation bad_tip = tip;
+  bad_tip.tip_mm({nan, 1.0, 1.0});
+  tip_writer.Write(bad_tip);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const Eigen::Vector3d p_Next_O(0.5, 0.4, 1.1);
+  tip.tip_mm(dds::ToArray(p_Next_O));
+  got_tip = false;
+  for (int attempt = 0; attempt < 50 && !got_tip; ++attempt) {
+    tip_writer.Write(tip);
+    client->SetReceiveTimeout(200);
+    while (ReceiveTransform(client, &device, &M)) {
+      ASSERT_TRUE(M.allFinite()) << device << " sent with a value that is not finite";
+      if (device == "OctToRobot") EXPECT_LT((M - r.Matrix()).cwiseAbs().maxCoeff(), 1e-5) << "the calibration changed";
+      if (device == "NeedleTip") {
+        got_tip = true;
+        break;
+      }
+    }
+  }
+  ASSERT_TRUE(got_tip);
+  EXPECT_LT((M.topRightCorner<3, 1>() - r.Apply(p_Next_O)).norm(), 1e-5);
 
   bridge.Stop();
   service.join();

@@ -11,7 +11,7 @@ int main(int argc, char** argv) {
   octcal::dds::AddNodeOptions(app, &o.node);
   app.add_option("--out", o.out, "Session file to write")->required();
   app.add_option("--topics", o.topics, "Record only these topics (default: all)")->delimiter(',');
-  app.add_flag("--no-volumes", no_volumes, "Do not record octcal/oct/volume");
+  app.add_flag("--no-volumes", no_volumes, "Do not record volumes (octcal/oct/volume, octcal/oct/slide)");
   app.parse_complete_callback([&] { o.volumes = !no_volumes; });
   return octcal::dds::ServiceMain<octcal::Recorder>(app, argc, argv,
                                                     [&] { return std::make_unique<octcal::Recorder>(o); });

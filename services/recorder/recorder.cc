@@ -34,7 +34,7 @@ Recorder::Recorder(const RecorderOptions& options)
     if (!options_.topics.empty() && std::find(options_.topics.begin(), options_.topics.end(), name) == options_.topics.end()) {
       continue;
     }
-    if (!options_.volumes && spec.name == dds::kVolume.name) continue;
+    if (!options_.volumes && dds::IsVolumeTopic(spec.name)) continue;
     dds::VisitTopic(name, [&](auto tag, const dds::TopicSpec& s) {
       using PubSub = typename decltype(tag)::type;
       readers_.push_back(std::make_shared<dds::Reader<PubSub>>(

@@ -86,8 +86,15 @@ void TipDetection::Detect(const dds::LoanedVolume& loan) {
 }
 
 int TipDetection::Run() {
+  int writers = 0;
   while (!stop_) {
     if (auto volume = volume_reader_.TakeNext(std::chrono::milliseconds(100))) Detect(*volume);
+    // A writer that leaves (a replay that ends, an acquisition killed) is no fault of ours: the
+    // volume being read stays readable (in_place_volume.h), and the next writer is taken as it comes.
+    if (const int now = volume_reader_.matched_writers(); now != writers) {
+      spdlog::info("{} volume writer(s) matched (was {})", now, writers);
+      writers = now;
+    }
   }
   return 0;
 }

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <fstream>
 #include <iomanip>
+#include <iostream>
 #include <memory>
 #include <numeric>
 #include <sstream>
@@ -15,6 +16,7 @@
 #include "common/io/input_error.h"
 #include "octcalPubSubTypes.h"
 #include "services/dds/conversions.h"
+#include "services/dds/sample_checks.h"
 #include "services/dds/service_main.h"
 #include "services/options/detector_options.h"
 #include "tools/octcal/cli_common.h"
@@ -127,6 +129,10 @@ int RunLive(const CalibrateArgs& a) {
   dds::Reader<msg::HandEyeCalibrationPubSubType> calibration_reader(
       node, dds::kCalibration, [&](std::shared_ptr<const msg::HandEyeCalibration> c) {
         if (c->header().run_id() != run_id || !c->complete()) return;
+        if (std::string why; !dds::IsValidSample(*c, &why)) {
+          std::cerr << "octcal calibrate: refused a calibration of run " << run_id << ": " << why << "\n";
+          return;
+        }
         std::lock_guard<std::mutex> lock(mutex);
         result = *c;
         cv.notify_all();
