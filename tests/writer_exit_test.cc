@@ -53,6 +53,9 @@ bool WaitForWrite(const Process& writer, std::uint32_t move, std::chrono::second
   return true;
 }
 
+// The voxels of a view (the non-const Volume::bytes refuses a view).
+const std::uint8_t* Voxels(const Volume& v) { return v.bytes(); }
+
 constexpr std::size_t kBytes = std::size_t{testing::kPatternNx} * testing::kPatternNy * testing::kPatternNz;
 
 class WriterLeavesTest : public ::testing::TestWithParam<std::tuple<Leave, When>> {};
@@ -80,7 +83,7 @@ TEST_P(WriterLeavesTest, TheReaderSurvivesAndTakesTheNextWriter) {
   if (when == When::kHalfRead || when == When::kReadNotReturned) {
     view = loan->View();
     const std::size_t end = when == When::kHalfRead ? kBytes / 2 : kBytes;
-    ASSERT_EQ(FirstWrongVoxel(view->bytes(), 0, 0, end), end);
+    ASSERT_EQ(FirstWrongVoxel(Voxels(*view), 0, 0, end), end);
   }
 
   if (leave == Leave::kExit) {
@@ -102,7 +105,7 @@ TEST_P(WriterLeavesTest, TheReaderSurvivesAndTakesTheNextWriter) {
       if (loan) {
         try {
           view = loan->View();
-          EXPECT_EQ(FirstWrongVoxel(view->bytes(), 0, 0, kBytes), kBytes);
+          EXPECT_EQ(FirstWrongVoxel(Voxels(*view), 0, 0, kBytes), kBytes);
         } catch (const std::invalid_argument& e) {
           SUCCEED() << "refused: " << e.what();
         }
@@ -111,11 +114,11 @@ TEST_P(WriterLeavesTest, TheReaderSurvivesAndTakesTheNextWriter) {
     }
     case When::kTakenUnread:
       view = loan->View();
-      EXPECT_EQ(FirstWrongVoxel(view->bytes(), 0, 0, kBytes), kBytes) << "volume 0 changed under the reader";
+      EXPECT_EQ(FirstWrongVoxel(Voxels(*view), 0, 0, kBytes), kBytes) << "volume 0 changed under the reader";
       EXPECT_TRUE(loan->StillValid());
       break;
     case When::kHalfRead:
-      EXPECT_EQ(FirstWrongVoxel(view->bytes(), 0, kBytes / 2, kBytes), kBytes) << "volume 0 changed under the reader";
+      EXPECT_EQ(FirstWrongVoxel(Voxels(*view), 0, kBytes / 2, kBytes), kBytes) << "volume 0 changed under the reader";
       EXPECT_TRUE(loan->StillValid());
       break;
     case When::kReadNotReturned:
@@ -132,7 +135,7 @@ TEST_P(WriterLeavesTest, TheReaderSurvivesAndTakesTheNextWriter) {
     ASSERT_TRUE(v) << "volume " << move << " of the next writer never came; " << next.Stderr();
     ASSERT_EQ(v->fields().header().move_id(), move);
     const Volume next_view = v->View();
-    EXPECT_EQ(FirstWrongVoxel(next_view.bytes(), move, 0, kBytes), kBytes);
+    EXPECT_EQ(FirstWrongVoxel(Voxels(next_view), move, 0, kBytes), kBytes);
     EXPECT_TRUE(v->StillValid());
   }
   next.Signal(SIGTERM);
