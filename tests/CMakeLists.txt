@@ -23,3 +23,16 @@ add_dependencies(replay_test octcal octcal-recorder octcal-robot octcal-acquisit
 add_test(NAME PackageTest.InstallsAndAConsumerBuildsAgainstIt
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 set_tests_properties(PackageTest.InstallsAndAConsumerBuildsAgainstIt PROPERTIES LABELS package TIMEOUT 600)
+
+# Fault tests (label "faults": `ctest -L faults`): real processes killed or leaving mid-stream.
+if(OCTCAL_BUILD_TESTS)
+  add_executable(volume_writer_helper volume_writer_helper.cc)
+  target_link_libraries(volume_writer_helper PRIVATE octcal::dds octcal_warnings)
+  target_include_directories(volume_writer_helper PRIVATE ${PROJECT_SOURCE_DIR})
+  add_executable(writer_exit_test writer_exit_test.cc process.cc)
+  target_link_libraries(writer_exit_test PRIVATE octcal::dds GTest::gtest GTest::gtest_main octcal_warnings)
+  target_include_directories(writer_exit_test PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(writer_exit_test PRIVATE OCTCAL_VOLUME_WRITER_HELPER="$<TARGET_FILE:volume_writer_helper>")
+  add_dependencies(writer_exit_test volume_writer_helper)
+  gtest_discover_tests(writer_exit_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS faults)
+endif()
