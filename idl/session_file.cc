@@ -83,8 +83,10 @@ void SessionWriter::Append(const std::string& topic, const std::string& type, st
   if (compressor_ && cdr.size() >= options_.compress_from_bytes) {
     std::string& out = compressor_->packed;
     out.resize(ZSTD_compressBound(cdr.size()));
-    const std::size_t n = ZSTD_compressCCtx(compressor_->context, out.data(), out.size(), cdr.data(), cdr.size(),
-                                            options_.zstd_level);
+    // Each frame carries its content checksum, so that a corrupt frame is refused, not decoded.
+    ZSTD_CCtx_setParameter(compressor_->context, ZSTD_c_compressionLevel, options_.zstd_level);
+    ZSTD_CCtx_setParameter(compressor_->context, ZSTD_c_checksumFlag, 1);
+    const std::size_t n = ZSTD_compress2(compressor_->context, out.data(), out.size(), cdr.data(), cdr.size());
     if (ZSTD_isError(n)) throw std::runtime_error(file_.string() + ": zstd: " + ZSTD_getErrorName(n));
     if (n < cdr.size()) {  // incompressible bytes are stored as they are
       out.resize(n);

@@ -154,7 +154,9 @@ TEST_P(ReplayTest, ReplayedVolumesGiveTheLiveTips) {
     EXPECT_EQ(tips[k].at("tip_raw_mm"), expected[k].at("tip_raw_mm")) << k;
     found += tips[k].at("status") == "ok";
   }
-  EXPECT_GE(found, kFrames - 2) << "the simulated needle's tip is in view in (nearly) every frame: a replay of failures proves little";
+  // Most frames must give a tip, or the comparison proves little; tiny volumes (the needle's
+  // section a few voxels across) refuse a few of them, in the live run and the replay alike.
+  EXPECT_GE(found, kFrames * 3 / 4) << "a replay of refusals proves little";
 
   // A session cut inside a volume's record: one line naming the file and the record.
   const std::string cut = (dir_ / "cut.pb").string();
