@@ -36,8 +36,9 @@ int main(int argc, char** argv) {
     octcal::dds::Writer<octcal::dds::OctVolumeTypeSupport> writer(node, octcal::dds::kVolume);
     if (!writer.WaitForReaders(1, std::chrono::seconds(20))) throw std::runtime_error("no reader within 20 s");
     // The reader may match this writer a little after this writer matched it, and a volatile
-    // sample written in between never reaches it (eProsima/Fast-DDS#2641).
-    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    // sample written in between never reaches it (eProsima/Fast-DDS#2641). On a loaded two-core
+    // machine that "little" reached past 500 ms (1 lost volume in a full-suite run): 2 s.
+    std::this_thread::sleep_for(std::chrono::seconds(2));
     const auto first = static_cast<std::uint32_t>(std::atoi(argv[2]));
     const int count = std::atoi(argv[3]);
     for (std::uint32_t move = first; move < first + static_cast<std::uint32_t>(count); ++move) {
