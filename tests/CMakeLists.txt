@@ -12,6 +12,7 @@ add_dependencies(pipeline_test octcal octcal-recorder octcal-robot octcal-acquis
   octcal-estimation)
 octcal_test(track_cli_test SOURCES track_cli_test.cc DEPS Eigen3::Eigen nlohmann_json::nlohmann_json)
 target_compile_definitions(track_cli_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>")
+target_include_directories(track_cli_test PRIVATE ${PROJECT_SOURCE_DIR})
 add_dependencies(track_cli_test octcal)
 octcal_test(replay_test SOURCES replay_test.cc process.cc DEPS nlohmann_json::nlohmann_json)
 target_include_directories(replay_test PRIVATE ${PROJECT_SOURCE_DIR})

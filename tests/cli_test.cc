@@ -14,6 +14,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/command_line.h"
+
 #include "common/io/dataset.h"
 #include "common/io/nrrd.h"
 
@@ -21,11 +23,9 @@ namespace octcal {
 namespace {
 
 namespace fs = std::filesystem;
-
-struct CommandResult {
-  int exit_code = -1;
-  std::string out, err;
-};
+using testing::CommandResult;
+using testing::RunCommand;
+using testing::Slurp;
 
 class CliTest : public ::testing::Test {
  protected:
@@ -37,22 +37,7 @@ class CliTest : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
 
-  CommandResult Octcal(const std::string& args) {
-    const std::string out = (dir_ / "stdout.txt").string(), err = (dir_ / "stderr.txt").string();
-    const std::string command = std::string(OCTCAL_BINARY) + " " + args + " >" + out + " 2>" + err;
-    const int status = std::system(command.c_str());
-    CommandResult r;
-    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = Slurp(out);
-    r.err = Slurp(err);
-    return r;
-  }
-  static std::string Slurp(const std::string& file) {
-    std::ifstream in(file);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-  }
+  CommandResult Octcal(const std::string& args) { return RunCommand(OCTCAL_BINARY, args, dir_); }
   fs::path dir_;
 };
 
