@@ -150,11 +150,17 @@ RunUpdate CalibrationRuns::Solve(Run& run) {
       progress.mean_residual_mm = Mean(s.residuals_mm);
       progress.message = complete ? "complete" : "online estimate";
       if (complete) {
+        // A report received again (a durable resend) re-solves to the same calibration: the
+        // watch and its tracker go on; only a changed calibration restarts them.
+        const bool changed = !complete_ || complete_->run_id != run.run_id ||
+                             complete_->summary.Matrix() != s.Matrix();
         complete_ = update.calibration;
         complete_run_ = run;
-        health_errors_mm_.clear();
-        recent_errors_mm_.clear();
-        StartTracking(run);
+        if (changed) {
+          health_errors_mm_.clear();
+          recent_errors_mm_.clear();
+          StartTracking(run);
+        }
       }
     } else {
       progress.message = s.message;
