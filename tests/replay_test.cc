@@ -118,7 +118,9 @@ TEST_P(ReplayTest, ReplayedVolumesGiveTheLiveTips) {
   Start("octcal-distortion", {"--model", run + "/dataset.json"}, live_domain);
   Start("octcal-tip-detection", {}, live_domain);
   ASSERT_NO_FATAL_FAILURE(WaitForReaders(live_domain, "octcal/oct/volume", 2));
-  Start("octcal-acquisition", {"--dataset", run}, live_domain);
+  // The recorder's reader may match the acquisition's writer after the tip detection's: without
+  // waiting for both, the first volumes went to the detection only (23 of 31 recorded, once).
+  Start("octcal-acquisition", {"--dataset", run, "--volume-readers", "2"}, live_domain);
   Start("octcal-robot", {"--dataset", run}, live_domain);
   nlohmann::json live;
   ASSERT_EQ(Octcal({"calibrate", "--live", "--trajectory", "dataset", "--timeout", "600"}, live_domain, &live, "live"), 0)

@@ -20,6 +20,8 @@ bool AcquisitionOptions::IsValid(std::string* error) const {
     why << "slide tilt " << slide_tilt_deg << "° is outside [0, 10]";
   } else if (!(motion_wait_s > 0.0) || !(subscriber_wait_s > 0.0)) {
     why << "wait times must be positive";
+  } else if (volume_readers < 1 || volume_readers > 64) {
+    why << "volume readers " << volume_readers << " is outside [1, 64]";
   } else {
     return true;
   }
@@ -120,9 +122,7 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
   }
   std::unique_ptr<VolumeWriter>& writer = request.flat_slide() ? slide_writer_ : volume_writer_;
   const dds::TopicSpec& spec = request.flat_slide() ? dds::kSlide : dds::kVolume;
-  if (volume && !writer->WaitForReaders(
-                    1, std::chrono::milliseconds(static_cast<long>(1000 * options_.subscriber_wait_s)),
-                    queue_.stop_flag())) {
+  if (volume && !WaitForVolumeReaders(*writer, spec)) {
     reason = "no subscriber for " + std::string(spec.name);
     volume.reset();
   }
@@ -161,6 +161,21 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
   status_writer_.Write(status);
 }
 
+bool Acquisition::WaitForVolumeReaders(const VolumeWriter& writer, const dds::TopicSpec& spec) {
+  const auto wait = std::chrono::milliseconds(static_cast<long>(1000 * options_.subscriber_wait_s));
+  if (had_all_readers_.count(&writer)) return writer.WaitForReaders(1, wait, queue_.stop_flag());
+  if (writer.WaitForReaders(options_.volume_readers, wait, queue_.stop_flag())) {
+    had_all_readers_.insert(&writer);
+    return true;
+  }
+  const int matched = writer.matched_readers();
+  if (matched < 1) return false;
+  spdlog::warn("{}: {} of the {} readers asked for matched within {} s; writing to those", spec.name, matched,
+               options_.volume_readers, options_.subscriber_wait_s);
+  had_all_readers_.insert(&writer);
+  return true;
+}
+
 bool Acquisition::WriteOrRenew(std::unique_ptr<VolumeWriter>* writer, const dds::TopicSpec& spec,
                                msg::OctVolume& sample) {
   // A refused write means the readers' histories are full (the detection is behind): wait for
@@ -173,6 +188,7 @@ bool Acquisition::WriteOrRenew(std::unique_ptr<VolumeWriter>* writer, const dds:
   // history; a new writer starts clean and its readers match it afresh.
   spdlog::error("{}: write refused for {} s with {} reader(s) matched: a reader stalled or died; making the writer anew",
                 spec.name, options_.subscriber_wait_s, (*writer)->matched_readers());
+  had_all_readers_.erase(writer->get());
   writer->reset();
   *writer = std::make_unique<VolumeWriter>(node_, spec);
   return false;

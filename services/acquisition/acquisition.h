@@ -45,6 +45,12 @@ struct AcquisitionOptions {
   /// subscriber or for its write to be accepted, before the request fails with a status.
   double motion_wait_s = 10.0;
   double subscriber_wait_s = 30.0;
+  /// Readers a volume topic's first volume waits for (up to `subscriber_wait_s`), e.g. 2 when a
+  /// recorder reads beside the tip detection: its reader may match a moment after the detection's,
+  /// and a VOLATILE writer would send it nothing before. Once a writer had that many, a volume
+  /// needs one reader (a recorder that left does not hold the run up); with fewer than this many
+  /// but at least one when the wait ends, the volume is written and the shortfall logged.
+  int volume_readers = 1;
 
   bool IsValid(std::string* error) const;
 };
@@ -69,6 +75,9 @@ class Acquisition {
   /// Writes `sample` to `*writer` within the subscriber wait; false (logged) when it was refused
   /// all that time, and then `*writer` is a new writer of the same topic.
   bool WriteOrRenew(std::unique_ptr<VolumeWriter>* writer, const dds::TopicSpec& spec, msg::OctVolume& sample);
+  /// Waits for the readers `writer` must have before a volume (see `volume_readers`); false when
+  /// not even one matched within the subscriber wait.
+  bool WaitForVolumeReaders(const VolumeWriter& writer, const dds::TopicSpec& spec);
 
   AcquisitionOptions options_;
   std::optional<Dataset> dataset_;
@@ -81,6 +90,7 @@ class Acquisition {
   dds::Node node_;
   std::unique_ptr<VolumeWriter> volume_writer_;  ///< octcal/oct/volume
   std::unique_ptr<VolumeWriter> slide_writer_;   ///< octcal/oct/slide
+  std::set<const VolumeWriter*> had_all_readers_;  ///< Writers that once matched `volume_readers`.
   dds::Writer<msg::AcquisitionStatusPubSubType> status_writer_;
   dds::Reader<msg::SimRobotMotionPubSubType> motion_reader_;
   dds::Reader<msg::AcquisitionRequestPubSubType> request_reader_;

@@ -13,6 +13,17 @@
 namespace octcal {
 namespace {
 
+TEST(AcquisitionOptionsTest, RefusesAVolumeReaderCountOutsideItsRange) {
+  AcquisitionOptions options;
+  std::string why;
+  EXPECT_TRUE(options.IsValid(&why)) << why;
+  for (int n : {0, -1, 65}) {
+    options.volume_readers = n;
+    EXPECT_FALSE(options.IsValid(&why)) << n;
+    EXPECT_NE(why.find("volume readers"), std::string::npos) << why;
+  }
+}
+
 TEST(AcquisitionTest, AnswersARepeatedRequestWithItsStatusAndNoSecondVolume) {
   dds::DeliverBetweenParticipantsAsBetweenProcesses();
 

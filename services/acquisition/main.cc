@@ -14,6 +14,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--subscriber-wait", o.subscriber_wait_s, "Seconds a volume waits for its first subscriber")
       ->capture_default_str();
+  app.add_option("--volume-readers", o.volume_readers,
+                 "Readers each volume topic's first volume waits for (e.g. 2 with a recorder beside the tip detection)")
+      ->capture_default_str();
   return octcal::dds::ServiceMain<octcal::Acquisition>(app, argc, argv,
                                                        [&] { return std::make_unique<octcal::Acquisition>(o); });
 }

@@ -78,8 +78,8 @@ def record(a):
                         ("octcal-tip-detection", [])]:
         procs.append(start([f"{s}/{name}", *extra, "--domain", d], os.path.join(work, name)))
     wait_for_readers(a.build, a.domain, "octcal/oct/volume", 2)
-    for name in ["octcal-acquisition", "octcal-robot"]:
-        procs.append(start([f"{s}/{name}", "--dataset", run, "--domain", d], os.path.join(work, name)))
+    for name, extra in [("octcal-acquisition", ["--volume-readers", "2"]), ("octcal-robot", [])]:
+        procs.append(start([f"{s}/{name}", "--dataset", run, *extra, "--domain", d], os.path.join(work, name)))
     live = subprocess.run([octcal(a.build), "calibrate", "--live", "--trajectory", "dataset", "--timeout", "900",
                            "--domain", d, "--json"], capture_output=True, text=True)
     print("live calibration:", live.stdout.strip()[:200] or live.stderr.strip()[-200:])
