@@ -51,6 +51,15 @@
 
     <participant profile_name="octcal_participant" is_default_profile="true">
       <rtps>
+        <!-- A participant that dies (SIGKILL, a pulled cable) is dropped 5 s after its last
+             announcement, and its readers with it: a dead volume reader would otherwise hold the
+             acquisition's writer (KEEP_ALL) for Fast DDS's default 20 s. Announced every second. -->
+        <builtin>
+          <discovery_config>
+            <leaseDuration><sec>5</sec></leaseDuration>
+            <leaseAnnouncement><sec>1</sec></leaseAnnouncement>
+          </discovery_config>
+        </builtin>
         <useBuiltinTransports>false</useBuiltinTransports>
         <userTransports>
           <transport_id>octcal_shm</transport_id>
@@ -62,6 +71,12 @@
          full-size volumes in flight. -->
     <participant profile_name="octcal_volume_participant">
       <rtps>
+        <builtin>
+          <discovery_config>
+            <leaseDuration><sec>5</sec></leaseDuration>
+            <leaseAnnouncement><sec>1</sec></leaseAnnouncement>
+          </discovery_config>
+        </builtin>
         <useBuiltinTransports>false</useBuiltinTransports>
         <userTransports>
           <transport_id>octcal_shm_volumes</transport_id>
@@ -70,9 +85,16 @@
       </rtps>
     </participant>
 
+    <!-- Small samples (every profile but the volumes') go by the SHM transport, not data
+         sharing: a data-sharing writer's pool is a file of its own in /dev/shm that nobody
+         removes when its process is killed (the transport's segments are reclaimed by Fast DDS
+         through their lock files), and Fast DDS 2.9's data-sharing bugs stay confined to the
+         volume topics (one reader each). Security turns data sharing off on protected topics
+         anyway. -->
     <!-- Calibration result and distortion model: durable, the latest for late joiners. -->
     <data_writer profile_name="octcal_durable">
       <qos>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
@@ -82,6 +104,7 @@
     </data_writer>
     <data_reader profile_name="octcal_durable">
       <qos>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
@@ -109,7 +132,9 @@
       <qos>
         <reliability>
           <kind>RELIABLE</kind>
-          <max_blocking_time><sec>60</sec></max_blocking_time>
+          <!-- 1 s: a refused write returns within a second, so the writer (which tries again,
+               services/dds/node.h WriteWithin) notices a reader that left in the meantime. -->
+          <max_blocking_time><sec>1</sec></max_blocking_time>
         </reliability>
         <durability><kind>VOLATILE</kind></durability>
         <publishMode><kind>ASYNCHRONOUS</kind></publishMode>
@@ -174,6 +199,7 @@
          100 kept for late joiners, so services started in any order still see a whole run. -->
     <data_writer profile_name="octcal_stream">
       <qos>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
@@ -183,6 +209,7 @@
     </data_writer>
     <data_reader profile_name="octcal_stream">
       <qos>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
@@ -194,6 +221,7 @@
          requests; the robot controller re-sends after a timeout instead). -->
     <data_writer profile_name="octcal_events">
       <qos>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>VOLATILE</kind></durability>
       </qos>
@@ -203,6 +231,7 @@
     </data_writer>
     <data_reader profile_name="octcal_events">
       <qos>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>VOLATILE</kind></durability>
       </qos>

@@ -36,4 +36,13 @@ if(OCTCAL_BUILD_TESTS)
   target_compile_definitions(writer_exit_test PRIVATE OCTCAL_VOLUME_WRITER_HELPER="$<TARGET_FILE:volume_writer_helper>")
   add_dependencies(writer_exit_test volume_writer_helper)
   gtest_discover_tests(writer_exit_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS faults)
+  add_executable(kill_restart_test kill_restart_test.cc process.cc)
+  target_link_libraries(kill_restart_test PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json GTest::gtest GTest::gtest_main
+                        octcal_warnings)
+  target_include_directories(kill_restart_test PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(kill_restart_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>"
+    OCTCAL_SERVICES_DIR="$<TARGET_FILE_DIR:octcal-robot>")
+  add_dependencies(kill_restart_test octcal octcal-robot octcal-acquisition octcal-tip-detection octcal-distortion
+    octcal-estimation)
+  gtest_discover_tests(kill_restart_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 400 LABELS faults)
 endif()

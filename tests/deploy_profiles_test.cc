@@ -87,7 +87,9 @@ TEST_F(DeployProfilesTest, VolumesAreLosslessAndBounded) {
   EXPECT_EQ(r.history().kind, eprosima::fastdds::dds::KEEP_ALL_HISTORY_QOS);
   EXPECT_EQ(w.resource_limits().max_samples, 1);
   EXPECT_EQ(r.resource_limits().max_samples, 1);
-  EXPECT_EQ(w.reliability().max_blocking_time.seconds, 60);
+  // A refused write returns within a second (the writer tries again): a writer held by a reader
+  // that died notices it is gone (Fast DDS 2.9 keeps refusing after the reader left).
+  EXPECT_LE(w.reliability().max_blocking_time.seconds, 1);
   // On one host by data sharing, with pool slots beyond the writer's history for the volume the
   // tip detection reads in place, the one in its history and the one being written (a slot
   // reused earlier overwrites a volume while it is read: in_place_volume_test).
@@ -108,6 +110,28 @@ TEST_F(DeployProfilesTest, StreamsKeepARunForLateJoiners) {
   ASSERT_EQ(publisher_->get_datawriter_qos_from_profile("octcal_stream", w), ReturnCode_t::RETCODE_OK);
   EXPECT_EQ(w.durability().kind, eprosima::fastdds::dds::TRANSIENT_LOCAL_DURABILITY_QOS);
   EXPECT_GE(w.history().depth, 31);  // a paper trajectory
+}
+
+// A killed service: its participant is dropped within seconds (a dead volume reader would hold
+// the acquisition's writer until then), and it leaves no data-sharing pool of a small-sample
+// writer in /dev/shm (only volume writers have pools; Fast DDS reclaims transport segments).
+TEST_F(DeployProfilesTest, AKilledServiceIsDroppedSoonAndOnlyVolumesUseDataSharing) {
+  for (const char* profile : {"octcal_participant", "octcal_volume_participant"}) {
+    eprosima::fastdds::dds::DomainParticipantQos p;
+    ASSERT_EQ(DomainParticipantFactory::get_instance()->get_participant_qos_from_profile(profile, p),
+              ReturnCode_t::RETCODE_OK);
+    const auto& discovery = p.wire_protocol().builtin.discovery_config;
+    EXPECT_LE(discovery.leaseDuration.seconds, 5) << profile;
+    EXPECT_LT(discovery.leaseDuration_announcementperiod.seconds, discovery.leaseDuration.seconds) << profile;
+  }
+  for (const char* profile : {"octcal_durable", "octcal_stream", "octcal_events"}) {
+    eprosima::fastdds::dds::DataWriterQos w;
+    eprosima::fastdds::dds::DataReaderQos r;
+    ASSERT_EQ(publisher_->get_datawriter_qos_from_profile(profile, w), ReturnCode_t::RETCODE_OK);
+    ASSERT_EQ(subscriber_->get_datareader_qos_from_profile(profile, r), ReturnCode_t::RETCODE_OK);
+    EXPECT_EQ(w.data_sharing().kind(), eprosima::fastdds::dds::OFF) << profile;
+    EXPECT_EQ(r.data_sharing().kind(), eprosima::fastdds::dds::OFF) << profile;
+  }
 }
 
 }  // namespace

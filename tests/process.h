@@ -23,6 +23,7 @@ class Process {
   Process& operator=(const Process&) = delete;
 
   void Signal(int signal) const;
+  pid_t pid() const { return pid_; }
   /// The exit code (128 + n when killed by signal n) once it ends within `timeout`.
   std::optional<int> WaitFor(std::chrono::milliseconds timeout);
   bool Running();

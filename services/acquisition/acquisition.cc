@@ -42,7 +42,7 @@ Acquisition::Acquisition(const AcquisitionOptions& options)
       motion_reader_(node_, dds::kSimRobotMotion,
                      [this](std::shared_ptr<const msg::SimRobotMotion> m) {
                        queue_.Post([this, m] {
-                         const MoveKey key{m->header().run_id(), m->header().move_id()};
+                         const RequestKey key = KeyOf(m->header());
                          if (!served_ok_.count(key)) motions_[key] = *m;  // not a repeat of one used
                        });
                      }),
@@ -77,7 +77,7 @@ std::optional<Volume> Acquisition::Take(const msg::AcquisitionRequest& request, 
     scene.slide = RandomSlide(o.geometry, o.seed, static_cast<int>(move), options_.slide_tilt_deg).slide;
     return RenderOctVolume(scene, o.geometry, o.distortion, o.realism, MixSeed(o.seed, 5000 + move));
   }
-  const auto it = motions_.find({request.header().run_id(), move});
+  const auto it = motions_.find(KeyOf(request.header()));
   if (it == motions_.end()) return std::nullopt;  // not yet: the caller waits
   const msg::SimRobotMotion& m = it->second;
   Volume v = world_->Acquire(dds::ToEigen(m.offset_mm()), m.frame_index()).volume;
@@ -85,12 +85,12 @@ std::optional<Volume> Acquisition::Take(const msg::AcquisitionRequest& request, 
   return v;
 }
 
-Acquisition::MoveKey Acquisition::KeyOf(const msg::AcquisitionRequest& request) {
-  return {request.header().run_id(), request.header().move_id()};
+Acquisition::RequestKey Acquisition::KeyOf(const msg::SampleHeader& header) {
+  return {header.run_id(), header.move_id(), header.acquisition_id()};
 }
 
 void Acquisition::OnRequest(const msg::AcquisitionRequest& request, std::chrono::steady_clock::time_point received) {
-  const MoveKey key = KeyOf(request);
+  const RequestKey key = KeyOf(request.header());
   if (const auto it = served_ok_.find(key); it != served_ok_.end()) {
     status_writer_.Write(it->second);  // the robot did not hear it
     return;
@@ -152,10 +152,12 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
     status.message(reason);
   }
   status.header().source_time_ns(dds::NowNs());
-  const MoveKey key = KeyOf(request);
+  const RequestKey key = KeyOf(request.header());
   serving_.erase(key);
   if (volume) {
-    if (!served_ok_.empty() && served_ok_.begin()->first.first != key.first) served_ok_.clear();  // a new run
+    if (!served_ok_.empty() && std::get<0>(served_ok_.begin()->first) != std::get<0>(key)) {
+      served_ok_.clear();  // a new run
+    }
     served_ok_[key] = status;
   }
   status_writer_.Write(status);
@@ -179,18 +181,36 @@ bool Acquisition::WaitForVolumeReaders(const VolumeWriter& writer, const dds::To
 bool Acquisition::WriteOrRenew(std::unique_ptr<VolumeWriter>* writer, const dds::TopicSpec& spec,
                                msg::OctVolume& sample) {
   // A refused write means the readers' histories are full (the detection is behind): wait for
-  // it, which paces the robot, up to the subscriber wait.
+  // it, which paces the robot, up to the subscriber wait. A reader that leaves (a tip detection
+  // killed while it held a volume) leaves its sample unacknowledged in the writer's KEEP_ALL
+  // history, and Fast DDS 2.9 keeps refusing writes after the reader is gone: then the writer is
+  // made anew at once and the volume written on the new one.
   const auto limit = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
       std::chrono::duration<double>(options_.subscriber_wait_s));
-  if ((*writer)->WriteWithin(sample, limit, std::chrono::milliseconds(20), queue_.stop_flag())) return true;
-  if (queue_.stopped()) return false;
-  // Watchdog: a reader that stalled (or died with the volume unacknowledged) holds this writer's
-  // history; a new writer starts clean and its readers match it afresh.
-  spdlog::error("{}: write refused for {} s with {} reader(s) matched: a reader stalled or died; making the writer anew",
-                spec.name, options_.subscriber_wait_s, (*writer)->matched_readers());
-  had_all_readers_.erase(writer->get());
-  writer->reset();
-  *writer = std::make_unique<VolumeWriter>(node_, spec);
+  const auto deadline = std::chrono::steady_clock::now() + limit;
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    const int left_before = (*writer)->readers_left();
+    bool reader_left = false;
+    const auto give_up = [&] { return reader_left = (*writer)->readers_left() > left_before; };
+    if ((*writer)->WriteWithin(sample, deadline - std::chrono::steady_clock::now(), std::chrono::milliseconds(20),
+                               queue_.stop_flag(), give_up)) {
+      return true;
+    }
+    if (queue_.stopped()) return false;
+    if (reader_left) {
+      spdlog::warn("{}: a reader left with a volume unacknowledged; making the writer anew and writing to it", spec.name);
+    } else {
+      // Watchdog: a reader that stalled holds this writer's history; a new writer starts clean
+      // and its readers match it afresh.
+      spdlog::error("{}: write refused for {} s with {} reader(s) matched: a reader stalled or died; making the "
+                    "writer anew",
+                    spec.name, options_.subscriber_wait_s, (*writer)->matched_readers());
+    }
+    had_all_readers_.erase(writer->get());
+    writer->reset();
+    *writer = std::make_unique<VolumeWriter>(node_, spec);
+    if (!reader_left || !WaitForVolumeReaders(**writer, spec)) return false;
+  }
   return false;
 }
 

@@ -8,12 +8,15 @@
 /// Requests are served once: the robot sends a request again until it hears its status (see
 /// robot_controller.h), so a repeat of a request being served is dropped, and a repeat of one
 /// served "ok" gets the same status again without a second volume. A failed request is served
-/// again when asked again (that is the robot's retry).
+/// again when asked again (that is the robot's retry). A request is (run, move, acquisition id):
+/// a move the robot visits again (its tip was lost) comes with a new acquisition id and gets a
+/// new volume.
 ///
 /// Flat-slide volumes go on their own topic (octcal/oct/slide, the distortion service's), the
 /// trajectory's on octcal/oct/volume (the tip detection's): one in-place reader per writer
-/// (services/dds/topics.h). A write still refused after `subscriber_wait_s` (a reader that
-/// stalled or died) is a watchdog's business: it is logged, the request fails with that reason
+/// (services/dds/topics.h). A write refused when a reader left (died holding a volume) goes to a
+/// new writer at once. A write still refused after `subscriber_wait_s` (a reader that
+/// stalled) is a watchdog's business: it is logged, the request fails with that reason
 /// on the status topic (the robot asks again), and the writer is made anew, so that the next
 /// request is not held by the stalled reader's state in the old one.
 ///
@@ -25,6 +28,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <tuple>
 #include <utility>
 
 #include "common/io/dataset.h"
@@ -63,8 +67,8 @@ class Acquisition {
   void Stop();
 
  private:
-  using MoveKey = std::pair<std::uint32_t, std::uint32_t>;  ///< (run, move)
-  static MoveKey KeyOf(const msg::AcquisitionRequest& request);
+  using RequestKey = std::tuple<std::uint32_t, std::uint32_t, std::uint32_t>;  ///< (run, move, acquisition)
+  static RequestKey KeyOf(const msg::SampleHeader& header);
 
   /// A request as it arrives: served, unless it repeats one being served or served "ok".
   void OnRequest(const msg::AcquisitionRequest& request, std::chrono::steady_clock::time_point received);
@@ -73,7 +77,8 @@ class Acquisition {
   std::optional<Volume> Take(const msg::AcquisitionRequest& request, std::string* status);
   using VolumeWriter = dds::Writer<dds::OctVolumeTypeSupport>;
   /// Writes `sample` to `*writer` within the subscriber wait; false (logged) when it was refused
-  /// all that time, and then `*writer` is a new writer of the same topic.
+  /// all that time, and then `*writer` is a new writer of the same topic. When a reader leaves
+  /// while the write is refused, the writer is made anew at once and the sample written to it.
   bool WriteOrRenew(std::unique_ptr<VolumeWriter>* writer, const dds::TopicSpec& spec, msg::OctVolume& sample);
   /// Waits for the readers `writer` must have before a volume (see `volume_readers`); false when
   /// not even one matched within the subscriber wait.
@@ -83,9 +88,9 @@ class Acquisition {
   std::optional<Dataset> dataset_;
   std::optional<SimulatedWorld> world_;
   dds::WorkQueue queue_;
-  std::map<MoveKey, msg::SimRobotMotion> motions_;
-  std::set<MoveKey> serving_;
-  std::map<MoveKey, msg::AcquisitionStatus> served_ok_;  ///< The latest run's.
+  std::map<RequestKey, msg::SimRobotMotion> motions_;
+  std::set<RequestKey> serving_;
+  std::map<RequestKey, msg::AcquisitionStatus> served_ok_;  ///< The latest run's.
 
   dds::Node node_;
   std::unique_ptr<VolumeWriter> volume_writer_;  ///< octcal/oct/volume

@@ -3,7 +3,7 @@
 # IDL samples and library types (the core here; detections and registrations in libraries of
 # their own, so that a service links only what it uses).
 octcal_library(dds
-  SOURCES node.cc service_main.cc conversions.cc in_place_volume.cc shared_pages.cc sample_checks.cc
+  SOURCES node.cc data_sharing_files.cc service_main.cc conversions.cc in_place_volume.cc shared_pages.cc sample_checks.cc
   DEPS octcal::idl octcal::volume octcal::distortion CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)
 target_compile_definitions(octcal_dds PRIVATE
   OCTCAL_DEFAULT_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/fastdds_profiles.xml")
@@ -17,3 +17,4 @@ octcal_test(in_place_volume_test SOURCES in_place_volume_test.cc DEPS octcal::dd
 octcal_test(estimation_conversions_test SOURCES estimation_conversions_test.cc DEPS octcal::dds_estimation)
 octcal_test(sample_checks_test SOURCES sample_checks_test.cc DEPS octcal::dds)
 octcal_test(service_main_test SOURCES service_main_test.cc DEPS octcal::dds)
+octcal_test(data_sharing_files_test SOURCES data_sharing_files_test.cc DEPS octcal::dds)

@@ -8,6 +8,7 @@
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
 #include <fastrtps/xmlparser/XMLProfileManager.h>
+#include <spdlog/spdlog.h>
 
 namespace octcal::dds {
 namespace {
@@ -70,6 +71,9 @@ Node::Node(const NodeOptions& options, eprosima::fastdds::dds::DomainParticipant
     : options_(options) {
   std::string error;
   if (!options.IsValid(&error)) throw std::runtime_error("node options: " + error);
+  if (const int removed = RemoveDeadDataSharingFiles()) {
+    spdlog::info("removed {} data-sharing file(s) of killed processes from /dev/shm", removed);
+  }
   const std::string file = ProfilesFileInUse(options);
   // Fast DDS reads the environment's file by itself (load_profiles); load only what it would not.
   auto* factory = DomainParticipantFactory::get_instance();
@@ -101,6 +105,7 @@ Node::Node(const NodeOptions& options, eprosima::fastdds::dds::DomainParticipant
 
 Node::~Node() {
   participant_->delete_contained_entities();
+  data_sharing_owners_.clear();
   DomainParticipantFactory::get_instance()->delete_participant(participant_);
 }
 
@@ -126,6 +131,7 @@ eprosima::fastdds::dds::DataWriter* Node::CreateWriter(const TopicSpec& spec, ep
     throw std::runtime_error(std::string(spec.name) + ": cannot create a writer with profile " +
                              std::string(spec.profile) + " (is it in " + ProfilesFileInUse(options_) + "?)");
   }
+  OwnDataSharingFile(writer, writer->guid());
   return writer;
 }
 
@@ -136,17 +142,26 @@ eprosima::fastdds::dds::DataReader* Node::CreateReader(const TopicSpec& spec, ep
     throw std::runtime_error(std::string(spec.name) + ": cannot create a reader with profile " +
                              std::string(spec.profile) + " (is it in " + ProfilesFileInUse(options_) + "?)");
   }
+  OwnDataSharingFile(reader, reader->guid());
   return reader;
 }
 
+void Node::OwnDataSharingFile(const void* entity, const eprosima::fastrtps::rtps::GUID_t& guid) {
+  auto owner = std::make_unique<DataSharingFileOwner>(DataSharingFile(guid));
+  if (owner->owns()) data_sharing_owners_[entity] = std::move(owner);
+}
+
 void Node::DeleteWriter(eprosima::fastdds::dds::DataWriter* writer) {
-  if (writer) publisher_->delete_datawriter(writer);
+  if (!writer) return;
+  publisher_->delete_datawriter(writer);
+  data_sharing_owners_.erase(writer);
 }
 
 void Node::DeleteReader(eprosima::fastdds::dds::DataReader* reader) {
   if (!reader) return;
   reader->set_listener(nullptr);
   subscriber_->delete_datareader(reader);
+  data_sharing_owners_.erase(reader);
 }
 
 std::string TopicNames() {

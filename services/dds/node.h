@@ -29,6 +29,7 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
+#include "services/dds/data_sharing_files.h"
 #include "services/dds/topics.h"
 
 namespace octcal::dds {
@@ -80,6 +81,9 @@ class Node {
   eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
   eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
   std::map<std::string, eprosima::fastdds::dds::Topic*> topics_;
+  /// The data-sharing files of this node's endpoints, marked as held (data_sharing_files.h).
+  std::map<const void*, std::unique_ptr<DataSharingFileOwner>> data_sharing_owners_;
+  void OwnDataSharingFile(const void* entity, const eprosima::fastrtps::rtps::GUID_t& guid);
 };
 
 /// Writers matched by `reader` now.
@@ -123,20 +127,28 @@ class Writer {
   /// `timeout` or until *stop turns true; false then. Fast DDS refuses a write to a full
   /// KEEP_ALL history (the readers are behind: this paces the writer), and Fast DDS 2.9 at times
   /// also after 4–200 ms (RETCODE_TIMEOUT), long before the profile's max_blocking_time, while
-  /// the previous sample's acknowledgement is on its way.
+  /// the previous sample's acknowledgement is on its way. `give_up`, when set, is asked after
+  /// every refusal and ends the wait (false) when it says so.
   bool WriteWithin(Sample& sample, std::chrono::steady_clock::duration timeout, std::chrono::steady_clock::duration retry,
-                   const std::atomic<bool>* stop = nullptr) {
+                   const std::atomic<bool>* stop = nullptr, const std::function<bool()>& give_up = {}) {
     const auto deadline = std::chrono::steady_clock::now() + timeout;
     while (!TryWrite(sample)) {
-      if (std::chrono::steady_clock::now() > deadline || (stop && *stop)) return false;
+      if (std::chrono::steady_clock::now() > deadline || (stop && *stop) || (give_up && give_up())) return false;
       std::this_thread::sleep_for(retry);
     }
     return true;
   }
+  const eprosima::fastrtps::rtps::GUID_t& guid() const { return writer_->guid(); }
   int matched_readers() const {
     eprosima::fastdds::dds::PublicationMatchedStatus status;
     writer_->get_publication_matched_status(status);
     return status.current_count;
+  }
+  /// Readers that matched this writer and left since it was made (died, or deleted their reader).
+  int readers_left() const {
+    eprosima::fastdds::dds::PublicationMatchedStatus status;
+    writer_->get_publication_matched_status(status);
+    return status.total_count - status.current_count;
   }
   /// Waits until at least `count` readers match; false on timeout or when *stop turns true.
   bool WaitForReaders(int count, std::chrono::milliseconds timeout, const std::atomic<bool>* stop = nullptr) const {

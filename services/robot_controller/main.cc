@@ -27,6 +27,10 @@ int main(int argc, char** argv) {
   app.add_option("--retries", o.retries, "Requests re-sent after a timeout before a run is aborted")
       ->capture_default_str();
   app.add_option("--settle", o.settle_s, "Seconds to wait after each move before acquiring")->capture_default_str();
+  app.add_option("--tip-wait", o.tip_wait_s,
+                 "Seconds to wait after the last move for every move's tip before visiting those without one again "
+                 "(0: no wait)")
+      ->capture_default_str();
   app.add_option("--autostart", o.autostart, "Run this trajectory (1, 2, random, custom, dataset) once without a control");
   app.add_option("--truth-out", o.truth_out, "Simulated robot: write the hidden truth of each run here (for demos)");
   return octcal::dds::ServiceMain<octcal::RobotController>(

@@ -5,6 +5,7 @@
 #include <sstream>
 #include <thread>
 
+#include <spdlog/fmt/ranges.h>
 #include <spdlog/spdlog.h>
 
 #include "common/simulation/simulate_dataset.h"
@@ -34,6 +35,8 @@ bool RobotControllerOptions::IsValid(std::string* error) const {
     why << "retries " << retries << " is outside [0, 100]";
   } else if (!(settle_s >= 0.0 && settle_s < 60.0)) {
     why << "settle time " << settle_s << " s is outside [0, 60)";
+  } else if (!(tip_wait_s >= 0.0 && tip_wait_s <= 3600.0)) {
+    why << "tip wait " << tip_wait_s << " s is outside [0, 3600]";
   } else if (!autostart.empty() && autostart != "1" && autostart != "2" && autostart != "random" &&
              autostart != "custom" && autostart != "dataset") {
     why << "autostart trajectory \"" << autostart << "\" is not 1, 2, random, custom or dataset";
@@ -60,6 +63,13 @@ RobotController::RobotController(const RobotControllerOptions& options)
                      [this](std::shared_ptr<const msg::AcquisitionStatus> s) { OnStatus(*s); }),
       control_reader_(node_, dds::kControl, [this](std::shared_ptr<const msg::CalibrationControl> c) {
         OnControl(*c);
+      }),
+      tip_reader_(node_, dds::kTipRaw, [this](std::shared_ptr<const msg::TipObservation> t) {
+        {
+          std::lock_guard<std::mutex> lock(tips_mutex_);
+          tips_seen_.emplace(t->header().run_id(), t->header().move_id());
+        }
+        tips_cv_.notify_all();
       }) {
   if (!options_.dataset.empty()) {
     dataset_ = ReadDataset(options_.dataset);
@@ -88,6 +98,7 @@ void RobotController::OnStatus(const msg::AcquisitionStatus& status) {
 void RobotController::OnControl(const msg::CalibrationControl& control) {
   if (control.command() == msg::CONTROL_STOP) {
     abort_run_ = true;
+    WakeWaiters();
     return;
   }
   queue_.Post([this, control] {
@@ -123,8 +134,8 @@ std::vector<RobotController::Move> RobotController::Trajectory(const std::string
   return moves;
 }
 
-bool RobotController::Acquire(std::uint32_t run_id, std::uint32_t move_id, bool flat_slide,
-                              msg::SimRobotMotion* motion) {
+bool RobotController::Acquire(const msg::SampleHeader& header, bool flat_slide, msg::SimRobotMotion* motion) {
+  const std::uint32_t run_id = header.run_id(), move_id = header.move_id();
   const auto timeout = std::chrono::duration<double>(options_.acquisition_timeout_s);
   const auto timeout_ms = std::chrono::duration_cast<std::chrono::milliseconds>(timeout);
   for (int attempt = 0; attempt <= options_.retries; ++attempt) {
@@ -137,7 +148,7 @@ bool RobotController::Acquire(std::uint32_t run_id, std::uint32_t move_id, bool 
     std::unique_lock<std::mutex> lock(status_mutex_);
     last_status_.reset();
     msg::AcquisitionRequest request;
-    request.header(dds::MakeHeader(run_id, move_id, move_id + 1));
+    request.header(header);
     request.flat_slide(flat_slide);
     using Clock = std::chrono::steady_clock;
     const Clock::time_point deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(timeout);
@@ -167,6 +178,68 @@ bool RobotController::Acquire(std::uint32_t run_id, std::uint32_t move_id, bool 
   return false;
 }
 
+// Revisits of a move get acquisition ids of their own (the acquisition serves a request once).
+constexpr std::uint32_t kRevisitIdStride = 1u << 20;
+
+bool RobotController::Visit(std::uint32_t run_id, const std::vector<Move>& moves, std::size_t k, int round,
+                            bool watch, std::vector<FrameTruth>* truths) {
+  const auto move_id = static_cast<std::uint32_t>(k);
+  std::optional<msg::SimRobotMotion> motion;
+  msg::RobotState state;
+  state.header(dds::MakeHeader(run_id, move_id, move_id + 1 + static_cast<std::uint32_t>(round) * kRevisitIdStride));
+  state.settled(true);
+  state.watch_run(watch);
+  state.move_count(static_cast<std::uint32_t>(moves.size()));
+  if (world_) {
+    // Each run has its own noise draws: frame index = run-salted move number.
+    const int frame_index = static_cast<int>(k) + (watch ? 100000 : 0);
+    const SimulatedFrame f = world_->Move(moves[k].offset_mm, frame_index);
+    if (truths) truths->push_back(f.truth);
+    state.position_mm(dds::ToArray(f.reported_position_mm));
+    if (f.reported_rotation) {
+      state.has_rotation(true);
+      state.quaternion_wxyz({f.reported_rotation->w(), f.reported_rotation->x(), f.reported_rotation->y(),
+                             f.reported_rotation->z()});
+    }
+    motion.emplace();
+    motion->header(state.header());
+    motion->offset_mm(dds::ToArray(moves[k].offset_mm));
+    motion->frame_index(frame_index);
+  } else {
+    const DatasetFrame& frame = dataset_->frames[moves[k].frame];
+    if (frame.robot_pose) {
+      state.position_mm(dds::ToArray(frame.robot_pose->position_mm));
+      state.has_rotation(true);
+      const Eigen::Quaterniond& q = frame.robot_pose->rotation;
+      state.quaternion_wxyz({q.w(), q.x(), q.y(), q.z()});
+    } else {
+      state.position_mm(dds::ToArray(*frame.robot_position_mm));
+    }
+  }
+  if (options_.settle_s > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(options_.settle_s));
+  state_writer_.Write(state);
+  if (Acquire(state.header(), false, motion ? &*motion : nullptr)) return true;
+  spdlog::error("run {}: move {} was not acquired after {} tries; run aborted", run_id, move_id, options_.retries + 1);
+  return false;
+}
+
+std::vector<std::uint32_t> RobotController::WaitForTips(std::uint32_t run_id, std::size_t move_count) {
+  std::vector<std::uint32_t> missing;
+  if (options_.tip_wait_s <= 0.0) return missing;
+  const auto missing_now = [&] {
+    missing.clear();
+    for (std::uint32_t k = 0; k < move_count; ++k) {
+      if (!tips_seen_.count({run_id, k})) missing.push_back(k);
+    }
+    return missing.empty() || queue_.stopped() || abort_run_;
+  };
+  std::unique_lock<std::mutex> lock(tips_mutex_);
+  tips_cv_.wait_for(lock, std::chrono::duration<double>(options_.tip_wait_s), missing_now);
+  missing_now();
+  if (queue_.stopped() || abort_run_) missing.clear();
+  return missing;
+}
+
 bool RobotController::RunTrajectory(std::uint32_t run_id, const std::string& name, bool watch) {
   abort_run_ = false;
   std::vector<Move> moves;
@@ -181,7 +254,8 @@ bool RobotController::RunTrajectory(std::uint32_t run_id, const std::string& nam
   // Flat-slide volumes first (distortion calibration); their move ids follow the trajectory's.
   if (!watch && world_) {
     for (int s = 0; s < options_.slides; ++s) {
-      if (!Acquire(run_id, static_cast<std::uint32_t>(moves.size() + s), true, nullptr)) {
+      const auto slide_id = static_cast<std::uint32_t>(moves.size() + s);
+      if (!Acquire(dds::MakeHeader(run_id, slide_id, slide_id + 1), true, nullptr)) {
         spdlog::error("run {}: slide {} was not acquired; run aborted", run_id, s);
         return false;
       }
@@ -193,46 +267,26 @@ bool RobotController::RunTrajectory(std::uint32_t run_id, const std::string& nam
       spdlog::info("run {}: stopped after {} moves", run_id, k);
       return false;
     }
-    const auto move_id = static_cast<std::uint32_t>(k);
-    std::optional<msg::SimRobotMotion> motion;
-    msg::RobotState state;
-    state.header(dds::MakeHeader(run_id, move_id, move_id + 1));
-    state.settled(true);
-    state.watch_run(watch);
-    state.move_count(static_cast<std::uint32_t>(moves.size()));
-    if (world_) {
-      // Each run has its own noise draws: frame index = run-salted move number.
-      const int frame_index = static_cast<int>(k) + (watch ? 100000 : 0);
-      const SimulatedFrame f = world_->Move(moves[k].offset_mm, frame_index);
-      truths.push_back(f.truth);
-      state.position_mm(dds::ToArray(f.reported_position_mm));
-      if (f.reported_rotation) {
-        state.has_rotation(true);
-        state.quaternion_wxyz({f.reported_rotation->w(), f.reported_rotation->x(), f.reported_rotation->y(),
-                               f.reported_rotation->z()});
-      }
-      motion.emplace();
-      motion->header(state.header());
-      motion->offset_mm(dds::ToArray(moves[k].offset_mm));
-      motion->frame_index(frame_index);
-    } else {
-      const DatasetFrame& frame = dataset_->frames[moves[k].frame];
-      if (frame.robot_pose) {
-        state.position_mm(dds::ToArray(frame.robot_pose->position_mm));
-        state.has_rotation(true);
-        const Eigen::Quaterniond& q = frame.robot_pose->rotation;
-        state.quaternion_wxyz({q.w(), q.x(), q.y(), q.z()});
-      } else {
-        state.position_mm(dds::ToArray(*frame.robot_position_mm));
-      }
+    if (!Visit(run_id, moves, k, 0, watch, &truths)) return false;
+  }
+  for (int round = 1;; ++round) {
+    const std::vector<std::uint32_t> missing = WaitForTips(run_id, moves.size());
+    if (missing.empty()) break;
+    const std::string list = fmt::format("{}", fmt::join(missing, ", "));
+    if (round > options_.retries) {
+      spdlog::error("run {}: no tip for move(s) {} after {} visits; the run stays incomplete", run_id, list, round);
+      break;
     }
-    if (options_.settle_s > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(options_.settle_s));
-    state_writer_.Write(state);
-    if (!Acquire(run_id, move_id, false, motion ? &*motion : nullptr)) {
-      spdlog::error("run {}: move {} was not acquired after {} tries; run aborted", run_id, move_id,
-                    options_.retries + 1);
-      return false;
+    spdlog::warn("run {}: no tip for move(s) {} within {} s: visiting them again (round {} of {})", run_id, list,
+                 options_.tip_wait_s, round, options_.retries);
+    for (const std::uint32_t k : missing) {
+      if (queue_.stopped() || abort_run_) return false;
+      if (!Visit(run_id, moves, k, round, watch, nullptr)) return false;
     }
+  }
+  {
+    std::lock_guard<std::mutex> lock(tips_mutex_);
+    for (auto it = tips_seen_.begin(); it != tips_seen_.end();) it = it->first == run_id ? tips_seen_.erase(it) : ++it;
   }
   if (world_ && !options_.truth_out.empty()) WriteJsonFile(TruthJson(*world_, truths), options_.truth_out);
   spdlog::info("run {}: trajectory done", run_id);
@@ -250,9 +304,16 @@ int RobotController::Run() {
   return code;
 }
 
+void RobotController::WakeWaiters() {
+  { std::lock_guard<std::mutex> lock(status_mutex_); }  // a waiter between its check and its wait sees the flag
+  status_cv_.notify_all();
+  { std::lock_guard<std::mutex> lock(tips_mutex_); }
+  tips_cv_.notify_all();
+}
+
 void RobotController::Stop() {
   queue_.Stop();
-  status_cv_.notify_all();
+  WakeWaiters();
 }
 
 }  // namespace octcal

@@ -11,11 +11,20 @@
 /// The acquisition answers a repeat of a request it has served with the same status, and never
 /// takes a second volume for it.
 ///
+/// A move is done when its tip is observed (octcal/tip/raw, whatever the detection's outcome):
+/// a tip detection killed while it held a volume, or a volume lost on the way, leaves a move
+/// without one. After the last move the robot waits up to `tip_wait_s` for every move's tip and
+/// visits the moves still without one again (their state again, a request with a new
+/// acquisition id, so a new volume), up to `retries` rounds; the estimator pairs by (run, move)
+/// and replaces a repeated report, so nothing is counted twice. A restarted robot runs a run
+/// seen on the durable control topic again from its first move: the moves served before get
+/// their statuses again at once (same acquisition ids), without new volumes.
+///
 /// The robot: the simulated one (the simulated world's robot, which also tells the simulated
 /// OCT where it physically is, on octcal/sim/robot_motion), or the positions of a recorded
 /// dataset (move k = frame k) for replaying it through the pipeline.
 ///
-/// Subscribes: octcal/calibration/control, octcal/acquisition/status.
+/// Subscribes: octcal/calibration/control, octcal/acquisition/status, octcal/tip/raw.
 /// Publishes: octcal/robot/state, octcal/acquisition/request, octcal/sim/robot_motion.
 
 #include <atomic>
@@ -25,6 +34,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "common/io/dataset.h"
@@ -49,6 +59,9 @@ struct RobotControllerOptions {
   double request_resend_s = 1.0;  ///< An unanswered request is sent again this often.
   int retries = 2;             ///< Requests re-sent after a timeout before the run is aborted.
   double settle_s = 0.0;       ///< Wait after each move before acquiring.
+  /// After the last move, how long to wait for every move's tip before visiting the moves
+  /// without one again; 0: do not wait (no tip detection is expected).
+  double tip_wait_s = 10.0;
   /// Run this trajectory ("1", "2", "random", "custom", "dataset") once at start, without a control.
   std::string autostart;
   /// Simulated robot only: write the hidden truth of each run here (demos compare against it;
@@ -74,12 +87,21 @@ class RobotController {
   };
   std::vector<Move> Trajectory(const std::string& name) const;
   bool RunTrajectory(std::uint32_t run_id, const std::string& trajectory, bool watch);
+  /// Moves to `moves[k]`, publishes its state and acquires its volume (acquisition id
+  /// k + 1 + round · kRevisitIdStride); false when it was not acquired. Appends the simulated
+  /// frame's truth to *truths when given.
+  bool Visit(std::uint32_t run_id, const std::vector<Move>& moves, std::size_t k, int round, bool watch,
+             std::vector<FrameTruth>* truths);
+  /// Waits up to tip_wait_s for a tip of every move in [0, move_count); the moves still without one.
+  std::vector<std::uint32_t> WaitForTips(std::uint32_t run_id, std::size_t move_count);
   /// Publishes the request (after the simulated motion, if any: both again on every try, so
   /// that nothing depends on a late joiner receiving history) and waits for its status; false
   /// when every try timed out or failed.
-  bool Acquire(std::uint32_t run_id, std::uint32_t move_id, bool flat_slide, msg::SimRobotMotion* motion);
+  bool Acquire(const msg::SampleHeader& header, bool flat_slide, msg::SimRobotMotion* motion);
   void OnControl(const msg::CalibrationControl& control);
   void OnStatus(const msg::AcquisitionStatus& status);
+  /// Wakes the waits for a status or tips after Stop() or an abort.
+  void WakeWaiters();
 
   RobotControllerOptions options_;
   std::optional<Dataset> dataset_;
@@ -92,6 +114,9 @@ class RobotController {
   std::condition_variable status_cv_;
   std::optional<msg::AcquisitionStatus> last_status_;
   std::set<std::uint32_t> runs_done_;
+  std::mutex tips_mutex_;
+  std::condition_variable tips_cv_;
+  std::set<std::pair<std::uint32_t, std::uint32_t>> tips_seen_;  ///< (run, move) of the runs in progress
 
   dds::Node node_;
   dds::Writer<msg::RobotStatePubSubType> state_writer_;
@@ -99,6 +124,7 @@ class RobotController {
   dds::Writer<msg::SimRobotMotionPubSubType> motion_writer_;
   dds::Reader<msg::AcquisitionStatusPubSubType> status_reader_;
   dds::Reader<msg::CalibrationControlPubSubType> control_reader_;
+  dds::Reader<msg::TipObservationPubSubType> tip_reader_;
 };
 
 }  // namespace octcal
