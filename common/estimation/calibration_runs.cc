@@ -73,7 +73,16 @@ CalibrationRuns::Run& CalibrationRuns::RunFor(std::uint32_t run_id) {
   return run;
 }
 
+std::optional<RunUpdate> CalibrationRuns::IfSuperseded(std::uint32_t run_id) const {
+  if (std::find(superseded_.begin(), superseded_.end(), run_id) == superseded_.end()) return std::nullopt;
+  RunUpdate update;
+  update.ignored = "run " + std::to_string(run_id) + " was superseded by run " +
+                   (active_ ? std::to_string(*active_) : std::string("a newer one")) + ": its late sample is ignored";
+  return update;
+}
+
 RunUpdate CalibrationRuns::OnCommand(const RunCommand& command) {
+  if (auto ignored = IfSuperseded(command.run_id)) return *ignored;
   Run& run = RunFor(command.run_id);
   run.method = command.method;
   run.scale = command.scale;
@@ -81,6 +90,7 @@ RunUpdate CalibrationRuns::OnCommand(const RunCommand& command) {
 }
 
 RunUpdate CalibrationRuns::OnRobot(const RobotReport& report) {
+  if (auto ignored = IfSuperseded(report.run_id)) return *ignored;
   Run& run = RunFor(report.run_id);
   run.robot_seen = true;
   run.watch = report.watch_run;
@@ -90,6 +100,7 @@ RunUpdate CalibrationRuns::OnRobot(const RobotReport& report) {
 }
 
 RunUpdate CalibrationRuns::OnTip(const TipReport& tip) {
+  if (auto ignored = IfSuperseded(tip.run_id)) return *ignored;
   Run& run = RunFor(tip.run_id);
   run.tips[tip.move_id] = tip;
   return Update(run, tip.move_id);
@@ -114,7 +125,12 @@ RunUpdate CalibrationRuns::Update(Run& run, std::uint32_t move) {
     return update;
   }
   if (active_ != run.run_id) {
-    if (active_) runs_.erase(*active_);  // a new calibration run supersedes the unfinished one
+    if (active_) {  // a new calibration run supersedes the one before
+      runs_.erase(*active_);
+      superseded_.push_back(*active_);
+      constexpr std::size_t kSupersededKept = 1024;
+      if (superseded_.size() > kSupersededKept) superseded_.erase(superseded_.begin());
+    }
     active_ = run.run_id;
   }
   return Solve(run);

@@ -8,6 +8,9 @@
 /// - Pairing: a robot report and a tip pair up by (run, move). A report or tip received again
 ///   for the same move replaces the earlier one, so nothing is counted twice; a tip that is not
 ///   a tip (a refusal) completes its move without a pair.
+/// - A calibration run supersedes the calibration run active before it. A sample of a superseded
+///   run that arrives late (durable history, a restarted peer) changes nothing and says so:
+///   it neither restarts that run nor throws away the active one's pairs.
 /// - A calibration run re-estimates robot ← OCT after every new pair once it has `min_pairs`
 ///   (an online estimate) and is complete when every move of the run has both halves.
 /// - A watch run checks every pair against the last complete calibration (the newest error and
@@ -105,6 +108,7 @@ struct RunUpdate {
   std::optional<CalibrationEstimate> calibration;
   std::optional<RunProgress> progress;
   std::optional<HealthReport> health;
+  std::string ignored;  ///< Why the sample changed nothing (a superseded run's); empty otherwise.
 };
 
 struct CalibrationRunsOptions {
@@ -164,6 +168,9 @@ class CalibrationRuns {
   CalibrationRunsOptions options_;
   std::map<std::uint32_t, Run> runs_;  ///< Runs seen (calibration and watch).
   std::optional<std::uint32_t> active_;
+  std::vector<std::uint32_t> superseded_;  ///< Calibration runs superseded, the newest last (bounded).
+  /// The update for a sample of `run_id` when that run was superseded.
+  std::optional<RunUpdate> IfSuperseded(std::uint32_t run_id) const;
   std::optional<Run> complete_run_;
   std::optional<CalibrationEstimate> complete_;
   std::vector<double> health_errors_mm_;  ///< The watch's last `health_window` errors.

@@ -129,6 +129,36 @@ TEST(CalibrationRunsTest, ANewRunSupersedesAnUnfinishedOne) {
   EXPECT_EQ(u.progress->pairs, 1u);  // run 1's pairs are not mixed in
 }
 
+// Stale and interleaved samples: a robot report or tip of the superseded run 1 arriving late
+// (durable history) while run 2 is under way changes nothing, neither restarting run 1 nor
+// throwing away run 2's pairs; run 2 completes with its own pairs only.
+TEST(CalibrationRunsTest, ALateSampleOfASupersededRunChangesNothing) {
+  const Truth t;
+  CalibrationRuns runs(Options());
+  for (std::uint32_t m = 0; m < 10; ++m) {
+    runs.OnRobot(Robot(t, 1, m, 31));
+    runs.OnTip(Tip(t, 1, m));
+  }
+  for (std::uint32_t m = 0; m < 31; ++m) {
+    runs.OnRobot(Robot(t, 2, m, 31));
+    if (m == 15) {
+      const Eigen::Vector3d shifted(0.5, 0.0, 0.0);  // a run 1 pair that would spoil run 2
+      for (const RunUpdate& u : {runs.OnRobot(Robot(t, 1, 12, 31, false, shifted)), runs.OnTip(Tip(t, 1, 12))}) {
+        EXPECT_FALSE(u.progress);
+        EXPECT_FALSE(u.calibration);
+        EXPECT_NE(u.ignored.find("run 1 was superseded by run 2"), std::string::npos) << u.ignored;
+      }
+      EXPECT_EQ(runs.active_run(), 2u);
+    }
+    const RunUpdate u = runs.OnTip(Tip(t, 2, m));
+    ASSERT_TRUE(u.progress) << m;
+    EXPECT_EQ(u.progress->pairs, m + 1) << "run 2's pairs were lost at move " << m;
+  }
+  ASSERT_TRUE(runs.complete());
+  EXPECT_EQ(runs.complete()->run_id, 2u);
+  EXPECT_LT((runs.complete()->summary.R - t.R).norm(), 1e-9);
+}
+
 // A watch run after a complete calibration: pairs that agree give errors ~0 and no alarm; a
 // robot that has moved by 20 µm (the setup drifted) raises the alarm once the running mean over
 // the window passes the 5 µm threshold.

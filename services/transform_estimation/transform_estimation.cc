@@ -75,6 +75,7 @@ TransformEstimation::TransformEstimation(const TransformEstimationOptions& optio
 }
 
 void TransformEstimation::Publish(const RunUpdate& update) {
+  if (!update.ignored.empty()) spdlog::warn("{}", update.ignored);
   if (update.calibration) {
     msg::HandEyeCalibration c = dds::ToMsg(*update.calibration);
     calibration_writer_.Write(c);
