@@ -19,8 +19,8 @@
 #include <thread>
 #include <vector>
 
-#include <Eigen/Core>
 #include <gtest/gtest.h>
+#include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
 #include "tests/process.h"
@@ -64,9 +64,9 @@ class KillRestartTest : public ::testing::TestWithParam<std::string> {
     fs::remove_all(suite_dir_);
     fs::create_directories(suite_dir_);
     std::string out;
-    ASSERT_EQ(testing::RunToEnd({kOctcal, "simulate", (suite_dir_ / "run").string(), "--size", "tiny", "--seed", "5",
-                                 "--json"},
-                                (suite_dir_ / "simulate").string(), &out),
+    ASSERT_EQ(testing::RunToEnd(
+                  {kOctcal, "simulate", (suite_dir_ / "run").string(), "--size", "tiny", "--seed", "5", "--json"},
+                  (suite_dir_ / "simulate").string(), &out),
               0)
         << out;
     ASSERT_EQ(testing::RunToEnd({kOctcal, "calibrate", (suite_dir_ / "run").string(), "--json"},
@@ -126,8 +126,7 @@ TEST_P(KillRestartTest, TheRunCompletesWithTheUninterruptedCalibration) {
   domain_ = 85 + static_cast<int>(std::find(kPipeline.begin(), kPipeline.end(), victim) - kPipeline.begin());
   std::map<std::string, Process*> services;
   for (const std::string& s : kPipeline) services[s] = &Start(s, args_.at(s));
-  Process& live =
-      Start("octcal", {"calibrate", "--live", "--trajectory", "dataset", "--timeout", "240", "--json"});
+  Process& live = Start("octcal", {"calibrate", "--live", "--trajectory", "dataset", "--timeout", "240", "--json"});
 
   // The kill: once the estimator has paired move 10 (of 31).
   const auto deadline = std::chrono::steady_clock::now() + 120s;

@@ -5,10 +5,10 @@
 #include <filesystem>
 #include <mutex>
 
-#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
-#include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
 #include <fastrtps/xmlparser/XMLProfileManager.h>
 #include <spdlog/spdlog.h>
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
 
 namespace octcal::dds {
 namespace {
@@ -93,7 +93,8 @@ Node::Node(const NodeOptions& options, eprosima::fastdds::dds::DomainParticipant
   }
   qos.name(options.name);
   participant_ = factory->create_participant(options.domain_id, qos, listener);
-  if (!participant_) throw std::runtime_error("cannot create a DDS participant on domain " + std::to_string(options.domain_id));
+  if (!participant_)
+    throw std::runtime_error("cannot create a DDS participant on domain " + std::to_string(options.domain_id));
   publisher_ = participant_->create_publisher(eprosima::fastdds::dds::PUBLISHER_QOS_DEFAULT);
   subscriber_ = participant_->create_subscriber(eprosima::fastdds::dds::SUBSCRIBER_QOS_DEFAULT);
   if (!publisher_ || !subscriber_) {
@@ -114,7 +115,8 @@ eprosima::fastdds::dds::Topic* Node::TopicFor(const TopicSpec& spec, eprosima::f
   const std::string name(spec.name);
   if (auto it = topics_.find(name); it != topics_.end()) return it->second;
   if (support.get_type_name() != spec.type) {
-    throw std::runtime_error(name + ": type " + support.get_type_name() + " is not the topic's " + std::string(spec.type));
+    throw std::runtime_error(name + ": type " + support.get_type_name() + " is not the topic's " +
+                             std::string(spec.type));
   }
   if (support.register_type(participant_) != ReturnCode_t::RETCODE_OK) {
     throw std::runtime_error(name + ": cannot register type " + support.get_type_name());

@@ -36,7 +36,7 @@ namespace octcal::dds {
 
 struct NodeOptions {
   int domain_id = 0;
-  std::string profiles_file;  ///< Fast DDS XML; empty = environment or the project's default.
+  std::string profiles_file;    ///< Fast DDS XML; empty = environment or the project's default.
   std::string name = "octcal";  ///< Participant name (shown by `octcal topics`).
   /// Participant profile "octcal_volume_participant" (a shared-memory segment that holds
   /// volumes in flight) instead of "octcal_participant" (a small one): only a participant that
@@ -99,7 +99,8 @@ inline bool WaitForUnread(eprosima::fastdds::dds::DataReader* reader, std::chron
   const auto left = deadline - std::chrono::steady_clock::now();
   if (left <= std::chrono::steady_clock::duration::zero()) return false;
   reader->wait_for_unread_message(eprosima::fastrtps::Duration_t(
-      std::chrono::duration<double>(std::min<std::chrono::steady_clock::duration>(left, std::chrono::milliseconds(100))).count()));
+      std::chrono::duration<double>(std::min<std::chrono::steady_clock::duration>(left, std::chrono::milliseconds(100)))
+          .count()));
   return true;
 }
 
@@ -129,8 +130,9 @@ class Writer {
   /// also after 4–200 ms (RETCODE_TIMEOUT), long before the profile's max_blocking_time, while
   /// the previous sample's acknowledgement is on its way. `give_up`, when set, is asked after
   /// every refusal and ends the wait (false) when it says so.
-  bool WriteWithin(Sample& sample, std::chrono::steady_clock::duration timeout, std::chrono::steady_clock::duration retry,
-                   const std::atomic<bool>* stop = nullptr, const std::function<bool()>& give_up = {}) {
+  bool WriteWithin(Sample& sample, std::chrono::steady_clock::duration timeout,
+                   std::chrono::steady_clock::duration retry, const std::atomic<bool>* stop = nullptr,
+                   const std::function<bool()>& give_up = {}) {
     const auto deadline = std::chrono::steady_clock::now() + timeout;
     while (!TryWrite(sample)) {
       if (std::chrono::steady_clock::now() > deadline || (stop && *stop) || (give_up && give_up())) return false;
@@ -161,9 +163,8 @@ class Writer {
   }
   /// Waits until every matched reliable reader acknowledged what was written.
   bool WaitForAcknowledgments(std::chrono::milliseconds timeout) {
-    return writer_->wait_for_acknowledgments(
-               eprosima::fastrtps::Duration_t(static_cast<double>(timeout.count()) / 1000.0)) ==
-           eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK;
+    return writer_->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(
+               static_cast<double>(timeout.count()) / 1000.0)) == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK;
   }
 
  private:

@@ -36,7 +36,8 @@ Volume Slide(const VolumeGeometry& geometry, int index) {
 TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipThatWaited) {
   dds::DeliverBetweenParticipantsAsBetweenProcesses();
 
-  const fs::path model_file = fs::temp_directory_path() / ("octcal_distortion_test_" + std::to_string(::getpid()) + ".json");
+  const fs::path model_file =
+      fs::temp_directory_path() / ("octcal_distortion_test_" + std::to_string(::getpid()) + ".json");
   DistortionCorrectionOptions options;
   options.node.domain_id = 66;
   options.calibrate_slides = 2;
@@ -96,7 +97,7 @@ TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipT
     ASSERT_TRUE(seen) << "the tip detection missed volume " << move;
     EXPECT_EQ(seen->fields().header().move_id(), move);
   };
-  write_slide(slides[0], false, 40);                                    // not flagged a slide: not used
+  write_slide(slides[0], false, 40);  // not flagged a slide: not used
   write_volume(slides[0], 40);
   write_slide(slides[0], true, 41);
   write_slide(Slide(PaperGeometry(VolumeSize::kSmall), 9), true, 42);  // another geometry: refused

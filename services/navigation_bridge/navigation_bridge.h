@@ -15,8 +15,8 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Core>
 #include <igtlServerSocket.h>
+#include <Eigen/Core>
 
 #include "octcalPubSubTypes.h"
 #include "services/dds/node.h"
@@ -26,7 +26,7 @@ namespace octcal {
 
 struct NavigationBridgeOptions {
   dds::NodeOptions node;
-  int port = 18944;  ///< OpenIGTLink's registered port.
+  int port = 18944;                       ///< OpenIGTLink's registered port.
   bool include_online_estimates = false;  ///< Also send calibrations that are not complete.
 
   bool IsValid(std::string* error) const;
