@@ -7,7 +7,11 @@
 
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
+#include <fastdds/dds/log/Log.hpp>
+#include <fastdds/dds/log/StdoutErrConsumer.hpp>
 #include <fastrtps/xmlparser/XMLProfileManager.h>
+#include <spdlog/sinks/stdout_sinks.h>
+#include <spdlog/spdlog.h>
 
 namespace octcal::dds {
 namespace {
@@ -31,7 +35,66 @@ void LoadProfiles(const std::string& file) {
   loaded = file;
 }
 
+// The services' logger (service_main.h), else one on stderr: stdout is for results.
+spdlog::logger& Log() {
+  static const std::shared_ptr<spdlog::logger> stderr_logger = spdlog::stderr_logger_mt("octcal dds");
+  const auto& main = spdlog::default_logger();
+  return main->name().empty() ? *stderr_logger : *main;
+}
+
+// The files of `role` in a credentials folder made by deploy/security/make-credentials.sh, as
+// the properties of Fast DDS 2.9's builtin security plugins. Throws when one is missing.
+void AddSecurityProperties(const std::string& dir, const std::string& role,
+                           eprosima::fastrtps::rtps::PropertyPolicy* properties) {
+  if (role.empty()) throw std::runtime_error("DDS Security: no role given for this participant");
+  const std::string role_dir = dir + "/" + role;
+  auto file = [&](const std::string& path) {
+    // The plugins read file://PATH (a relative PATH from the working directory: made absolute).
+    if (std::filesystem::is_regular_file(path)) return "file://" + std::filesystem::absolute(path).string();
+    throw std::runtime_error("DDS Security: " + path + " does not exist" +
+                             (std::filesystem::is_directory(dir)
+                                  ? ""
+                                  : " (no credentials folder " + dir + ": make one with deploy/security/make-credentials.sh "
+                                    "init " + dir + ", or run in the open with --no-security)"));
+  };
+  const std::pair<const char*, std::string> values[] = {
+      {"dds.sec.auth.plugin", "builtin.PKI-DH"},
+      {"dds.sec.auth.builtin.PKI-DH.identity_ca", file(dir + "/identity_ca.pem")},
+      {"dds.sec.auth.builtin.PKI-DH.identity_certificate", file(role_dir + "/cert.pem")},
+      {"dds.sec.auth.builtin.PKI-DH.private_key", file(role_dir + "/key.pem")},
+      {"dds.sec.access.plugin", "builtin.Access-Permissions"},
+      {"dds.sec.access.builtin.Access-Permissions.permissions_ca", file(dir + "/permissions_ca.pem")},
+      {"dds.sec.access.builtin.Access-Permissions.governance", file(dir + "/governance.smime")},
+      {"dds.sec.access.builtin.Access-Permissions.permissions", file(role_dir + "/permissions.smime")},
+      {"dds.sec.crypto.plugin", "builtin.AES-GCM-GMAC"},
+  };
+  for (const auto& [name, value] : values) properties->properties().emplace_back(name, value);
+}
+
 }  // namespace
+
+bool SecurityInUse(const NodeOptions& options, std::string* why) {
+  const char* env = std::getenv("OCTCAL_SECURITY");
+  const std::string value = env ? env : "";
+  if (!value.empty() && value != "on" && value != "off") {
+    throw std::invalid_argument("OCTCAL_SECURITY is \"" + value + "\": on or off");
+  }
+  if (!options.security) {
+    if (why) *why = "--no-security";
+    return false;
+  }
+  if (value == "off") {
+    if (why) *why = "OCTCAL_SECURITY=off";
+    return false;
+  }
+  return true;
+}
+
+std::string SecurityDirInUse(const NodeOptions& options) {
+  if (!options.security_dir.empty()) return options.security_dir;
+  if (const char* env = std::getenv("OCTCAL_SECURITY_DIR"); env && *env) return env;
+  return OCTCAL_DEFAULT_SECURITY_DIR;
+}
 
 bool NodeOptions::IsValid(std::string* error) const {
   // DDS domain ids map to UDP ports; the RTPS port formula leaves 0–232 usable.
@@ -56,6 +119,13 @@ std::string ProfilesFileInUse(const NodeOptions& options) {
 
 Node::Node(const NodeOptions& options, eprosima::fastdds::dds::DomainParticipantListener* listener)
     : options_(options) {
+  // Fast DDS logs to stdout, which is for results (the command line's JSON): its warnings and
+  // errors (the security plugins' refusals among them) go to stderr instead.
+  static std::once_flag log_to_stderr;
+  std::call_once(log_to_stderr, [] {
+    eprosima::fastdds::dds::Log::ClearConsumers();
+    eprosima::fastdds::dds::Log::RegisterConsumer(std::make_unique<eprosima::fastdds::dds::StdoutErrConsumer>());
+  });
   std::string error;
   if (!options.IsValid(&error)) throw std::runtime_error("node options: " + error);
   const std::string file = ProfilesFileInUse(options);
@@ -76,8 +146,25 @@ Node::Node(const NodeOptions& options, eprosima::fastdds::dds::DomainParticipant
     throw std::runtime_error("profiles file " + file + " has no participant profile \"" + profile + "\"");
   }
   qos.name(options.name);
+  std::string why_off;
+  const bool secure = SecurityInUse(options, &why_off);
+  const std::string security_dir = SecurityDirInUse(options);
+  if (secure) {
+    AddSecurityProperties(security_dir, options.security_role, &qos.properties());
+    Log().info("DDS Security on: {} as {} with the credentials in {}", options.name, options.security_role, security_dir);
+  } else {
+    Log().warn("DDS Security OFF ({}): {} neither proves who it is nor checks who it talks to, and anything on "
+               "the network can read and write every octcal topic of domain {}",
+               why_off, options.name, options.domain_id);
+  }
   participant_ = factory->create_participant(options.domain_id, qos, listener);
-  if (!participant_) throw std::runtime_error("cannot create a DDS participant on domain " + std::to_string(options.domain_id));
+  if (!participant_) {
+    throw std::runtime_error("cannot create a DDS participant on domain " + std::to_string(options.domain_id) +
+                             (secure ? " with the identity " + options.security_role + " of " + security_dir +
+                                           " (Fast DDS's security log above says why: an expired or foreign "
+                                           "certificate, a document not signed by the permissions CA, ...)"
+                                     : ""));
+  }
   publisher_ = participant_->create_publisher(eprosima::fastdds::dds::PUBLISHER_QOS_DEFAULT);
   subscriber_ = participant_->create_subscriber(eprosima::fastdds::dds::SUBSCRIBER_QOS_DEFAULT);
   if (!publisher_ || !subscriber_) {

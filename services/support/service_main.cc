@@ -3,6 +3,7 @@
 #include <pthread.h>
 #include <signal.h>
 
+#include <cstdint>
 #include <cstdlib>
 #include <thread>
 
@@ -67,6 +68,11 @@ void AddNodeOptions(CLI::App& app, NodeOptions* options) {
   app.add_option("--profile", options->profiles_file,
                  "Fast DDS XML profiles (default: $FASTRTPS_DEFAULT_PROFILES_FILE or deploy/fastdds_profiles.xml)")
       ->check(CLI::ExistingFile);
+  app.add_option("--security-dir", options->security_dir,
+                 "DDS Security credentials (deploy/security/make-credentials.sh; default: $OCTCAL_SECURITY_DIR or "
+                 "the build tree's security/)");
+  app.add_flag("--no-security", [options](std::int64_t) { options->security = false; },
+               "Run without DDS Security (logged): for development on a closed host only");
 }
 
 void WorkQueue::Post(std::function<void()> work) {

@@ -34,6 +34,12 @@ inline NodeOptions NamedNode(NodeOptions options, const std::string& name) {
   options.name = name;
   return options;
 }
+/// The same with the participant's DDS Security role (deploy/security/roles.txt).
+inline NodeOptions NamedNode(NodeOptions options, const std::string& name, const std::string& security_role) {
+  options.name = name;
+  options.security_role = security_role;
+  return options;
+}
 
 /// Blocks SIGINT and SIGTERM in the calling thread; threads started later inherit the mask, so
 /// only RunUntilSignal's sigtimedwait receives them. Call first in main.
@@ -46,7 +52,7 @@ int RunUntilSignal(const std::function<int()>& run, const std::function<void()>&
 /// Logs go to stderr (stdout is for results), each line tagged with the service's name.
 void UseStderrLog(const std::string& name);
 
-/// --domain (default: $OCTCAL_DOMAIN or 0) and --profile.
+/// --domain (default: $OCTCAL_DOMAIN or 0), --profile, --security-dir and --no-security.
 void AddNodeOptions(CLI::App& app, NodeOptions* options);
 
 /// Parses, builds and runs a service: the whole of a service's main. `make` builds the service
