@@ -8,7 +8,9 @@
 # Environment: OCTCAL_SIZE (full | small | tiny; default full), OCTCAL_RENDER_THREADS (the
 # simulated OCT's, default 2), OCTCAL_DETECTION_THREADS (default 1), OCTCAL_PAGE_RELEASE (the
 # tip detection's --release-volume-pages, default auto), OCTCAL_DOMAIN (default 42), OCTCAL_OUT
-# (default out/pipeline), OCTCAL_BUILD_DIR.
+# (default out/pipeline), OCTCAL_BUILD_DIR, OCTCAL_SECURITY_DIR (DDS Security credentials,
+# default the build tree's security/, made there if missing), OCTCAL_SECURITY=off (run without
+# DDS Security: every service logs it; docs/security.md).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 build="${OCTCAL_BUILD_DIR:-$root/build}"
@@ -21,6 +23,14 @@ bin="$build/services"
 octcal="$build/tools/octcal/octcal"
 rm -rf "$out"
 mkdir -p "$out/logs"
+if [[ "${OCTCAL_SECURITY:-on}" == off ]]; then
+  echo "== DDS Security OFF (OCTCAL_SECURITY=off): the services say so in their logs"
+else
+  export OCTCAL_SECURITY_DIR="${OCTCAL_SECURITY_DIR:-$build/security}"
+  [[ -f "$OCTCAL_SECURITY_DIR/governance.smime" ]] ||
+    "$root/deploy/security/make-credentials.sh" init "$OCTCAL_SECURITY_DIR" --deployment one-host
+  echo "== DDS Security on: $(cat "$OCTCAL_SECURITY_DIR/deployment") credentials in $OCTCAL_SECURITY_DIR"
+fi
 
 shm_before="$(ls /dev/shm | grep -c '^fast' || true)"
 pids=()

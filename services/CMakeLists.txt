@@ -5,7 +5,8 @@ octcal_library(service_support
           support/detector_options.cc support/in_place_volume.cc support/shared_pages.cc
   DEPS octcal::idl octcal::detection octcal::registration octcal::simulation octcal::io CLI11::CLI11 spdlog::spdlog)
 target_compile_definitions(octcal_service_support PRIVATE
-  OCTCAL_DEFAULT_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/fastdds_profiles.xml")
+  OCTCAL_DEFAULT_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/fastdds_profiles.xml"
+  OCTCAL_DEFAULT_SECURITY_DIR="${PROJECT_BINARY_DIR}/security")
 
 # octcal_service(NAME BINARY SOURCES...): the service library octcal::NAME and its executable.
 function(octcal_service name binary)
@@ -30,10 +31,10 @@ octcal_service(navigation_bridge octcal-bridge navigation_bridge/navigation_brid
 target_link_libraries(octcal_navigation_bridge PUBLIC OpenIGTLink::OpenIGTLink)
 octcal_test(conversions_test SOURCES support/conversions_test.cc DEPS octcal::service_support)
 octcal_test(shared_pages_test SOURCES support/shared_pages_test.cc DEPS octcal::service_support)
-octcal_test(in_place_volume_test SOURCES support/in_place_volume_test.cc DEPS octcal::service_support)
-octcal_test(navigation_bridge_test SOURCES navigation_bridge/navigation_bridge_test.cc DEPS octcal::navigation_bridge)
-octcal_test(acquisition_test SOURCES acquisition/acquisition_test.cc DEPS octcal::acquisition)
-octcal_test(distortion_correction_test SOURCES distortion_correction/distortion_correction_test.cc
+octcal_test(in_place_volume_test SECURE SOURCES support/in_place_volume_test.cc DEPS octcal::service_support)
+octcal_test(navigation_bridge_test SECURE SOURCES navigation_bridge/navigation_bridge_test.cc DEPS octcal::navigation_bridge)
+octcal_test(acquisition_test SECURE SOURCES acquisition/acquisition_test.cc DEPS octcal::acquisition)
+octcal_test(distortion_correction_test SECURE SOURCES distortion_correction/distortion_correction_test.cc
             DEPS octcal::distortion_correction octcal::simulation)
 octcal_service(recorder octcal-recorder recorder/recorder.cc recorder/session_file.cc)
 target_link_libraries(octcal_recorder PUBLIC octcal::session_proto)

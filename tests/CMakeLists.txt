@@ -1,12 +1,47 @@
+# DDS Security credentials for the tests that run participants (one-host deployment), made
+# afresh by every test run (the fixture's setup), never committed.
+add_test(NAME security_credentials
+         COMMAND sh -c "rm -rf '${OCTCAL_TEST_SECURITY_DIR}' && \
+                        '${PROJECT_SOURCE_DIR}/deploy/security/make-credentials.sh' init '${OCTCAL_TEST_SECURITY_DIR}'")
+set_tests_properties(security_credentials PROPERTIES FIXTURES_SETUP octcal_credentials LABELS security)
+
 octcal_test(cli_test SOURCES cli_test.cc DEPS octcal::io)
 target_compile_definitions(cli_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>")
 add_dependencies(cli_test octcal)
 octcal_test(deploy_profiles_test SOURCES deploy_profiles_test.cc DEPS fastrtps)
 target_compile_definitions(deploy_profiles_test PRIVATE
-  OCTCAL_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/fastdds_profiles.xml")
-octcal_test(pipeline_test SOURCES pipeline_test.cc process.cc DEPS Eigen3::Eigen nlohmann_json::nlohmann_json)
+  OCTCAL_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/fastdds_profiles.xml"
+  OCTCAL_OR_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/or/fastdds_profiles.xml")
+octcal_test(pipeline_test SECURE SOURCES pipeline_test.cc process.cc DEPS Eigen3::Eigen nlohmann_json::nlohmann_json)
 target_include_directories(pipeline_test PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(pipeline_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>"
   OCTCAL_SERVICES_DIR="$<TARGET_FILE_DIR:octcal-robot>")
 add_dependencies(pipeline_test octcal octcal-recorder octcal-robot octcal-acquisition octcal-tip-detection octcal-distortion
   octcal-estimation)
+
+# The attack tests (docs/security.md): octcal_intruder against the secured services.
+add_executable(octcal_intruder dds_intruder.cc)
+target_link_libraries(octcal_intruder PRIVATE octcal::service_support CLI11::CLI11 nlohmann_json::nlohmann_json
+                      octcal_warnings)
+target_compile_definitions(octcal_intruder PRIVATE
+  OCTCAL_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/fastdds_profiles.xml")
+octcal_test(security_test SECURE SOURCES security_test.cc process.cc DEPS nlohmann_json::nlohmann_json LABELS security)
+target_include_directories(security_test PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(security_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>"
+  OCTCAL_SERVICES_DIR="$<TARGET_FILE_DIR:octcal-robot>" OCTCAL_INTRUDER="$<TARGET_FILE:octcal_intruder>"
+  OCTCAL_MAKE_CREDENTIALS="${PROJECT_SOURCE_DIR}/deploy/security/make-credentials.sh"
+  OCTCAL_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/fastdds_profiles.xml")
+add_dependencies(security_test octcal octcal_intruder octcal-robot octcal-acquisition octcal-tip-detection
+  octcal-distortion octcal-estimation)
+
+# Who may write what (deploy/security/roles.txt against topics.h and the services), and the
+# containers' compose file against the OR topology that the namespace test runs.
+add_test(NAME security_roles_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/security_roles_test.py)
+add_test(NAME compose_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/compose_test.py)
+set_tests_properties(security_roles_test PROPERTIES LABELS security)
+set_tests_properties(compose_test PROPERTIES LABELS "security;containers")
+# The operating room's four hosts as network namespaces (root): the small pipeline across them,
+# secured, against the same run on one host, and a capture of the bridge without plaintext.
+add_test(NAME or_topology_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/or_topology.sh --size small --reference --capture)
+set_tests_properties(or_topology_test PROPERTIES LABELS "security;or-topology" TIMEOUT 900 RUN_SERIAL TRUE
+                     ENVIRONMENT "OCTCAL_BUILD_DIR=${PROJECT_BINARY_DIR}")

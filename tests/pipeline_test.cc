@@ -149,14 +149,15 @@ TEST_F(PipelineTest, ReplayedRunGivesTheOfflineCalibrationAndLateJoinersGetIt) {
   EXPECT_LT((MatrixOf(restored) - MatrixOf(offline)).cwiseAbs().maxCoeff(), 1e-9);
 
   // Record, then replay the robot states and corrected tips into a fresh estimator on another
-  // domain: the same calibration.
+  // domain: the same calibration. Replay writes what only the robot and the distortion service
+  // may write on a secured domain, so it runs on a bench domain in the open (docs/security.md).
   recorder.Signal(SIGINT);
   ASSERT_EQ(recorder.WaitFor(1000ms).value_or(-1), 0) << recorder.Stderr();
   StopAll();
   domain_ = 65;
-  Start("octcal-estimation", {});
+  Start("octcal-estimation", {"--no-security"});
   nlohmann::json replay;
-  ASSERT_EQ(Octcal({"replay", session, "--rate", "0", "--topics",
+  ASSERT_EQ(Octcal({"replay", session, "--no-security", "--rate", "0", "--topics",
                     "octcal/calibration/control,octcal/robot/state,octcal/tip/corrected"},
                    &replay, "replay"),
             0)
@@ -164,7 +165,9 @@ TEST_F(PipelineTest, ReplayedRunGivesTheOfflineCalibrationAndLateJoinersGetIt) {
   EXPECT_EQ(replay.at("topics").at("octcal/robot/state"), 31);
   EXPECT_EQ(replay.at("topics").at("octcal/tip/corrected"), 31);
   nlohmann::json replayed;
-  ASSERT_EQ(Octcal({"echo", "octcal/calibration/result", "--count", "1", "--timeout", "10"}, &replayed, "replayed"), 0);
+  ASSERT_EQ(Octcal({"echo", "octcal/calibration/result", "--no-security", "--count", "1", "--timeout", "10"}, &replayed,
+                   "replayed"),
+            0);
   EXPECT_TRUE(replayed.at("complete").get<bool>());
   EXPECT_LT((MatrixOf(replayed) - MatrixOf(live)).cwiseAbs().maxCoeff(), 1e-12);
   StopAll();

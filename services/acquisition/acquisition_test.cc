@@ -23,12 +23,18 @@ TEST(AcquisitionTest, AnswersARepeatedRequestWithItsStatusAndNoSecondVolume) {
   Acquisition acquisition(options);
   std::thread run([&] { acquisition.Run(); });
 
+  // The robot's side and the tip detection's, each with its own identity (DDS Security: only
+  // the robot may ask for volumes, only the tip detection and the distortion service read them).
   dds::NodeOptions robot_options;
   robot_options.domain_id = 67;
+  robot_options.security_role = "robot";
   dds::Node robot(robot_options);
+  dds::NodeOptions detection_options = robot_options;
+  detection_options.security_role = "tip-detection";
+  dds::Node detection(detection_options);
   dds::Writer<msg::AcquisitionRequestPubSubType> requests(robot, dds::kAcquisitionRequest);
   dds::Reader<msg::AcquisitionStatusPubSubType> statuses(robot, dds::kAcquisitionStatus);
-  dds::Reader<dds::OctVolumeTypeSupport> volumes(robot, dds::kVolume);
+  dds::Reader<dds::OctVolumeTypeSupport> volumes(detection, dds::kVolume);
   ASSERT_TRUE(requests.WaitForReaders(1, std::chrono::seconds(10)));
   // The acquisition's reader may match this writer a little after this writer matched it, and a
   // request written in between is lost (eProsima/Fast-DDS#2641): what the repeats are for.

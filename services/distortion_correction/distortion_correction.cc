@@ -32,7 +32,7 @@ bool DistortionCorrectionOptions::IsValid(std::string* error) const {
 
 DistortionCorrection::DistortionCorrection(const DistortionCorrectionOptions& options)
     : options_(dds::Validated(options, "distortion correction")),
-      node_(dds::NamedNode(options.node, "octcal distortion correction")),
+      node_(dds::NamedNode(options.node, "octcal distortion correction", "distortion")),
       model_writer_(node_, dds::kDistortion),
       corrected_writer_(node_, dds::kTipCorrected),
       raw_reader_(node_, dds::kTipRaw, [this](std::shared_ptr<const msg::TipObservation> t) {

@@ -51,19 +51,32 @@ TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipT
     }
   } stop_at_exit{service, run};
 
+  // The service's neighbours, each with its own identity (DDS Security): the acquisition writes
+  // the volumes, the tip detection the raw tips and reads the volumes and the model, the
+  // estimation reads the corrected tips.
   dds::NodeOptions acquisition_options;
   acquisition_options.domain_id = 66;
   acquisition_options.writes_volumes = true;
+  acquisition_options.security_role = "acquisition";
   dds::Node acquisition(acquisition_options);
-  dds::Writer<dds::OctVolumeTypeSupport> volumes(acquisition, dds::kVolume);
-  dds::Writer<msg::TipObservationPubSubType> raw_tips(acquisition, dds::kTipRaw);
-  dds::Reader<msg::TipObservationPubSubType> corrected_tips(acquisition, dds::kTipCorrected);
-  dds::Reader<msg::DistortionModelPubSubType> models(acquisition, dds::kDistortion);
   dds::NodeOptions detection_options;
   detection_options.domain_id = 66;
+  detection_options.security_role = "tip-detection";
   dds::Node detection(detection_options);
+  dds::NodeOptions estimation_options = detection_options;
+  estimation_options.security_role = "estimation";
+  dds::Node estimation(estimation_options);
+  dds::Writer<dds::OctVolumeTypeSupport> volumes(acquisition, dds::kVolume);
+  dds::Writer<msg::TipObservationPubSubType> raw_tips(detection, dds::kTipRaw);
+  dds::Reader<msg::TipObservationPubSubType> corrected_tips(estimation, dds::kTipCorrected);
+  dds::Reader<msg::DistortionModelPubSubType> models(detection, dds::kDistortion);
   dds::InPlaceVolumeReader detection_volumes(detection, dds::kVolume);  // as the tip detection's
   ASSERT_TRUE(volumes.WaitForReaders(2, std::chrono::seconds(10)));
+  // The tips' endpoints too, now on participants of their own (secured: each pair matches once
+  // its participants have authenticated each other).
+  ASSERT_TRUE(raw_tips.WaitForReaders(1, std::chrono::seconds(10)));
+  for (int i = 0; i < 1000 && corrected_tips.matched_writers() < 1; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_GE(corrected_tips.matched_writers(), 1);
   // The service's reader may match this writer a little after this writer matched it, and a
   // volatile volume written in between never reaches it (eProsima/Fast-DDS#2641).
   std::this_thread::sleep_for(std::chrono::seconds(1));

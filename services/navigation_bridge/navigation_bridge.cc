@@ -1,5 +1,13 @@
 #include "services/navigation_bridge/navigation_bridge.h"
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+
 #include <igtlTransformMessage.h>
 #include <spdlog/spdlog.h>
 
@@ -17,23 +25,65 @@ bool NavigationBridgeOptions::IsValid(std::string* error) const {
     if (error) *error = "port " + std::to_string(port) + " is outside [1, 65535]";
     return false;
   }
+  in_addr address{};
+  if (inet_pton(AF_INET, bind_address.c_str(), &address) != 1) {
+    if (error) *error = "bind address \"" + bind_address + "\" is not an IPv4 address";
+    return false;
+  }
   return true;
 }
 
 namespace {
-igtl::ServerSocket::Pointer Listen(int port) {
-  igtl::ServerSocket::Pointer server = igtl::ServerSocket::New();
-  if (server->CreateServer(port) < 0) {
-    throw std::runtime_error("OpenIGTLink: cannot listen on port " + std::to_string(port) + " (in use?)");
+
+// OpenIGTLink's ServerSocket::CreateServer listens on every interface; this one listens on one
+// address (loopback by default: nothing off this host can connect unless configured to).
+class AddressedServerSocket : public igtl::ServerSocket {
+ public:
+  typedef AddressedServerSocket Self;
+  typedef igtl::ServerSocket Superclass;
+  typedef igtl::SmartPointer<Self> Pointer;
+  igtlTypeMacro(AddressedServerSocket, igtl::ServerSocket);
+  igtlNewMacro(AddressedServerSocket);
+
+  /// Listens on address:port; returns where the kernel bound it. Throws std::runtime_error.
+  std::string Listen(const std::string& address, int port) {
+    const std::string where = address + ":" + std::to_string(port);
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    if (fd < 0) throw std::runtime_error("OpenIGTLink: cannot make a socket: " + std::string(std::strerror(errno)));
+    const int yes = 1;
+    setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<std::uint16_t>(port));
+    inet_pton(AF_INET, address.c_str(), &a.sin_addr);
+    if (bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 || listen(fd, 5) != 0) {
+      const std::string why = std::strerror(errno);
+      ::close(fd);
+      throw std::runtime_error("OpenIGTLink: cannot listen on " + where + ": " + why);
+    }
+    m_SocketDescriptor = fd;  // what WaitForConnection accepts on
+    socklen_t size = sizeof a;
+    getsockname(fd, reinterpret_cast<sockaddr*>(&a), &size);
+    char text[INET_ADDRSTRLEN] = {};
+    inet_ntop(AF_INET, &a.sin_addr, text, sizeof text);
+    return std::string(text) + ":" + std::to_string(ntohs(a.sin_port));
   }
-  return server;
-}
+
+ protected:
+  AddressedServerSocket() = default;
+  ~AddressedServerSocket() override = default;
+};
+
 }  // namespace
 
 NavigationBridge::NavigationBridge(const NavigationBridgeOptions& options)
     : options_(dds::Validated(options, "navigation bridge")),
-      server_(Listen(options.port)),
-      node_(dds::NamedNode(options.node, "octcal navigation bridge")),
+      server_([&] {
+        AddressedServerSocket::Pointer server = AddressedServerSocket::New();
+        listening_on_ = server->Listen(options.bind_address, options.port);
+        return igtl::ServerSocket::Pointer(server.GetPointer());
+      }()),
+      node_(dds::NamedNode(options.node, "octcal navigation bridge", "bridge")),
       calibration_reader_(node_, dds::kCalibration,
                           [this](std::shared_ptr<const msg::HandEyeCalibration> c) {
                             if (!c->complete() && !options_.include_online_estimates) return;
@@ -52,7 +102,8 @@ NavigationBridge::NavigationBridge(const NavigationBridgeOptions& options)
           SendToAll("NeedleTip", tip);
         });
       }) {
-  spdlog::info("OpenIGTLink server on port {}", options_.port);
+  spdlog::info("OpenIGTLink server listening on {}{}", listening_on_,
+               options_.bind_address == "127.0.0.1" ? " (loopback only: --bind ADDRESS to serve another host)" : "");
 }
 
 NavigationBridge::~NavigationBridge() {

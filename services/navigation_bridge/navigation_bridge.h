@@ -26,6 +26,9 @@ namespace octcal {
 
 struct NavigationBridgeOptions {
   dds::NodeOptions node;
+  /// The IPv4 address the OpenIGTLink server listens on: loopback unless the navigation software
+  /// runs on another host (then this host's address on the navigation link; 0.0.0.0 for all).
+  std::string bind_address = "127.0.0.1";
   int port = 18944;  ///< OpenIGTLink's registered port.
   bool include_online_estimates = false;  ///< Also send calibrations that are not complete.
 
@@ -34,9 +37,11 @@ struct NavigationBridgeOptions {
 
 class NavigationBridge {
  public:
-  /// Throws std::runtime_error when the port cannot be opened.
+  /// Throws std::runtime_error when the address and port cannot be bound.
   explicit NavigationBridge(const NavigationBridgeOptions& options);
   ~NavigationBridge();
+  /// Where the server listens, as the kernel has it bound ("127.0.0.1:18944").
+  const std::string& listening_on() const { return listening_on_; }
   int Run();
   void Stop();
 
@@ -47,6 +52,7 @@ class NavigationBridge {
 
   NavigationBridgeOptions options_;
   dds::WorkQueue queue_;
+  std::string listening_on_;  // before server_, which sets it
   igtl::ServerSocket::Pointer server_;
   std::vector<igtl::ClientSocket::Pointer> clients_;
   std::optional<Eigen::Matrix4d> calibration_;

@@ -37,11 +37,17 @@ bool ReceiveTransform(igtl::ClientSocket* socket, std::string* device, Eigen::Ma
 }
 
 TEST(NavigationBridgeTest, SendsTheCalibrationAtOnceAndThenTheLiveTip) {
+  // The estimation's and the distortion service's sides, each with its own identity (DDS
+  // Security: only they may write the calibration and the corrected tips).
   dds::NodeOptions node_options;
   node_options.domain_id = 64;
-  dds::Node node(node_options);
-  dds::Writer<msg::HandEyeCalibrationPubSubType> calibration_writer(node, dds::kCalibration);
-  dds::Writer<msg::TipObservationPubSubType> tip_writer(node, dds::kTipCorrected);
+  node_options.security_role = "estimation";
+  dds::Node estimation(node_options);
+  dds::NodeOptions distortion_options = node_options;
+  distortion_options.security_role = "distortion";
+  dds::Node distortion(distortion_options);
+  dds::Writer<msg::HandEyeCalibrationPubSubType> calibration_writer(estimation, dds::kCalibration);
+  dds::Writer<msg::TipObservationPubSubType> tip_writer(distortion, dds::kTipCorrected);
 
   RegistrationSummary r;
   r.R = Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
@@ -54,6 +60,8 @@ TEST(NavigationBridgeTest, SendsTheCalibrationAtOnceAndThenTheLiveTip) {
   options.node = node_options;
   options.port = 18990;
   NavigationBridge bridge(options);
+  // Loopback unless configured otherwise: nothing off this host can reach the transform.
+  EXPECT_EQ(bridge.listening_on(), "127.0.0.1:18990");
   std::thread service([&] { bridge.Run(); });
 
   igtl::ClientSocket::Pointer client = igtl::ClientSocket::New();

@@ -28,7 +28,9 @@ bool RecorderOptions::IsValid(std::string* error) const {
 }
 
 Recorder::Recorder(const RecorderOptions& options)
-    : options_(dds::Validated(options, "recorder")), writer_(options.out, options.node.domain_id), node_(dds::NamedNode(options.node, "octcal recorder")) {
+    : options_(dds::Validated(options, "recorder")),
+      writer_(options.out, options.node.domain_id),
+      node_(dds::NamedNode(options.node, "octcal recorder", "recorder")) {
   for (const dds::TopicSpec& spec : dds::kAllTopics) {
     const std::string name(spec.name);
     if (!options_.topics.empty() && std::find(options_.topics.begin(), options_.topics.end(), name) == options_.topics.end()) {

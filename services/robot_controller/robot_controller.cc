@@ -52,7 +52,7 @@ bool RobotControllerOptions::IsValid(std::string* error) const {
 
 RobotController::RobotController(const RobotControllerOptions& options)
     : options_(dds::Validated(options, "robot controller")),
-      node_(dds::NamedNode(options.node, "octcal robot controller")),
+      node_(dds::NamedNode(options.node, "octcal robot controller", "robot")),
       state_writer_(node_, dds::kRobotState),
       request_writer_(node_, dds::kAcquisitionRequest),
       motion_writer_(node_, dds::kSimRobotMotion),

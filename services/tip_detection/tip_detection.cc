@@ -27,7 +27,7 @@ bool TipDetectionOptions::IsValid(std::string* error) const {
 
 TipDetection::TipDetection(const TipDetectionOptions& options)
     : options_(dds::Validated(options, "tip detection")),
-      node_(dds::NamedNode(options.node, "octcal tip detection")),
+      node_(dds::NamedNode(options.node, "octcal tip detection", "tip-detection")),
       tip_writer_(node_, dds::kTipRaw),
       model_reader_(node_, dds::kDistortion,
                     [this](std::shared_ptr<const msg::DistortionModel> m) {

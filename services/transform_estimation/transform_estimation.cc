@@ -31,7 +31,7 @@ bool TransformEstimationOptions::IsValid(std::string* error) const {
 
 TransformEstimation::TransformEstimation(const TransformEstimationOptions& options)
     : options_(dds::Validated(options, "transform estimation")),
-      node_(dds::NamedNode(options.node, "octcal transform estimation")),
+      node_(dds::NamedNode(options.node, "octcal transform estimation", "estimation")),
       calibration_writer_(node_, dds::kCalibration),
       progress_writer_(node_, dds::kProgress),
       health_writer_(node_, dds::kHealth),

@@ -120,6 +120,7 @@ class Link {
     o.domain_id = domain_id;
     o.name = name;
     o.writes_volumes = writes_volumes;
+    o.security_role = writes_volumes ? "acquisition" : "tip-detection";  // OCTCAL_SECURITY=off for none
     return o;
   }
   static std::uint32_t StampOf(const std::uint8_t* voxels) {

@@ -171,7 +171,12 @@ int main(int argc, char** argv) {
   for (CLI::App* c : {dds_receive, dds_send}) {
     c->add_option("--profile", a.node.profiles_file, "Fast DDS XML profiles")->check(CLI::ExistingFile);
     c->add_option("--domain", a.node.domain_id, "DDS domain")->check(CLI::Range(0, 232))->capture_default_str();
+    c->add_option("--security-dir", a.node.security_dir, "DDS Security credentials (default: $OCTCAL_SECURITY_DIR)");
+    c->add_flag("--no-security", [&a](std::int64_t) { a.node.security = false; }, "Without DDS Security");
   }
+  // The identities of the OCT host's acquisition and of the segmentation workstation's detection.
+  dds_send->final_callback([&a] { a.node.security_role = "acquisition"; });
+  dds_receive->final_callback([&a] { a.node.security_role = "tip-detection"; });
   CLI11_PARSE(app, argc, argv);
   try {
     if (*tcp_receive) octcal::TcpReceive(a);

@@ -387,7 +387,7 @@ void AddCalibrateCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--out", args->out, "Write the result JSON here");
   cmd->add_option("--tfm", args->tfm, "Write an ITK/3D Slicer transform file (OCT mm → robot mm)");
   cmd->add_flag("--live", args->live, "Calibrate the running services over DDS (start a run, show progress, print the result)");
-  dds::AddNodeOptions(*cmd, &args->node);
+  AddDdsOptions(cmd, &args->node);
   cmd->add_option("--trajectory", args->trajectory, "--live: the robot's trajectory (1, 2, random, custom, dataset)")
       ->check(CLI::IsMember({"1", "2", "random", "custom", "dataset"}))->capture_default_str();
   cmd->add_flag("--watch", args->watch, "--live: move again and check the calibration (prints its health)");

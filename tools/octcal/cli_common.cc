@@ -1,5 +1,7 @@
 #include "tools/octcal/cli_common.h"
 
+#include "services/support/service_main.h"
+
 #include <algorithm>
 #include <numeric>
 
@@ -39,6 +41,14 @@ int Guarded(bool json, const std::function<int()>& body) {
   } catch (const std::exception& e) {
     return Fail(e.what(), json);
   }
+}
+
+void AddDdsOptions(CLI::App* cmd, dds::NodeOptions* node) {
+  dds::AddNodeOptions(*cmd, node);
+  node->security_role = "operator";
+  cmd->add_option("--security-role", node->security_role,
+                  "DDS Security identity in the credentials folder (deploy/security/roles.txt)")
+      ->capture_default_str();
 }
 
 void OnRun(CLI::App* cmd, bool* json, int* exit_code, std::function<int()> run) {

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/detection/needle_detector.h"
+#include "services/support/node.h"
 
 namespace octcal::cli {
 
@@ -33,6 +34,11 @@ int Guarded(bool json, const std::function<int()>& body);
 /// Adds `--json` (into *json) to `cmd` and runs `run` under Guarded when `cmd` is chosen,
 /// storing its exit code in *exit_code.
 void OnRun(CLI::App* cmd, bool* json, int* exit_code, std::function<int()> run);
+
+/// The DDS commands' options: the services' (--domain, --profile, --security-dir,
+/// --no-security) and --security-role, the identity to take (default operator: the operator's
+/// console; navigation for a read-only client on the navigation host).
+void AddDdsOptions(CLI::App* cmd, dds::NodeOptions* node);
 
 /// A one-line progress bar on stderr, drawn only when stderr is a terminal.
 class Progress {

@@ -155,7 +155,7 @@ int RunEcho(const EchoArgs& a) {
 void AddTopicsCommand(CLI::App& app, int* exit_code) {
   auto args = std::make_shared<TopicsArgs>();
   CLI::App* cmd = app.add_subcommand("topics", "List octcal's topics with the writers and readers running on a domain.");
-  dds::AddNodeOptions(*cmd, &args->node);
+  AddDdsOptions(cmd, &args->node);
   cmd->add_option("--wait", args->wait_s, "Seconds to listen for discovery")->check(CLI::Range(0.1, 60.0))->capture_default_str();
   OnRun(cmd, &args->json, exit_code, [args] { return RunTopics(*args); });
 }
@@ -164,7 +164,7 @@ void AddEchoCommand(CLI::App& app, int* exit_code) {
   auto args = std::make_shared<EchoArgs>();
   CLI::App* cmd = app.add_subcommand("echo", "Print a topic's samples as JSON lines (volumes: header and geometry).");
   cmd->add_option("TOPIC", args->topic, "Topic name, e.g. octcal/calibration/result")->required();
-  dds::AddNodeOptions(*cmd, &args->node);
+  AddDdsOptions(cmd, &args->node);
   cmd->add_option("--count", args->count, "Stop after this many samples (0: until interrupted)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--timeout", args->timeout_s, "Stop after this many seconds (exit 1 if nothing came)")->check(CLI::NonNegativeNumber);
   OnRun(cmd, &args->json, exit_code, [args] { return RunEcho(*args); });

@@ -126,7 +126,7 @@ void AddReplayCommand(CLI::App& app, int* exit_code) {
   auto args = std::make_shared<ReplayArgs>();
   CLI::App* cmd = app.add_subcommand("replay", "Republish a recorded session (octcal-recorder) over DDS.");
   cmd->add_option("SESSION", args->session, "Session file")->required()->check(CLI::ExistingFile);
-  dds::AddNodeOptions(*cmd, &args->node);
+  AddDdsOptions(cmd, &args->node);
   cmd->add_option("--rate", args->rate, "Pace: 1 = as recorded, 2 = twice as fast, 0 = as fast as possible")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
   cmd->add_option("--topics", args->topics, "Replay only these topics (comma-separated)")->delimiter(',');
