@@ -1,6 +1,10 @@
 // deploy/fastdds_profiles.xml parses with Fast DDS and gives the QoS that design.md §4 asks for.
 
 #include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+#include <string>
 
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
@@ -101,6 +105,45 @@ TEST_F(DeployProfilesTest, StreamsKeepARunForLateJoiners) {
   ASSERT_EQ(publisher_->get_datawriter_qos_from_profile("octcal_stream", w), ReturnCode_t::RETCODE_OK);
   EXPECT_EQ(w.durability().kind, eprosima::fastdds::dds::TRANSIENT_LOCAL_DURABILITY_QOS);
   EXPECT_GE(w.history().depth, 31);  // a paper trajectory
+}
+
+}  // namespace
+}  // namespace octcal
+
+namespace octcal {
+namespace {
+
+// A profiles file without its comments and participant profiles, whitespace collapsed: its QoS
+// and transports.
+std::string QosOf(const std::string& file) {
+  std::ifstream in(file);
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string s = std::regex_replace(text.str(), std::regex("<!--[\\s\\S]*?-->"), "");
+  s = std::regex_replace(s, std::regex("<participant [\\s\\S]*?</participant>"), "");
+  return std::regex_replace(s, std::regex("\\s+"), " ");
+}
+
+// The OR's profiles (deploy/or/fastdds_profiles.xml) are the project's with only discovery
+// changed: the same QoS and transports, and participants that discover by unicast alone.
+TEST(DeployOrProfilesTest, SameQosAsTheProjectsAndUnicastDiscoveryOnly) {
+  EXPECT_EQ(QosOf(OCTCAL_OR_PROFILES_FILE), QosOf(OCTCAL_PROFILES_FILE));
+  std::ifstream in(OCTCAL_OR_PROFILES_FILE);
+  std::stringstream text;
+  text << in.rdbuf();
+  const std::string xml = std::regex_replace(text.str(), std::regex("<!--[\\s\\S]*?-->"), "");
+  const std::regex participant("<participant [\\s\\S]*?</participant>");
+  int participants = 0;
+  for (auto it = std::sregex_iterator(xml.begin(), xml.end(), participant); it != std::sregex_iterator(); ++it) {
+    const std::string p = it->str();
+    ++participants;
+    EXPECT_NE(p.find("<metatrafficUnicastLocatorList>"), std::string::npos) << "multicast discovery left on: " << p;
+    EXPECT_EQ(p.find("Multicast"), std::string::npos) << p;
+    for (const char* host : {"10.73.0.11", "10.73.0.12", "10.73.0.13", "10.73.0.14"}) {
+      EXPECT_NE(p.find(std::string("<address>") + host + "</address>"), std::string::npos) << host << " missing: " << p;
+    }
+  }
+  EXPECT_EQ(participants, 2);
 }
 
 }  // namespace

@@ -13,7 +13,9 @@
 # 1 GbE network. TRANSPORT is udp (default: Fast DDS's UDPv4, as the profiles deploy it) or tcp
 # (Fast DDS's TCPv4: the receiver listens on port 5100, the sender connects to it; no CRC,
 # since TCP checks its segments itself). OCTCAL_MTU sets the link's MTU (default the veth's
-# 1500; 9000 for jumbo frames). Needs root (ip netns, tc) and a build (tools/build.sh).
+# 1500; 9000 for jumbo frames). OCTCAL_SECURITY=on (default) runs DDS with DDS Security and
+# multi-host credentials (volumes encrypted, docs/security.md), off without. Needs root (ip
+# netns, tc) and a build (tools/build.sh).
 set -euo pipefail
 here="$(cd "$(dirname "$0")/../.." && pwd)"
 bench="$here/build/tools/bench/octcal_net_bench"
@@ -88,6 +90,13 @@ profile() {
       in_p && /<\/participant>/ { in_p = 0 }
       { print }' "$here/deploy/fastdds_profiles.xml"
 }
+security=()
+case "${OCTCAL_SECURITY:-on}" in
+  on) "$here/deploy/security/make-credentials.sh" init "$work/credentials" --deployment multi-host >/dev/null
+      security=(--security-dir "$work/credentials") ;;
+  off) security=(--no-security) ;;
+  *) echo "netns-bench: OCTCAL_SECURITY must be on or off" >&2; exit 1 ;;
+esac
 profile 10.77.0.2 > "$work/a.xml"
 if [[ "$transport" == tcp ]]; then profile listen > "$work/b.xml"; else profile 10.77.0.1 > "$work/b.xml"; fi
 
@@ -98,15 +107,15 @@ ip netns exec "$a" "$bench" tcp-send --peer 10.77.0.2 --volumes "$volumes"
 wait "$receiver"
 cat "$work/tcp.json"
 
-echo "== DDS over ${transport^^}v4 (volume profile), $volumes × 64 MiB"
-ip netns exec "$b" "$bench" dds-receive --profile "$work/b.xml" --volumes "$volumes" > "$work/dds.json" &
+echo "== DDS over ${transport^^}v4 (volume profile), $volumes × 64 MiB, DDS Security ${OCTCAL_SECURITY:-on}"
+ip netns exec "$b" "$bench" dds-receive --profile "$work/b.xml" --volumes "$volumes" "${security[@]}" > "$work/dds.json" &
 receiver=$!
 # Fast DDS 2.9's TCP client does not come back to a server that was not listening yet.
 if [[ "$transport" == tcp ]]; then
   for _ in $(seq 200); do ip netns exec "$b" ss -ltn | grep -q ":$tcp_port " && break; sleep 0.05; done
 fi
 ip netns exec "$b" nstat -n  # counters from here on
-ip netns exec "$a" "$bench" dds-send --profile "$work/a.xml" --volumes "$volumes" --timeout 30
+ip netns exec "$a" "$bench" dds-send --profile "$work/a.xml" --volumes "$volumes" --timeout 30 "${security[@]}"
 wait "$receiver"
 cat "$work/dds.json"
 # Datagrams the receiver's kernel dropped (full socket buffer, fragments not reassembled): each

@@ -1,0 +1,203 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!--
+  octcal's Fast DDS 2.9 profiles for the operating room's network of hosts (docs/security.md,
+  "The OR topology"): deploy/fastdds_profiles.xml with discovery as an OR network would have it.
+  Every QoS and transport below is that file's (deploy_profiles_test checks that they stay the
+  same); only the participant profiles differ:
+  - discovery by unicast to the four hosts' fixed addresses (initial peers; a host's own
+    address finds its own participants), none by multicast: the metatraffic listens on a unicast
+    locator only, so Fast DDS neither sends nor joins its multicast discovery group;
+  - shared memory (and data sharing) stays among the processes of one host, which share its
+    /dev/shm (containers: ipc: host, docker/compose.yaml).
+  The addresses are those of docker/compose.yaml's network and of tests/or_topology.sh's
+  namespaces: robot controller host 10.73.0.11, OCT host 10.73.0.12, segmentation workstation
+  10.73.0.13, navigation host 10.73.0.14. An OR with other addresses edits them here (and
+  there). Each host's participants take the well-known ports of participant ids 0-3 (Fast DDS
+  sends initial announcements to those): at most four octcal processes per host.
+-->
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <transport_descriptors>
+      <!-- Every participant's own segment is resident (Fast DDS fills it when it creates it):
+           small for the participants of small samples (1 MiB: its file, ~1.2 MiB with Fast
+           DDS's bookkeeping, stays under one 2 MiB huge page, so on a /dev/shm with huge
+           pages, deploy/tune-host.sh, the participants that map it in hold 4 KiB pages of it),
+           large only where volumes are written. -->
+      <transport_descriptor>
+        <transport_id>octcal_shm</transport_id>
+        <type>SHM</type>
+        <segment_size>1048576</segment_size>
+        <port_queue_capacity>4096</port_queue_capacity>
+      </transport_descriptor>
+      <transport_descriptor>
+        <transport_id>octcal_shm_volumes</transport_id>
+        <type>SHM</type>
+        <segment_size>201326592</segment_size>
+        <port_queue_capacity>4096</port_queue_capacity>
+      </transport_descriptor>
+      <transport_descriptor>
+        <transport_id>octcal_udp</transport_id>
+        <type>UDPv4</type>
+        <sendBufferSize>8388608</sendBufferSize>
+        <receiveBufferSize>8388608</receiveBufferSize>
+      </transport_descriptor>
+    </transport_descriptors>
+
+    <participant profile_name="octcal_participant" is_default_profile="true">
+      <rtps>
+        <builtin>
+          <metatrafficUnicastLocatorList>
+            <locator><udpv4><address>0.0.0.0</address></udpv4></locator>
+          </metatrafficUnicastLocatorList>
+          <initialPeersList>
+            <locator><udpv4><address>10.73.0.11</address></udpv4></locator>
+            <locator><udpv4><address>10.73.0.12</address></udpv4></locator>
+            <locator><udpv4><address>10.73.0.13</address></udpv4></locator>
+            <locator><udpv4><address>10.73.0.14</address></udpv4></locator>
+          </initialPeersList>
+        </builtin>
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <userTransports>
+          <transport_id>octcal_shm</transport_id>
+          <transport_id>octcal_udp</transport_id>
+        </userTransports>
+      </rtps>
+    </participant>
+    <!-- A participant that writes volumes (the acquisition, replay): a segment for three
+         full-size volumes in flight. -->
+    <participant profile_name="octcal_volume_participant">
+      <rtps>
+        <builtin>
+          <metatrafficUnicastLocatorList>
+            <locator><udpv4><address>0.0.0.0</address></udpv4></locator>
+          </metatrafficUnicastLocatorList>
+          <initialPeersList>
+            <locator><udpv4><address>10.73.0.11</address></udpv4></locator>
+            <locator><udpv4><address>10.73.0.12</address></udpv4></locator>
+            <locator><udpv4><address>10.73.0.13</address></udpv4></locator>
+            <locator><udpv4><address>10.73.0.14</address></udpv4></locator>
+          </initialPeersList>
+        </builtin>
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <userTransports>
+          <transport_id>octcal_shm_volumes</transport_id>
+          <transport_id>octcal_udp</transport_id>
+        </userTransports>
+      </rtps>
+    </participant>
+
+    <!-- Calibration result and distortion model: durable, the latest for late joiners. -->
+    <data_writer profile_name="octcal_durable">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos>
+      </topic>
+    </data_writer>
+    <data_reader profile_name="octcal_durable">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos>
+      </topic>
+    </data_reader>
+
+    <!-- OCT volumes: reliable and KEEP_ALL with 1 in each history (one being processed, taken
+         out of the reader's history, one waiting in it, one in the writer's). The tip detection
+         takes a volume only when it is ready for it, so a full reader history withholds its
+         acknowledgements, the writer's history fills, and write() blocks (up to
+         max_blocking_time) until a slot frees: the acquisition is paced by the detection
+         through the protocol itself, nothing is dropped and memory stays bounded.
+         Data sharing: the writer's pool holds max_samples + extra_samples volumes, mapped by
+         every reader on the host (its pages count in their RSS). A pool slot is reused once the
+         writer's history lets go of it, which is when the readers have the volume in their
+         histories, not when they are done with it. The tip detection reads each volume in
+         place in the pool, so the slot it reads must outlive two more writes: with 2 extra
+         slots, volumes held for 25 ms while 40 were written back to back were overwritten by
+         the one two after them in 37 of 40; with 3 extra none of 120 (in_place_volume_test
+         holds volumes while a stream is written). Readers that copied each volume out at once
+         lost none of 120 with 2 extra; histories of 2 with 1 extra lost 5 of 40. -->
+    <data_writer profile_name="octcal_volumes">
+      <qos>
+        <reliability>
+          <kind>RELIABLE</kind>
+          <max_blocking_time><sec>60</sec></max_blocking_time>
+        </reliability>
+        <durability><kind>VOLATILE</kind></durability>
+        <publishMode><kind>ASYNCHRONOUS</kind></publishMode>
+        <data_sharing><kind>AUTOMATIC</kind></data_sharing>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_ALL</kind></historyQos>
+        <resourceLimitsQos>
+          <max_samples>1</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1</max_samples_per_instance>
+          <extra_samples>3</extra_samples>
+        </resourceLimitsQos>
+      </topic>
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+    </data_writer>
+    <data_reader profile_name="octcal_volumes">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>VOLATILE</kind></durability>
+        <data_sharing><kind>AUTOMATIC</kind></data_sharing>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_ALL</kind></historyQos>
+        <resourceLimitsQos>
+          <max_samples>1</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1</max_samples_per_instance>
+        </resourceLimitsQos>
+      </topic>
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+    </data_reader>
+
+    <!-- Small, frequent samples (robot state, tips, progress, requests): reliable, and the last
+         100 kept for late joiners, so services started in any order still see a whole run. -->
+    <data_writer profile_name="octcal_stream">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos>
+      </topic>
+    </data_writer>
+    <data_reader profile_name="octcal_stream">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos>
+      </topic>
+    </data_reader>
+    <!-- Requests and their answers: reliable but volatile (a late joiner must not act on old
+         requests; the robot controller re-sends after a timeout instead). -->
+    <data_writer profile_name="octcal_events">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>VOLATILE</kind></durability>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos>
+      </topic>
+    </data_writer>
+    <data_reader profile_name="octcal_events">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>VOLATILE</kind></durability>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos>
+      </topic>
+    </data_reader>
+  </profiles>
+</dds>
