@@ -16,6 +16,10 @@ packages=(
   libceres-dev
   libopenigtlink-dev
   python3-matplotlib
+  # DDS Security credentials (deploy/security) and their tests: openssl; tcpdump (the packet
+  # capture), faketime (the expired certificate's attack), iproute2 (the OR topology's network
+  # namespaces), python3-yaml (compose_test).
+  openssl tcpdump faketime iproute2 python3-yaml
 )
 
 missing=()
