@@ -62,6 +62,9 @@ authorityKeyIdentifier = keyid
 EOF
 }
 
+# A CA certificate that may also sign S/MIME itself (digitalSignature): the permissions CA signs
+# the governance and permissions documents directly, and the plugins verify them with
+# OpenSSL's purpose check, which refuses a signer limited to keyCertSign (silently, in Fast DDS).
 make_ca() {  # DIR identity|permissions DAYS
   local dir="$1" ca="$2" days="$3"
   mkdir -p "$dir/private/$ca/issued"
@@ -70,7 +73,7 @@ make_ca() {  # DIR identity|permissions DAYS
   openssl req -x509 -new -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -sha256 -nodes \
     -keyout "$dir/private/${ca}_ca.key" -out "$dir/${ca}_ca.pem" -days "$days" \
     -subj "/O=octcal/CN=octcal $ca CA" \
-    -addext "basicConstraints=critical,CA:TRUE" -addext "keyUsage=critical,keyCertSign,cRLSign" 2>/dev/null ||
+    -addext "basicConstraints=critical,CA:TRUE" -addext "keyUsage=critical,keyCertSign,cRLSign,digitalSignature" 2>/dev/null ||
     die "openssl could not make the $ca CA in $dir"
   chmod 600 "$dir/private/${ca}_ca.key"
 }
