@@ -124,6 +124,7 @@ class InPlaceVolumeDdsTest : public ::testing::Test {
     dds::NodeOptions o;
     o.domain_id = domain_id;
     o.writes_volumes = writes_volumes;
+    o.security_role = writes_volumes ? "acquisition" : "tip-detection";  // DDS Security: who may write and read volumes
     return o;
   }
 };
