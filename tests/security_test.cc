@@ -72,16 +72,16 @@ class SecurityTest : public ::testing::Test {
               0);
     // A complete set of another's making, and an identity of the real CA valid only in 2020.
     ASSERT_EQ(testing::RunToEnd({kMakeCredentials, "init", (suite_ / "rogue").string()}, (suite_ / "rogue").string(), &out), 0);
-    expired_ = "expired-estimation-" + std::to_string(::getpid());
-    ASSERT_EQ(testing::RunToEnd({kMakeCredentials, "issue", credentials_.string(), expired_, "estimation", "--start",
-                                 "20200101000000Z", "--end", "20200102000000Z"},
+    // Issued by the real CAs, in a copy of the credentials: the tests run in parallel processes,
+    // and openssl's CA records are not for concurrent writers.
+    issuer_ = suite_ / "issuer";
+    fs::copy(credentials_, issuer_, fs::copy_options::recursive);
+    ASSERT_EQ(testing::RunToEnd({kMakeCredentials, "issue", issuer_.string(), "expired-estimation", "estimation",
+                                 "--start", "20200101000000Z", "--end", "20200102000000Z"},
                                 (suite_ / "expired").string(), &out),
               0);
   }
-  static void TearDownTestSuite() {
-    fs::remove_all(suite_);
-    fs::remove_all(credentials_ / expired_);
-  }
+  static void TearDownTestSuite() { fs::remove_all(suite_); }
 
   void SetUp() override {
     dir_ = suite_ / ::testing::UnitTest::GetInstance()->current_test_info()->name();
@@ -180,16 +180,14 @@ class SecurityTest : public ::testing::Test {
     return calibration.at("translation_mm").get<std::vector<double>>();
   }
 
-  static fs::path credentials_, suite_;
-  static std::string expired_;
+  static fs::path credentials_, suite_, issuer_;
   fs::path dir_;
   int domain_ = 0;
   std::string profile_ = kProfiles;
   std::vector<std::unique_ptr<Process>> processes_;
   std::vector<std::string> names_;
 };
-fs::path SecurityTest::credentials_, SecurityTest::suite_;
-std::string SecurityTest::expired_;
+fs::path SecurityTest::credentials_, SecurityTest::suite_, SecurityTest::issuer_;
 
 // The controls: in the open, one intruder reads what another forges and a navigation client
 // takes the forged calibration for the run's result (the issue's attack); secured, an intruder
@@ -254,13 +252,14 @@ TEST_F(SecurityTest, SecuredPipelineShutsOutEveryIntruder) {
   ExpectShutOut(rogue, "rogue permissions");
   // An identity of the real CA that expired in 2020, run on a clock set back to when it was
   // valid (libfaketime), so that only the pipeline's check can refuse it.
-  const nlohmann::json expired = Intrude(Files(credentials_, expired_, credentials_, expired_), "expired",
+  const nlohmann::json expired = Intrude(Files(issuer_, "expired-estimation", issuer_, "expired-estimation"), "expired",
                                          {"/usr/bin/env", "FAKETIME_DONT_FAKE_MONOTONIC=1", "faketime", "-m",
                                           "2020-01-01 12:00:00"});
   ASSERT_EQ(expired.value("participant", ""), "ok") << "valid on its own clock: " << expired.dump();
   ExpectShutOut(expired, "expired certificate");
   // On the real clock Fast DDS refuses to create it at all.
-  EXPECT_EQ(Intrude(Files(credentials_, expired_, credentials_, expired_), "expired, real clock").value("participant", ""),
+  EXPECT_EQ(Intrude(Files(issuer_, "expired-estimation", issuer_, "expired-estimation"), "expired, real clock")
+                .value("participant", ""),
             "refused");
 
   navigation.Signal(SIGINT);
