@@ -8,20 +8,23 @@ set_tests_properties(security_credentials PROPERTIES FIXTURES_SETUP octcal_crede
 octcal_test(cli_test SOURCES cli_test.cc DEPS octcal::io)
 target_compile_definitions(cli_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>")
 add_dependencies(cli_test octcal)
-octcal_test(deploy_profiles_test SOURCES deploy_profiles_test.cc DEPS fastrtps)
+octcal_test(deploy_profiles_test SOURCES deploy_profiles_test.cc DEPS fastrtps LABELS topology)
 target_compile_definitions(deploy_profiles_test PRIVATE
   OCTCAL_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/fastdds_profiles.xml"
   OCTCAL_OR_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/or/fastdds_profiles.xml")
-octcal_test(pipeline_test SECURE SOURCES pipeline_test.cc process.cc DEPS Eigen3::Eigen nlohmann_json::nlohmann_json)
+octcal_test(pipeline_test SECURE SOURCES pipeline_test.cc process.cc DEPS Eigen3::Eigen nlohmann_json::nlohmann_json LABELS security)
 target_include_directories(pipeline_test PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(pipeline_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>"
   OCTCAL_SERVICES_DIR="$<TARGET_FILE_DIR:octcal-robot>")
 add_dependencies(pipeline_test octcal octcal-recorder octcal-robot octcal-acquisition octcal-tip-detection octcal-distortion
   octcal-estimation)
+octcal_test(track_cli_test SOURCES track_cli_test.cc DEPS Eigen3::Eigen nlohmann_json::nlohmann_json)
+target_compile_definitions(track_cli_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>")
+add_dependencies(track_cli_test octcal)
 
 # The attack tests (docs/security.md): octcal_intruder against the secured services.
 add_executable(octcal_intruder dds_intruder.cc)
-target_link_libraries(octcal_intruder PRIVATE octcal::service_support CLI11::CLI11 nlohmann_json::nlohmann_json
+target_link_libraries(octcal_intruder PRIVATE octcal::dds CLI11::CLI11 nlohmann_json::nlohmann_json
                       octcal_warnings)
 target_compile_definitions(octcal_intruder PRIVATE
   OCTCAL_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/fastdds_profiles.xml")
@@ -39,9 +42,9 @@ add_dependencies(security_test octcal octcal_intruder octcal-robot octcal-acquis
 add_test(NAME security_roles_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/security_roles_test.py)
 add_test(NAME compose_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/compose_test.py)
 set_tests_properties(security_roles_test PROPERTIES LABELS security)
-set_tests_properties(compose_test PROPERTIES LABELS "security;containers")
+set_tests_properties(compose_test PROPERTIES LABELS "security;topology")
 # The operating room's four hosts as network namespaces (root): the small pipeline across them,
 # secured, against the same run on one host, and a capture of the bridge without plaintext.
 add_test(NAME or_topology_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/or_topology.sh --size small --reference --capture)
-set_tests_properties(or_topology_test PROPERTIES LABELS "security;or-topology" TIMEOUT 900 RUN_SERIAL TRUE
+set_tests_properties(or_topology_test PROPERTIES LABELS "security;topology" TIMEOUT 900 RUN_SERIAL TRUE
                      ENVIRONMENT "OCTCAL_BUILD_DIR=${PROJECT_BINARY_DIR}")

@@ -39,8 +39,8 @@
 #include <nlohmann/json.hpp>
 
 #include "octcalPubSubTypes.h"
-#include "services/support/topic_types.h"
-#include "services/support/topics.h"
+#include "services/dds/topic_types.h"
+#include "services/dds/topics.h"
 
 namespace octcal {
 namespace {

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """deploy/security/roles.txt against the code (issue 19's table of who writes what): every topic
-it names is one of services/support/topics.h (or the octcal/* of a reading role), every octcal
+it names is one of services/dds/topics.h (or the octcal/* of a reading role), every octcal
 topic has exactly the one publishing role the issue gives it, every role the services and the
 command line take is in it, and every service's own topics are in its role's lines.
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 root = Path(__file__).resolve().parent.parent
 problems = []
-topics = set(re.findall(r'TopicSpec k\w+\{"(octcal/[a-z_/]+)"', (root / "services/support/topics.h").read_text()))
+topics = set(re.findall(r'TopicSpec k\w+\{"(octcal/[a-z_/]+)"', (root / "services/dds/topics.h").read_text()))
 if len(topics) != 12:
     problems.append(f"topics.h: found {len(topics)} topics, expected 12")
 
@@ -49,7 +49,7 @@ for r in ("bridge", "navigation", "recorder"):
         problems.append(f"{r} reads only, roles.txt lets it publish {sorted(rules[(r, 'publish')])}")
 
 # The roles the code takes, and each service's endpoints within its role.
-specs = dict(re.findall(r'TopicSpec (k\w+)\{"(octcal/[a-z_/]+)"', (root / "services/support/topics.h").read_text()))
+specs = dict(re.findall(r'TopicSpec (k\w+)\{"(octcal/[a-z_/]+)"', (root / "services/dds/topics.h").read_text()))
 for folder in (root / "services").iterdir():
     code = "".join(p.read_text() for p in folder.glob("*.[ch]*") if not p.name.endswith("_test.cc"))
     for role in re.findall(r'NamedNode\(options\.node, "[^"]*", "([a-z-]+)"\)', code):

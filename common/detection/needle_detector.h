@@ -60,32 +60,44 @@
 /// no ball.
 
 #include <array>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include <Eigen/Core>
 
+#include "common/base/enum_names.h"
+#include "common/detection/detection_status.h"
 #include "common/distortion/fan_model.h"
 #include "common/volume/volume.h"
 
 namespace octcal {
 
+namespace detection {
+struct GrownWorkspace;
+}  // namespace detection
+
 enum class TipMethod { kPaper, kAxis, kEnd };
+inline constexpr EnumNames<TipMethod, 3> kTipMethodNames{
+    {{TipMethod::kAxis, "axis"}, {TipMethod::kEnd, "end"}, {TipMethod::kPaper, "paper"}}};
 /// Volume-level clustering: PCL's VoxelGrid + EuclideanClusterExtraction over every foreground
 /// pixel (the paper's), the same clusters by connected components on the voxel lattice, or the
 /// same clusters, those that hold votes, grown from the voted voxels over a foreground filtered
 /// only where they reach (octcal's default; reads the volume about once).
 enum class Clustering { kGrown, kGrid, kPcl };
-/// "+x", "-x", "+y", "-y".
+inline constexpr EnumNames<Clustering, 3> kClusteringNames{
+    {{Clustering::kGrown, "grown"}, {Clustering::kGrid, "grid"}, {Clustering::kPcl, "pcl"}}};
 enum class InsertionDirection { kPlusX, kMinusX, kPlusY, kMinusY };
+inline constexpr EnumNames<InsertionDirection, 4> kInsertionDirectionNames{
+    {{InsertionDirection::kPlusX, "+x"},
+     {InsertionDirection::kMinusX, "-x"},
+     {InsertionDirection::kPlusY, "+y"},
+     {InsertionDirection::kMinusY, "-y"}}};
 
-std::optional<TipMethod> ParseTipMethod(const std::string& name);
-std::optional<InsertionDirection> ParseInsertionDirection(const std::string& name);
-std::string ToString(TipMethod method);
-std::optional<Clustering> ParseClustering(const std::string& name);
-std::string ToString(Clustering clustering);
-std::string ToString(InsertionDirection direction);
+inline std::string ToString(TipMethod method) { return NameOf(kTipMethodNames, method); }
+inline std::string ToString(Clustering clustering) { return NameOf(kClusteringNames, clustering); }
+inline std::string ToString(InsertionDirection direction) { return NameOf(kInsertionDirectionNames, direction); }
 
 struct NeedleDetectorOptions {
   TipMethod method = TipMethod::kAxis;
@@ -169,11 +181,9 @@ struct DetectionTimings {
 };
 
 struct NeedleDetection {
-  /// "ok" or the reason there is no tip: "no needle", "two needle-like clusters", "needle
-  /// touches tissue", "tip out of view", "no ball", ….
-  std::string status = "no needle";
-  bool ok() const { return status == "ok"; }
-  std::string message;  ///< Detail for humans.
+  DetectionStatus status = DetectionStatus::kNoNeedle;
+  bool ok() const { return status == DetectionStatus::kOk; }
+  std::string message;  ///< Detail for humans: what was seen, why there is no tip.
 
   Eigen::Vector3d tip_mm = Eigen::Vector3d::Zero();      ///< Corrected OCT frame (or raw if no model).
   Eigen::Vector3d tip_raw_mm = Eigen::Vector3d::Zero();  ///< Raw OCT coordinates.
@@ -218,13 +228,35 @@ struct NeedleDetection {
   std::vector<Ellipse> needle_ellipse_list;
 };
 
-/// Detects the needle tip (or, with options.ball, the ball centre) in a raw volume. The
-/// distortion model, if given, corrects the result (and the axis method's surface points).
-/// Throws std::invalid_argument for invalid options, a volume that is not uint8 (convert
-/// first) or a voxel leaf so small for the volume that its grid would exceed 2³¹ cells; a volume
-/// without a needle is a status, not an exception. With Clustering::kGrown it keeps its working
-/// memory (~0.6 × the volume's size) per calling thread between calls, so that a stream of
-/// volumes does not fault it in again for each.
+/// The detector: the pipeline over its stages (segmentation.h or grown_segmentation.h, then
+/// lattice_clusters.h or pcl_clusters.h, Algorithm 1, then tip_locators.h or ball_locator.h).
+/// It keeps the grown pipeline's working memory (~0.6 × a volume) between volumes, so that a
+/// stream of volumes does not fault it in again for each: give each thread its own detector.
+class NeedleDetector {
+ public:
+  /// Throws std::invalid_argument naming the first invalid option.
+  explicit NeedleDetector(const NeedleDetectorOptions& options);
+  ~NeedleDetector();
+  NeedleDetector(NeedleDetector&&) noexcept;
+  NeedleDetector& operator=(NeedleDetector&&) noexcept;
+
+  /// Detects the needle tip (or, with options.ball, the ball centre) in a raw volume. The
+  /// distortion model, if given, corrects the result (and the axis method's surface points).
+  /// Throws std::invalid_argument for a volume that is not uint8 (convert first), an invalid
+  /// model, or a voxel leaf so small for the volume that its grid would exceed 2³¹ cells; a
+  /// volume without a needle is a status, not an exception. The result does not depend on the
+  /// volumes detected before.
+  NeedleDetection Detect(const Volume& volume, const std::optional<FanModel>& distortion);
+
+  const NeedleDetectorOptions& options() const { return options_; }
+
+ private:
+  NeedleDetectorOptions options_;
+  std::unique_ptr<detection::GrownWorkspace> workspace_;
+};
+
+/// One detection with a detector of its own (for a stream of volumes, keep a NeedleDetector).
+/// Throws as NeedleDetector's constructor and Detect do.
 NeedleDetection DetectNeedle(const Volume& volume, const std::optional<FanModel>& distortion,
                              const NeedleDetectorOptions& options);
 

@@ -44,17 +44,30 @@ std::vector<Eigen::Vector3d> PaperTrajectory2(double step_mm) {
   return out;
 }
 
-std::optional<VolumeSize> ParseVolumeSize(const std::string& name) {
-  if (name == "full") return VolumeSize::kFull;
-  if (name == "small") return VolumeSize::kSmall;
-  if (name == "tiny") return VolumeSize::kTiny;
-  return std::nullopt;
-}
-
 VolumeGeometry PaperGeometry(VolumeSize size) {
   const int scale = size == VolumeSize::kFull ? 1 : size == VolumeSize::kSmall ? 2 : 4;
   const int nx = 512 / scale, ny = 128 / scale, nz = 1024 / scale;
   return VolumeGeometry{nx, ny, nz, 3.01 / (nx - 1), 3.10 / (ny - 1), 2.60 / (nz - 1)};
+}
+
+bool MountDrift::Moves() const {
+  return !translation_mm_per_h.isZero() || !rotation_deg_per_h.isZero() ||
+         (step_time_s && (!step_translation_mm.isZero() || !step_rotation_deg.isZero()));
+}
+
+bool MountDrift::IsValid(std::string* error) const {
+  const bool finite = translation_mm_per_h.allFinite() && rotation_deg_per_h.allFinite() &&
+                      step_translation_mm.allFinite() && step_rotation_deg.allFinite();
+  if (!finite || (step_time_s && !(std::isfinite(*step_time_s) && *step_time_s >= 0.0))) {
+    if (error) *error = "mount drift: rates and step must be finite, the step time ≥ 0";
+    return false;
+  }
+  if (translation_mm_per_h.norm() > 10.0 || rotation_deg_per_h.norm() > 10.0 || step_translation_mm.norm() > 10.0 ||
+      step_rotation_deg.norm() > 10.0) {
+    if (error) *error = "mount drift: rates beyond 10 mm/h or 10°/h, or steps beyond 10 mm or 10°, leave the field";
+    return false;
+  }
+  return true;
 }
 
 bool SimulatedWorldOptions::IsValid(std::string* error) const {
@@ -74,6 +87,12 @@ bool SimulatedWorldOptions::IsValid(std::string* error) const {
     why << "mount_perturbation_deg = " << mount_perturbation_deg << " is outside [0, 180]";
   } else if (!(pose_rotation_deg >= 0.0 && pose_rotation_deg <= 20.0)) {
     why << "pose_rotation_deg = " << pose_rotation_deg << " is outside [0, 20]";
+  } else if (!(header_spacing_scale.minCoeff() > 0.1 && header_spacing_scale.maxCoeff() < 10.0)) {
+    why << "header_spacing_scale must be in (0.1, 10) on every axis";
+  } else if (!mount_drift.IsValid(&sub)) {
+    why << sub;
+  } else if (!(frame_period_s > 0.0 && frame_period_s < 1e6)) {
+    why << "frame_period_s = " << frame_period_s << " is outside (0, 1e6)";
   } else {
     return true;
   }
@@ -88,7 +107,8 @@ SimulatedWorld::SimulatedWorld(const SimulatedWorldOptions& options) : options_(
   // Nominal mount: robot z up, OCT z down (a half turn about X), then a random tilt.
   const Eigen::Matrix3d nominal = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
   const double angle = options.mount_perturbation_deg * kDegToRad * (2.0 * rng.Uniform() - 1.0);
-  const Eigen::Matrix3d R_RO = Eigen::AngleAxisd(angle, RandomUnit(&rng)).toRotationMatrix() * nominal;
+  Eigen::Matrix3d R_RO = Eigen::AngleAxisd(angle, RandomUnit(&rng)).toRotationMatrix() * nominal;
+  if (options.mirrored_frame) R_RO = R_RO * Eigen::Vector3d(1.0, -1.0, 1.0).asDiagonal();
   const Eigen::Vector3d t_RO(40.0 * (2.0 * rng.Uniform() - 1.0), 40.0 * (2.0 * rng.Uniform() - 1.0),
                              20.0 + 30.0 * rng.Uniform());
   X_RO_.setIdentity();
@@ -117,11 +137,30 @@ Eigen::Matrix3d SimulatedWorld::RotationForFrame(int index) const {
   return Eigen::AngleAxisd(rotation_vector.norm(), rotation_vector.normalized()).toRotationMatrix();
 }
 
-FrameTruth SimulatedWorld::TruthAt(const Eigen::Vector3d& offset_mm,
-                                   const Eigen::Matrix3d& R_flange) const {
+Eigen::Isometry3d SimulatedWorld::X_RO_At(double time_s) const {
+  const MountDrift& d = options_.mount_drift;
+  if (!d.Moves()) return X_RO_;
+  // A rigid motion of the mount about the tip's start position p: x ↦ Rot·(x − p) + p + shift.
+  auto about_tip = [&](const Eigen::Vector3d& rotation_deg, const Eigen::Vector3d& shift_mm) {
+    Eigen::Isometry3d D = Eigen::Isometry3d::Identity();
+    const Eigen::Vector3d w = rotation_deg * kDegToRad;
+    if (w.norm() > 0.0) D.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
+    D.translation() = start_tip_R_ - D.linear() * start_tip_R_ + shift_mm;
+    return D;
+  };
+  const double hours = time_s / 3600.0;
+  Eigen::Isometry3d D = about_tip(hours * d.rotation_deg_per_h, hours * d.translation_mm_per_h);
+  if (d.step_time_s && time_s >= *d.step_time_s) D = about_tip(d.step_rotation_deg, d.step_translation_mm) * D;
+  return D * X_RO_;
+}
+
+FrameTruth SimulatedWorld::TruthAt(const Eigen::Vector3d& offset_mm, const Eigen::Matrix3d& R_flange,
+                                   double time_s) const {
   FrameTruth t;
+  t.time_s = time_s;
+  t.X_RO = X_RO_At(time_s);
   t.p_Tip_R = R_flange * tool_offset_mm_ + start_R_ + offset_mm;
-  const Eigen::Isometry3d X_OR = X_RO_.inverse();
+  const Eigen::Isometry3d X_OR = t.X_RO.inverse();
   t.p_Tip_O = X_OR * t.p_Tip_R;
   t.p_Tip_raw = options_.distortion.Distort(t.p_Tip_O);
   t.axis_O = X_OR.linear() * (R_flange * axis_tool_);
@@ -144,6 +183,9 @@ Scene SimulatedWorld::SceneFor(const FrameTruth& truth) const {
   scene.needles = {n};
   if (truth.p_Ball_O) scene.ball = BallModel{*truth.p_Ball_O, 0.25};
   if (options_.retina) scene.retina = options_.retina_model;
+  if (options_.retina) scene.vessels = options_.vessels;
+  scene.floaters = options_.floaters;
+  scene.vitreous_haze_db = options_.vitreous_haze_db;
   return scene;
 }
 
@@ -151,6 +193,13 @@ SimulatedFrame SimulatedWorld::Acquire(const Eigen::Vector3d& offset_mm, int ind
   SimulatedFrame frame = Move(offset_mm, index);
   frame.volume = RenderOctVolume(SceneFor(frame.truth), options_.geometry, options_.distortion,
                                  options_.realism, MixSeed(options_.seed, 1000 + index));
+  if (options_.header_spacing_scale != Eigen::Vector3d::Ones()) {
+    VolumeGeometry header = options_.geometry;
+    header.dx_mm /= options_.header_spacing_scale.x();
+    header.dy_mm /= options_.header_spacing_scale.y();
+    header.dz_mm /= options_.header_spacing_scale.z();
+    frame.volume = Volume(frame.volume.type(), header, frame.volume.ReleaseBytes());
+  }
   return frame;
 }
 
@@ -161,7 +210,7 @@ SimulatedFrame SimulatedWorld::Move(const Eigen::Vector3d& offset_mm, int index)
   SimulatedFrame frame;
   frame.reported_position_mm = start_R_ + offset_mm;
   if (options_.full_poses) frame.reported_rotation = Eigen::Quaterniond(R_flange);
-  frame.truth = TruthAt(offset_mm + options_.encoder_noise_mm * encoder_error, R_flange);
+  frame.truth = TruthAt(offset_mm + options_.encoder_noise_mm * encoder_error, R_flange, index * options_.frame_period_s);
   return frame;
 }
 

@@ -33,9 +33,25 @@ std::vector<Eigen::Vector3d> PaperTrajectory1(double step_mm = 0.02);
 /// (31 positions).
 std::vector<Eigen::Vector3d> PaperTrajectory2(double step_mm = 0.02);
 
+/// A mount that moves (for online calibration): X_RO(t) = D(t) · X_RO(0), where D(t) turns
+/// about the needle tip's start position in R by `rotation_deg_per_h`·t (a rotation vector)
+/// and shifts by `translation_mm_per_h`·t (t in hours), and from `step_time_s` on also by the
+/// step (`step_rotation_deg` about the same point, then `step_translation_mm`).
+struct MountDrift {
+  Eigen::Vector3d translation_mm_per_h = Eigen::Vector3d::Zero();
+  Eigen::Vector3d rotation_deg_per_h = Eigen::Vector3d::Zero();
+  std::optional<double> step_time_s;
+  Eigen::Vector3d step_translation_mm = Eigen::Vector3d::Zero();
+  Eigen::Vector3d step_rotation_deg = Eigen::Vector3d::Zero();
+
+  bool Moves() const;
+  bool IsValid(std::string* error) const;
+};
+
 enum class VolumeSize { kFull, kSmall, kTiny };
 /// "full", "small", "tiny".
-std::optional<VolumeSize> ParseVolumeSize(const std::string& name);
+inline constexpr EnumNames<VolumeSize, 3> kVolumeSizeNames{
+    {{VolumeSize::kFull, "full"}, {VolumeSize::kSmall, "small"}, {VolumeSize::kTiny, "tiny"}}};
 /// The paper's field of view 3.01 × 3.10 × 2.60 mm sampled at 512 × 128 × 1024 (full),
 /// 256 × 64 × 512 (small) or 128 × 32 × 256 (tiny, unit tests).
 VolumeGeometry PaperGeometry(VolumeSize size);
@@ -48,10 +64,23 @@ struct SimulatedWorldOptions {
   bool ball = false;   ///< Glue the 0.5 mm reference ball on the needle's end.
   bool retina = true;  ///< Eye phantom under the needle.
   RetinaModel retina_model;
+  /// Tissue distractors of every volume (scene.h): vessels (with a retina), floaters, haze.
+  std::vector<VesselModel> vessels;
+  std::vector<FloaterModel> floaters;
+  std::optional<double> vitreous_haze_db;
+  /// The scanner's frame is mirrored relative to the robot's (det X_RO = −1: the OCT's y axis is
+  /// reversed before the mount's rotation), as in the real Thorlabs recording.
+  bool mirrored_frame = false;
+  /// True spacing ÷ the spacing the volume's header states, per axis (x, y, z): a scanner whose
+  /// nominal field of view is only approximate. Rendering uses the true spacings (`geometry`);
+  /// the written volumes carry geometry.d / this.
+  Eigen::Vector3d header_spacing_scale = Eigen::Vector3d::Ones();
   double encoder_noise_mm = 0.001;  ///< σ per axis between reported and actual position.
   double mount_perturbation_deg = 20.0;  ///< Random mount: nominal (z flipped) ± this.
   bool full_poses = false;  ///< Robot reports flange poses and rotates the tool.
   double pose_rotation_deg = 3.0;  ///< σ of the random tool rotation per frame (full poses).
+  MountDrift mount_drift;          ///< None by default: X_RO is constant.
+  double frame_period_s = 15.0;    ///< Frame i is acquired at i · frame_period_s.
   std::uint64_t seed = 1;
 
   bool IsValid(std::string* error) const;
@@ -70,10 +99,12 @@ SlidePlacement RandomSlide(const VolumeGeometry& geometry, std::uint64_t seed, i
 /// What the world hides: the truth for one acquisition.
 struct FrameTruth {
   Eigen::Vector3d p_Tip_O;          ///< Needle's sharp point, corrected OCT frame (mm).
-  Eigen::Vector3d p_Tip_raw;        ///< Same point in raw (distorted) OCT coordinates.
+  Eigen::Vector3d p_Tip_raw;        ///< Same point in raw (distorted) OCT coordinates (true mm).
   Eigen::Vector3d axis_O;           ///< Needle direction towards the tip.
   std::optional<Eigen::Vector3d> p_Ball_O;  ///< Ball centre when there is a ball.
   Eigen::Vector3d p_Tip_R;          ///< The tip in the robot frame (actual, not reported).
+  double time_s = 0.0;              ///< Acquisition time.
+  Eigen::Isometry3d X_RO = Eigen::Isometry3d::Identity();  ///< The mount at that time.
 };
 
 /// One acquisition: the robot's report and the OCT volume taken there, plus the truth.
@@ -97,9 +128,12 @@ class SimulatedWorld {
   SimulatedFrame Move(const Eigen::Vector3d& offset_mm, int index) const;
 
   /// The truth at `offset_mm` without rendering (for choosing feasible targets).
-  FrameTruth TruthAt(const Eigen::Vector3d& offset_mm, const Eigen::Matrix3d& R_flange) const;
+  FrameTruth TruthAt(const Eigen::Vector3d& offset_mm, const Eigen::Matrix3d& R_flange, double time_s = 0.0) const;
 
+  /// The mount at the start (time 0).
   const Eigen::Isometry3d& X_RO() const { return X_RO_; }
+  /// The mount at `time_s` (options().mount_drift).
+  Eigen::Isometry3d X_RO_At(double time_s) const;
   const Eigen::Vector3d& tool_offset_mm() const { return tool_offset_mm_; }
   const Eigen::Vector3d& start_position_mm() const { return start_R_; }
   const SimulatedWorldOptions& options() const { return options_; }

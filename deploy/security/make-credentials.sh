@@ -14,7 +14,7 @@
 #   make-credentials.sh sign DIR IN.xml OUT.smime
 #       S/MIME-signs a document with DIR's permissions CA.
 #
-# DIR afterwards (what octcal's participants read: services/support/node.h, SecurityFiles):
+# DIR afterwards (what octcal's participants read: services/dds/node.cc, AddSecurityProperties):
 #   identity_ca.pem  permissions_ca.pem  governance.smime  deployment
 #   ROLE/cert.pem  ROLE/key.pem  ROLE/permissions.smime        one folder per identity
 #   private/                                                    the CAs' keys and records

@@ -5,7 +5,7 @@
 #include <spdlog/spdlog.h>
 
 #include "common/io/dataset.h"
-#include "services/support/conversions.h"
+#include "services/dds/conversions.h"
 
 namespace octcal {
 
@@ -106,7 +106,7 @@ void DistortionCorrection::AddSlide(const std::vector<SurfacePoint>& surface) {
   slide_points_ = {};
   slide_geometry_.reset();
   slides_ = 0;
-  if (!s.ok) {
+  if (!s.ok()) {
     spdlog::error("distortion calibration failed: {}; waiting for {} more slides", s.message,
                   options_.calibrate_slides);
     return;

@@ -11,7 +11,7 @@
 #include <igtlTransformMessage.h>
 #include <spdlog/spdlog.h>
 
-#include "services/support/conversions.h"
+#include "services/dds/conversions.h"
 
 namespace octcal {
 
@@ -93,7 +93,7 @@ NavigationBridge::NavigationBridge(const NavigationBridgeOptions& options)
                             });
                           }),
       tip_reader_(node_, dds::kTipCorrected, [this](std::shared_ptr<const msg::TipObservation> t) {
-        if (t->status() != "ok") return;
+        if (t->status() != msg::TIP_OK) return;
         queue_.Post([this, t] {
           if (!calibration_) return;
           Eigen::Matrix4d tip = Eigen::Matrix4d::Identity();

@@ -4,7 +4,8 @@
 
 #include <spdlog/spdlog.h>
 
-#include "services/support/conversions.h"
+#include "services/dds/conversions.h"
+#include "services/dds/detection_conversions.h"
 
 namespace octcal {
 
@@ -27,6 +28,7 @@ bool TipDetectionOptions::IsValid(std::string* error) const {
 
 TipDetection::TipDetection(const TipDetectionOptions& options)
     : options_(dds::Validated(options, "tip detection")),
+      detector_(options_.detector),
       node_(dds::NamedNode(options.node, "octcal tip detection", "tip-detection")),
       tip_writer_(node_, dds::kTipRaw),
       model_reader_(node_, dds::kDistortion,
@@ -60,16 +62,19 @@ void TipDetection::Detect(const dds::LoanedVolume& loan) {
   try {
     const Volume volume = loan.View();  // the voxels where Fast DDS holds them: no copy
     if (volume.type() == VoxelType::kUint8) {
-      detection = DetectNeedle(volume, model, options_.detector);
+      detection = detector_.Detect(volume, model);
     } else {
-      detection.status = "bad volume: the detector needs uint8 volumes, this one is " + ToString(volume.type());
+      detection.status = DetectionStatus::kBadVolume;
+      detection.message = "the detector needs uint8 volumes, this one is " + ToString(volume.type());
     }
   } catch (const std::invalid_argument& e) {
-    detection.status = std::string("bad volume: ") + e.what();
+    detection.status = DetectionStatus::kBadVolume;
+    detection.message = e.what();
   }
   if (!loan.StillValid()) {
     detection = NeedleDetection{};
-    detection.status = "volume overwritten while it was read: the acquisition reused its shared slot";
+    detection.status = DetectionStatus::kVolumeOverwritten;
+    detection.message = "the acquisition reused its shared slot while the volume was read";
   }
   msg::TipObservation tip = dds::ToMsg(detection, options_.detector.ball, model.has_value(), h.source_time_ns(),
                                       dds::MakeHeader(h.run_id(), h.move_id(), h.acquisition_id()));
@@ -77,7 +82,7 @@ void TipDetection::Detect(const dds::LoanedVolume& loan) {
   // From the volume's source time (its acquisition's end) to its tip's: transport + detection.
   const double latency_s = dds::SecondsBetween(h.source_time_ns(), tip.header().source_time_ns());
   spdlog::info("run {} move {}: {} (detection {:.3f} s, tip {:.3f} s after the volume)", h.run_id(), h.move_id(),
-               detection.status, detection.timings.total_s, latency_s);
+               ToString(detection.status), detection.timings.total_s, latency_s);
 }
 
 int TipDetection::Run() {

@@ -1,7 +1,5 @@
 #include "tools/octcal/cli_common.h"
 
-#include "services/support/service_main.h"
-
 #include <algorithm>
 #include <numeric>
 
@@ -9,6 +7,8 @@
 
 #include <cstdio>
 #include <iostream>
+
+#include "services/dds/service_main.h"
 
 namespace octcal::cli {
 

@@ -13,7 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/detection/needle_detector.h"
-#include "services/support/node.h"
+#include "services/dds/node.h"
 
 namespace octcal::cli {
 
@@ -73,5 +73,6 @@ void AddTopicsCommand(CLI::App& app, int* exit_code);
 void AddEchoCommand(CLI::App& app, int* exit_code);
 void AddReplayCommand(CLI::App& app, int* exit_code);
 void AddExperimentCommand(CLI::App& app, int* exit_code);
+void AddTrackCommand(CLI::App& app, int* exit_code);
 
 }  // namespace octcal::cli
