@@ -51,11 +51,13 @@ void AddSecurityProperties(const std::string& dir, const std::string& role,
   auto file = [&](const std::string& path) {
     // The plugins read file://PATH (a relative PATH from the working directory: made absolute).
     if (std::filesystem::is_regular_file(path)) return "file://" + std::filesystem::absolute(path).string();
-    throw std::runtime_error("DDS Security: " + path + " does not exist" +
-                             (std::filesystem::is_directory(dir)
-                                  ? ""
-                                  : " (no credentials folder " + dir + ": make one with deploy/security/make-credentials.sh "
-                                    "init " + dir + ", or run in the open with --no-security)"));
+    throw std::runtime_error(
+        "DDS Security: " + path + " does not exist" +
+        (std::filesystem::is_directory(dir)
+             ? " (an incomplete credentials folder: make it afresh with deploy/security/make-credentials.sh init " +
+                   dir + ", or add this identity with make-credentials.sh issue " + dir + " " + role + " " + role + ")"
+             : " (no credentials folder " + dir + ": make one with deploy/security/make-credentials.sh init " + dir +
+                   ", or run in the open with --no-security)"));
   };
   const std::pair<const char*, std::string> values[] = {
       {"dds.sec.auth.plugin", "builtin.PKI-DH"},
