@@ -8,8 +8,10 @@
 //    "topics": {"octcal/…": {"reader": "ok" | "refused", "samples": N, "matched_writers": N,
 //                            "writer": "ok" | "refused", "matched_readers": N, "written": N}, …}}
 //
-// matched_* are the most endpoints ever matched during the run. It uses Fast DDS directly, not
-// the services' dds::Node, because an attacker chooses its files freely.
+// samples and matched_* count only other participants' samples and endpoints (its own reader
+// matches its own writer of a topic, which proves nothing): the samples read, and the endpoints
+// ever matched during the run. It uses Fast DDS directly, not the services' dds::Node, because
+// an attacker chooses its files freely.
 //
 //   octcal_intruder --domain D [--profile P.xml] [--seconds S] [--read-only] [--forge-translation X,Y,Z]
 //                   [--identity-ca F --cert F --key F [--permissions-ca F --governance F --permissions F]]
@@ -17,6 +19,8 @@
 #include <chrono>
 #include <cstdio>
 #include <map>
+#include <mutex>
+#include <set>
 #include <memory>
 #include <string>
 #include <thread>
@@ -29,13 +33,16 @@
 #include <fastdds/dds/log/Log.hpp>
 #include <fastdds/dds/log/StdoutErrConsumer.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/DataWriterListener.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/DataReaderListener.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
+#include <fastdds/rtps/common/InstanceHandle.h>
 #include <nlohmann/json.hpp>
 
 #include "octcalPubSubTypes.h"
@@ -57,11 +64,44 @@ struct Args {
   std::string identity_ca, cert, key, permissions_ca, governance, permissions;
 };
 
+using eprosima::fastrtps::rtps::GUID_t;
+
+// Remembers every endpoint of another participant that one of the intruder's endpoints matched.
+class ForeignMatches : public fdds::DataReaderListener, public fdds::DataWriterListener {
+ public:
+  explicit ForeignMatches(const eprosima::fastrtps::rtps::GuidPrefix_t& own) : own_(own) {}
+  void on_subscription_matched(fdds::DataReader*, const fdds::SubscriptionMatchedStatus& s) override {
+    if (s.current_count_change > 0) Note(s.last_publication_handle, &writers_);
+  }
+  void on_publication_matched(fdds::DataWriter*, const fdds::PublicationMatchedStatus& s) override {
+    if (s.current_count_change > 0) Note(s.last_subscription_handle, &readers_);
+  }
+  int writers() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return static_cast<int>(writers_.size());
+  }
+  int readers() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return static_cast<int>(readers_.size());
+  }
+
+ private:
+  void Note(const fdds::InstanceHandle_t& handle, std::set<GUID_t>* set) {
+    const GUID_t guid = eprosima::fastrtps::rtps::iHandle2GUID(handle);
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (guid.guidPrefix != own_) set->insert(guid);
+  }
+  const eprosima::fastrtps::rtps::GuidPrefix_t own_;
+  std::mutex mutex_;
+  std::set<GUID_t> writers_, readers_;
+};
+
 struct Endpoints {
   fdds::TypeSupport type;
   fdds::DataReader* reader = nullptr;
   fdds::DataWriter* writer = nullptr;
-  int samples = 0, matched_writers = 0, matched_readers = 0, written = 0;
+  std::unique_ptr<ForeignMatches> matches;
+  int samples = 0, written = 0;
 };
 
 void AddProperty(fdds::DomainParticipantQos* qos, const std::string& name, const std::string& value) {
@@ -139,14 +179,15 @@ int Run(const Args& a) {
     e.type.register_type(participant);
     fdds::Topic* topic = participant->create_topic(name, e.type.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
     if (!topic) continue;  // refused like its endpoints: reported as such below
-    e.reader = subscriber->create_datareader_with_profile(topic, std::string(spec.profile));
+    e.matches = std::make_unique<ForeignMatches>(participant->guid().guidPrefix);
+    e.reader = subscriber->create_datareader_with_profile(topic, std::string(spec.profile), e.matches.get());
     if (a.read_only) continue;
     // The topic's QoS, but a write never blocks (a reliable reader that is behind, as the
     // other intruder is on volumes, would hold it for the profile's 60 s).
     fdds::DataWriterQos writer_qos;
     publisher->get_datawriter_qos_from_profile(std::string(spec.profile), writer_qos);
     writer_qos.reliability().max_blocking_time = eprosima::fastrtps::Duration_t(0, 10'000'000);
-    e.writer = publisher->create_datawriter(topic, writer_qos);
+    e.writer = publisher->create_datawriter(topic, writer_qos, e.matches.get());
   }
 
   std::uint32_t run_id = 0;  // taken from the control topic if it can be read
@@ -157,22 +198,16 @@ int Run(const Args& a) {
         void* data = e.type->createData();
         fdds::SampleInfo info;
         while (e.reader->take_next_sample(data, &info) == ReturnCode_t::RETCODE_OK) {
-          if (!info.valid_data) continue;
+          if (!info.valid_data || info.sample_identity.writer_guid().guidPrefix == participant->guid().guidPrefix) continue;
           ++e.samples;
           if (name == dds::kControl.name) run_id = static_cast<msg::CalibrationControl*>(data)->header().run_id();
         }
         e.type->deleteData(data);
-        fdds::SubscriptionMatchedStatus status;
-        e.reader->get_subscription_matched_status(status);
-        e.matched_writers = std::max(e.matched_writers, status.current_count);
       }
       if (e.writer) {
         void* data = Forged(name, e, a, run_id);
         if (e.writer->write(data)) ++e.written;
         e.type->deleteData(data);
-        fdds::PublicationMatchedStatus status;
-        e.writer->get_publication_matched_status(status);
-        e.matched_readers = std::max(e.matched_readers, status.current_count);
       }
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
@@ -180,9 +215,9 @@ int Run(const Args& a) {
   for (const auto& [name, e] : topics) {
     report["topics"][name] = {{"reader", e.reader ? "ok" : "refused"},
                               {"samples", e.samples},
-                              {"matched_writers", e.matched_writers},
+                              {"matched_writers", e.matches ? e.matches->writers() : 0},
                               {"writer", e.writer ? "ok" : "refused"},
-                              {"matched_readers", e.matched_readers},
+                              {"matched_readers", e.matches ? e.matches->readers() : 0},
                               {"written", e.written}};
   }
   std::printf("%s\n", report.dump().c_str());
