@@ -43,8 +43,9 @@ add_test(NAME security_roles_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURC
 add_test(NAME compose_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/compose_test.py)
 set_tests_properties(security_roles_test PROPERTIES LABELS security)
 set_tests_properties(compose_test PROPERTIES LABELS "security;topology")
-# The operating room's four hosts as network namespaces (root): the small pipeline across them,
-# secured, against the same run on one host, and a capture of the bridge without plaintext.
-add_test(NAME or_topology_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/or_topology.sh --size small --reference --capture)
+# The operating room's four hosts as network namespaces (root): the pipeline across them,
+# secured, against the same run on one host, and a capture of the bridge without plaintext (tiny
+# volumes: CI time; `tests/or_topology.sh --size small|full` by hand).
+add_test(NAME or_topology_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/or_topology.sh --size tiny --reference --capture)
 set_tests_properties(or_topology_test PROPERTIES LABELS "security;topology" TIMEOUT 900 RUN_SERIAL TRUE
                      ENVIRONMENT "OCTCAL_BUILD_DIR=${PROJECT_BINARY_DIR}")
