@@ -20,6 +20,7 @@ add_dependencies(pipeline_test octcal octcal-recorder octcal-robot octcal-acquis
   octcal-estimation)
 octcal_test(track_cli_test SOURCES track_cli_test.cc DEPS Eigen3::Eigen nlohmann_json::nlohmann_json)
 target_compile_definitions(track_cli_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>")
+target_include_directories(track_cli_test PRIVATE ${PROJECT_SOURCE_DIR})
 add_dependencies(track_cli_test octcal)
 
 # The attack tests (docs/security.md): octcal_intruder against the secured services.
@@ -49,3 +50,27 @@ set_tests_properties(compose_test PROPERTIES LABELS "security;topology")
 add_test(NAME or_topology_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/or_topology.sh --size tiny --reference --capture)
 set_tests_properties(or_topology_test PROPERTIES LABELS "security;topology" TIMEOUT 900 RUN_SERIAL TRUE
                      ENVIRONMENT "OCTCAL_BUILD_DIR=${PROJECT_BINARY_DIR}")
+octcal_test(replay_test SECURE SOURCES replay_test.cc process.cc DEPS nlohmann_json::nlohmann_json)
+target_include_directories(replay_test PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(replay_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>"
+  OCTCAL_SERVICES_DIR="$<TARGET_FILE_DIR:octcal-robot>")
+add_dependencies(replay_test octcal octcal-recorder octcal-robot octcal-acquisition octcal-tip-detection octcal-distortion
+  octcal-estimation)
+# The installed package and an out-of-tree consumer of it (find_package(octcal)).
+add_test(NAME PackageTest.InstallsAndAConsumerBuildsAgainstIt
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(PackageTest.InstallsAndAConsumerBuildsAgainstIt PROPERTIES LABELS package TIMEOUT 600)
+
+# Fault tests (label "faults": `ctest -L faults`): real processes killed or leaving mid-stream.
+if(OCTCAL_BUILD_TESTS)
+  add_executable(volume_writer_helper volume_writer_helper.cc)
+  target_link_libraries(volume_writer_helper PRIVATE octcal::dds octcal_warnings)
+  target_include_directories(volume_writer_helper PRIVATE ${PROJECT_SOURCE_DIR})
+  add_executable(writer_exit_test writer_exit_test.cc process.cc)
+  target_link_libraries(writer_exit_test PRIVATE octcal::dds GTest::gtest GTest::gtest_main octcal_warnings)
+  target_include_directories(writer_exit_test PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(writer_exit_test PRIVATE OCTCAL_VOLUME_WRITER_HELPER="$<TARGET_FILE:volume_writer_helper>")
+  add_dependencies(writer_exit_test volume_writer_helper)
+  gtest_discover_tests(writer_exit_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS faults
+                       FIXTURES_REQUIRED octcal_credentials ENVIRONMENT "OCTCAL_SECURITY_DIR=${OCTCAL_TEST_SECURITY_DIR}")
+endif()

@@ -64,11 +64,11 @@ services = compose["services"]
 check(set(services) == set(processes),
       f"services: compose has {sorted(services)}, or_topology.sh runs {sorted(processes)}")
 
-# Roles that read or write volumes (deploy/security/roles.txt).
+# Roles that read or write volumes or slides (deploy/security/roles.txt).
 volume_roles = set()
 for line in (root / "deploy/security/roles.txt").read_text().splitlines():
     words = line.split()
-    if words and not words[0].startswith("#") and "octcal/oct/volume" in words[2:]:
+    if words and not words[0].startswith("#") and {"octcal/oct/volume", "octcal/oct/slide"} & set(words[2:]):
         volume_roles.add(words[0])
 
 for name, s in services.items():

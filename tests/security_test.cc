@@ -23,6 +23,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "services/dds/topics.h"
 #include "tests/process.h"
 
 namespace octcal {
@@ -169,7 +170,7 @@ class SecurityTest : public ::testing::Test {
   // Every topic of a report: nothing read, nothing matched either way.
   static void ExpectShutOut(const nlohmann::json& report, const std::string& who) {
     ASSERT_TRUE(report.contains("topics")) << who << ": " << report.dump();
-    EXPECT_EQ(report.at("topics").size(), 12u) << who;
+    EXPECT_EQ(report.at("topics").size(), dds::kAllTopics.size()) << who;
     for (const auto& [topic, t] : report.at("topics").items()) {
       EXPECT_EQ(t.at("samples"), 0) << who << " read " << topic;
       EXPECT_EQ(t.at("matched_writers"), 0) << who << " matched a writer of " << topic;

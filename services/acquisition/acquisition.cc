@@ -20,6 +20,8 @@ bool AcquisitionOptions::IsValid(std::string* error) const {
     why << "slide tilt " << slide_tilt_deg << "° is outside [0, 10]";
   } else if (!(motion_wait_s > 0.0) || !(subscriber_wait_s > 0.0)) {
     why << "wait times must be positive";
+  } else if (volume_readers < 1 || volume_readers > 64) {
+    why << "volume readers " << volume_readers << " is outside [1, 64]";
   } else {
     return true;
   }
@@ -34,7 +36,8 @@ Acquisition::Acquisition(const AcquisitionOptions& options)
         node.writes_volumes = true;
         return node;
       }()),
-      volume_writer_(node_, dds::kVolume),
+      volume_writer_(std::make_unique<VolumeWriter>(node_, dds::kVolume)),
+      slide_writer_(std::make_unique<VolumeWriter>(node_, dds::kSlide)),
       status_writer_(node_, dds::kAcquisitionStatus),
       motion_reader_(node_, dds::kSimRobotMotion,
                      [this](std::shared_ptr<const msg::SimRobotMotion> m) {
@@ -117,10 +120,10 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
     }
     reason = "no robot motion for this move";
   }
-  if (volume && !volume_writer_.WaitForReaders(
-                    1, std::chrono::milliseconds(static_cast<long>(1000 * options_.subscriber_wait_s)),
-                    queue_.stop_flag())) {
-    reason = "no subscriber for volumes";
+  std::unique_ptr<VolumeWriter>& writer = request.flat_slide() ? slide_writer_ : volume_writer_;
+  const dds::TopicSpec& spec = request.flat_slide() ? dds::kSlide : dds::kVolume;
+  if (volume && !WaitForVolumeReaders(*writer, spec)) {
+    reason = "no subscriber for " + std::string(spec.name);
     volume.reset();
   }
   std::optional<msg::OctVolume> sample;
@@ -135,15 +138,11 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
     }
   }
   if (sample) {
-    // A refused write means the readers' histories are full (the detection is behind): wait for
-    // it, which paces the robot, up to the subscriber wait.
-    const bool written = volume_writer_.WriteWithin(
-        *sample, std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(options_.subscriber_wait_s)),
-        std::chrono::milliseconds(20), queue_.stop_flag());
-    if (written) {
+    if (WriteOrRenew(&writer, spec, *sample)) {
       status.outcome(msg::ACQUISITION_OK);
     } else {
-      reason = "the volume subscribers did not keep up for " + std::to_string(options_.subscriber_wait_s) + " s";
+      reason = std::string(spec.name) + ": the subscribers did not take the volume for " +
+               std::to_string(options_.subscriber_wait_s) + " s (its writer was made anew)";
       volume.reset();
     }
   }
@@ -160,6 +159,39 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
     served_ok_[key] = status;
   }
   status_writer_.Write(status);
+}
+
+bool Acquisition::WaitForVolumeReaders(const VolumeWriter& writer, const dds::TopicSpec& spec) {
+  const auto wait = std::chrono::milliseconds(static_cast<long>(1000 * options_.subscriber_wait_s));
+  if (had_all_readers_.count(&writer)) return writer.WaitForReaders(1, wait, queue_.stop_flag());
+  if (writer.WaitForReaders(options_.volume_readers, wait, queue_.stop_flag())) {
+    had_all_readers_.insert(&writer);
+    return true;
+  }
+  const int matched = writer.matched_readers();
+  if (matched < 1) return false;
+  spdlog::warn("{}: {} of the {} readers asked for matched within {} s; writing to those", spec.name, matched,
+               options_.volume_readers, options_.subscriber_wait_s);
+  had_all_readers_.insert(&writer);
+  return true;
+}
+
+bool Acquisition::WriteOrRenew(std::unique_ptr<VolumeWriter>* writer, const dds::TopicSpec& spec,
+                               msg::OctVolume& sample) {
+  // A refused write means the readers' histories are full (the detection is behind): wait for
+  // it, which paces the robot, up to the subscriber wait.
+  const auto limit = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+      std::chrono::duration<double>(options_.subscriber_wait_s));
+  if ((*writer)->WriteWithin(sample, limit, std::chrono::milliseconds(20), queue_.stop_flag())) return true;
+  if (queue_.stopped()) return false;
+  // Watchdog: a reader that stalled (or died with the volume unacknowledged) holds this writer's
+  // history; a new writer starts clean and its readers match it afresh.
+  spdlog::error("{}: write refused for {} s with {} reader(s) matched: a reader stalled or died; making the writer anew",
+                spec.name, options_.subscriber_wait_s, (*writer)->matched_readers());
+  had_all_readers_.erase(writer->get());
+  writer->reset();
+  *writer = std::make_unique<VolumeWriter>(node_, spec);
+  return false;
 }
 
 int Acquisition::Run() {
