@@ -9,8 +9,10 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -50,6 +52,16 @@ nlohmann::json FirstJson(const std::string& out) {
   return nlohmann::json::object();
 }
 
+// Now + `offset` in UTC, formatted by strftime's `format`.
+std::string Utc(std::chrono::seconds offset, const char* format) {
+  const std::time_t t = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now() + offset);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char text[64];
+  std::strftime(text, sizeof text, format, &tm);
+  return text;
+}
+
 std::string Slurp(const fs::path& file) {
   std::ifstream in(file, std::ios::binary);
   std::stringstream s;
@@ -71,14 +83,16 @@ class SecurityTest : public ::testing::Test {
     ASSERT_EQ(testing::RunToEnd({kOctcal, "simulate", (suite_ / "run").string(), "--size", "tiny", "--seed", "5"},
                                 (suite_ / "simulate").string(), &out),
               0);
-    // A complete set of another's making, and an identity of the real CA valid only in 2020.
+    // A complete set of another's making, and an identity of the real CA that has expired.
     ASSERT_EQ(testing::RunToEnd({kMakeCredentials, "init", (suite_ / "rogue").string()}, (suite_ / "rogue").string(), &out), 0);
     // Issued by the real CAs, in a copy of the credentials: the tests run in parallel processes,
     // and openssl's CA records are not for concurrent writers.
     issuer_ = suite_ / "issuer";
     fs::copy(credentials_, issuer_, fs::copy_options::recursive);
+    // Valid from 50 to 10 minutes ago: within the CAs' validity (from an hour before the fixture
+    // made them), over before the test runs.
     ASSERT_EQ(testing::RunToEnd({kMakeCredentials, "issue", issuer_.string(), "expired-estimation", "estimation",
-                                 "--start", "20200101000000Z", "--end", "20200102000000Z"},
+                                 "--start", Utc(-50min, "%Y%m%d%H%M%SZ"), "--end", Utc(-10min, "%Y%m%d%H%M%SZ")},
                                 (suite_ / "expired").string(), &out),
               0);
   }
@@ -251,11 +265,11 @@ TEST_F(SecurityTest, SecuredPipelineShutsOutEveryIntruder) {
   const nlohmann::json rogue = Intrude(Files(credentials_, "estimation", suite_ / "rogue", "estimation"), "rogue permissions");
   ASSERT_EQ(rogue.value("participant", ""), "ok") << "locally valid: " << rogue.dump();
   ExpectShutOut(rogue, "rogue permissions");
-  // An identity of the real CA that expired in 2020, run on a clock set back to when it was
-  // valid (libfaketime), so that only the pipeline's check can refuse it.
+  // An identity of the real CA that expired 10 minutes ago, run on a clock set back to when it
+  // was valid (libfaketime, 30 minutes), so that only the pipeline's check can refuse it.
   const nlohmann::json expired = Intrude(Files(issuer_, "expired-estimation", issuer_, "expired-estimation"), "expired",
                                          {"/usr/bin/env", "FAKETIME_DONT_FAKE_MONOTONIC=1", "faketime", "-m",
-                                          "2020-01-01 12:00:00"});
+                                          Utc(-30min, "%Y-%m-%d %H:%M:%S UTC")});
   ASSERT_EQ(expired.value("participant", ""), "ok") << "valid on its own clock: " << expired.dump();
   ExpectShutOut(expired, "expired certificate");
   // On the real clock Fast DDS refuses to create it at all.
@@ -294,11 +308,14 @@ TEST_F(SecurityTest, CaptureOfASecuredRunHoldsNoPlaintextCalibration) {
   auto captured = [&](int domain, const std::vector<std::string>& security, const std::string& name) {
     domain_ = domain;
     const fs::path pcap = dir_ / (name + ".pcap");
-    Process& tcpdump = Start({"/usr/bin/tcpdump", "-i", "lo", "-U", "-n", "-w", pcap.string(), "udp"}, "tcpdump " + name);
+    Process& tcpdump = Start({"/usr/bin/tcpdump", "-i", "lo", "-U", "-n", "-B", "131072", "-w", pcap.string(), "udp"},
+                              "tcpdump " + name);
     for (int i = 0; i < 100 && tcpdump.Stderr().find("listening on") == std::string::npos; ++i) std::this_thread::sleep_for(50ms);
     EXPECT_NE(tcpdump.Stderr().find("listening on"), std::string::npos) << "tcpdump did not start: " << tcpdump.Stderr();
     const nlohmann::json live = CalibratedPipeline(security);
-    // The late navigation client gets the durable calibration over the loopback too.
+    // (A 128 MiB kernel buffer: a run's burst of volume datagrams, some 30 MB at tiny size,
+    // overran the default 2 MiB one.) The late navigation client gets the durable calibration
+    // over the loopback too.
     nlohmann::json late;
     std::vector<std::string> echo{"echo", "octcal/calibration/result", "--count", "1", "--timeout", "20"};
     echo.insert(echo.end(), security.begin(), security.end());
@@ -306,6 +323,9 @@ TEST_F(SecurityTest, CaptureOfASecuredRunHoldsNoPlaintextCalibration) {
     std::this_thread::sleep_for(500ms);
     tcpdump.Signal(SIGINT);
     EXPECT_EQ(tcpdump.WaitFor(5000ms).value_or(-1), 0) << tcpdump.Stderr();
+    // A datagram the kernel dropped is one the search below never sees.
+    EXPECT_NE(("\n" + tcpdump.Stderr()).find("\n0 packets dropped by kernel"), std::string::npos)
+        << name << ": " << tcpdump.Stderr();
     for (auto& p : processes_) {
       if (p->Running()) p->Signal(SIGINT);
     }

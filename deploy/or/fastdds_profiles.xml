@@ -142,7 +142,34 @@
       </topic>
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
     </data_writer>
+    <!-- Every reader of volumes but a topic's one in-place reader (the recorder, `octcal echo`):
+         no data sharing, the volume comes through the SHM transport (or UDP) and is copied into
+         the reader's own history. Fast DDS 2.9 couples the data-sharing readers of one writer
+         through its pool: with two of them (the tip detection and the distortion service, on
+         the one volume topic) the tiny pipeline stalled in 1 of 28 runs, and a data-sharing
+         reader whose history refuses a sample can spin in ReaderPool::get_next_unread_payload
+         and hang when deleted (fixed only in Fast DDS 2.14, PR 6490). So each volume topic has
+         exactly one data-sharing reader (docs/faults.md). -->
     <data_reader profile_name="octcal_volumes">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>VOLATILE</kind></durability>
+        <data_sharing><kind>OFF</kind></data_sharing>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_ALL</kind></historyQos>
+        <resourceLimitsQos>
+          <max_samples>1</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1</max_samples_per_instance>
+        </resourceLimitsQos>
+      </topic>
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+    </data_reader>
+    <!-- The one reader of a volume topic that reads volumes in place in the writer's pool
+         (services/dds/in_place_volume.h: the tip detection on octcal/oct/volume, the distortion
+         service on octcal/oct/slide). -->
+    <data_reader profile_name="octcal_volumes_in_place">
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>VOLATILE</kind></durability>

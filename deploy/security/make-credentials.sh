@@ -54,6 +54,10 @@ email_in_dn = no
 [ any ]
 organizationName = supplied
 commonName = supplied
+[ ca_cert ]
+basicConstraints = critical, CA:TRUE
+keyUsage = critical, keyCertSign, cRLSign, digitalSignature
+subjectKeyIdentifier = hash
 [ identity ]
 basicConstraints = critical, CA:FALSE
 keyUsage = critical, digitalSignature, keyAgreement
@@ -65,17 +69,23 @@ EOF
 # A CA certificate that may also sign S/MIME itself (digitalSignature): the permissions CA signs
 # the governance and permissions documents directly, and the plugins verify them with
 # OpenSSL's purpose check, which refuses a signer limited to keyCertSign (silently, in Fast DDS).
-make_ca() {  # DIR identity|permissions DAYS
-  local dir="$1" ca="$2" days="$3"
+# Self-signed through `openssl ca` for its start date: the CA is valid from START, as early as
+# the identities it signs (a CA valid only from now would void their hour of clock slack).
+make_ca() {  # DIR identity|permissions START END
+  local dir="$1" ca="$2" start="$3" end="$4"
   mkdir -p "$dir/private/$ca/issued"
   : > "$dir/private/$ca/index.txt"
   openssl rand -hex 16 > "$dir/private/$ca/serial"
-  openssl req -x509 -new -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -sha256 -nodes \
-    -keyout "$dir/private/${ca}_ca.key" -out "$dir/${ca}_ca.pem" -days "$days" \
-    -subj "/O=octcal/CN=octcal $ca CA" \
-    -addext "basicConstraints=critical,CA:TRUE" -addext "keyUsage=critical,keyCertSign,cRLSign,digitalSignature" 2>/dev/null ||
-    die "openssl could not make the $ca CA in $dir"
+  local work
+  work="$(mktemp -d)"
+  ca_config "$dir" "$ca" > "$work/ca.cnf"
+  openssl req -new -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -sha256 -nodes \
+    -keyout "$dir/private/${ca}_ca.key" -out "$work/csr.pem" -subj "/O=octcal/CN=octcal $ca CA" 2>/dev/null &&
+    openssl ca -batch -notext -selfsign -config "$work/ca.cnf" -keyfile "$dir/private/${ca}_ca.key" -extensions ca_cert \
+      -startdate "$start" -enddate "$end" -in "$work/csr.pem" -out "$dir/${ca}_ca.pem" 2>"$work/ca.log" ||
+    { cat "$work/ca.log" >&2; die "openssl could not make the $ca CA in $dir"; }
   chmod 600 "$dir/private/${ca}_ca.key"
+  rm -rf "$work"
 }
 
 sign() {  # DIR IN OUT: S/MIME, clear text, as the DDS Security builtin plugins verify it
@@ -153,13 +163,13 @@ case "$cmd" in
     mkdir -p "$dir"
     dir="$(cd "$dir" && pwd)"
     umask 077
-    make_ca "$dir" identity $((days + 1))
-    make_ca "$dir" permissions $((days + 1))
+    start="$(utc '-1 hour')"  # an hour of slack for hosts whose clocks differ a little
+    end="$(utc "+$days days")"
+    make_ca "$dir" identity "$start" "$(utc "+$((days + 1)) days")"
+    make_ca "$dir" permissions "$start" "$(utc "+$((days + 1)) days")"
     sed "s/@VOLUMES@/$volumes/" "$here/governance.xml.in" > "$dir/private/governance.xml"
     sign "$dir" "$dir/private/governance.xml" "$dir/governance.smime"
     echo "$deployment" > "$dir/deployment"
-    start="$(utc '-1 hour')"  # an hour of slack for hosts whose clocks differ a little
-    end="$(utc "+$days days")"
     for role in $(roles); do issue "$dir" "$role" "$role" "$start" "$end"; done
     chmod -R go-rwx "$dir/private"
     echo "make-credentials: $deployment credentials for $(roles | wc -l) roles in $dir (valid until $(iso "$end") UTC)"
