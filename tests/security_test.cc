@@ -17,6 +17,7 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <regex>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -289,7 +290,7 @@ TEST_F(SecurityTest, SecuredPipelineShutsOutEveryIntruder) {
   EXPECT_GE(calibrations, 1);
 }
 
-// A UDP-only profile (no shared memory, no data sharing: every sample crosses the loopback
+// A UDP-only profile (no shared memory, no data sharing on any endpoint: every sample crosses the loopback
 // interface as a datagram), and tcpdump on that interface: the bytes of the calibration's
 // translation (three little-endian doubles, as CDR puts them) are in the capture of an
 // unsecured run and in no datagram of a secured one.
@@ -298,7 +299,19 @@ TEST_F(SecurityTest, CaptureOfASecuredRunHoldsNoPlaintextCalibration) {
   for (const std::string shm : {"<transport_id>octcal_shm</transport_id>", "<transport_id>octcal_shm_volumes</transport_id>"}) {
     for (std::size_t at; (at = xml.find("          " + shm + "\n")) != std::string::npos;) xml.erase(at, shm.size() + 11);
   }
-  for (std::size_t at; (at = xml.find("<kind>AUTOMATIC</kind>")) != std::string::npos;) xml.replace(at, 22, "<kind>OFF</kind>");
+  // Data sharing off on every endpoint: the profiles leave it at Fast DDS's default (AUTO) on the
+  // small topics, and their bounded types then went through /dev/shm between the open run's
+  // processes (the open capture held no calibration: the search was blind).
+  xml = std::regex_replace(xml, std::regex("<data_sharing><kind>[A-Z]+</kind></data_sharing>"), "");
+  std::size_t endpoints = 0;
+  for (std::size_t at; (at = xml.find("<qos>\n")) != std::string::npos; ++endpoints) {
+    xml.replace(at, 6, "<qos><data_sharing><kind>OFF</kind></data_sharing>\n");
+  }
+  std::size_t profiles = 0;
+  for (const std::string tag : {"<data_writer profile_name=", "<data_reader profile_name="}) {
+    for (std::size_t at = 0; (at = xml.find(tag, at)) != std::string::npos; ++at) ++profiles;
+  }
+  ASSERT_EQ(endpoints, profiles) << "an endpoint profile whose QoS did not get data sharing off";
   std::size_t shm_ids = 0;
   for (std::size_t at = 0; (at = xml.find("<transport_id>octcal_shm", at)) != std::string::npos; ++at) ++shm_ids;
   ASSERT_EQ(shm_ids, 2u) << "the shared-memory transports must be left only in their descriptors";
