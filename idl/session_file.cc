@@ -203,8 +203,8 @@ bool SessionReader::Next(session::Sample* sample) {
     std::string cdr(static_cast<std::size_t>(size), '\0');
     const std::size_t n = ZSTD_decompress(cdr.data(), cdr.size(), packed.data(), packed.size());
     if (ZSTD_isError(n) || n != cdr.size()) {
-      throw std::runtime_error(Where() + ": corrupt zstd frame (" + sample->topic() + "): " +
-                               (ZSTD_isError(n) ? ZSTD_getErrorName(n) : "short"));
+      throw std::runtime_error(Where() + ": corrupt zstd frame (" + sample->topic() +
+                               "): " + (ZSTD_isError(n) ? ZSTD_getErrorName(n) : "short"));
     }
     sample->set_cdr(std::move(cdr));  // replaces cdr_zstd (one of)
   }

@@ -1,17 +1,17 @@
 // End-to-end tests of the `octcal` command line: real processes, real files.
 
-#include <cstdio>
+#include <sys/wait.h>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
-#include <sys/wait.h>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
 
-#include <Eigen/Geometry>
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
 #include "tests/command_line.h"
@@ -62,8 +62,8 @@ TEST_F(CliTest, SimulateWritesADatasetAndItsTruthOutsideIt) {
 TEST_F(CliTest, SimulateWithPosesAndBallAndPreview) {
   const fs::path ds = dir_ / "poses";
   const CommandResult r = Octcal("simulate " + ds.string() +
-                       " --size tiny --trajectory random --frames 4 --poses --ball --preview "
-                       "--dataset-distortion none");
+                                 " --size tiny --trajectory random --frames 4 --poses --ball --preview "
+                                 "--dataset-distortion none");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const Dataset d = ReadDataset(ds);
   EXPECT_TRUE(d.HasPoses());
@@ -76,11 +76,15 @@ TEST_F(CliTest, SimulateWithPosesAndBallAndPreview) {
 TEST_F(CliTest, DistortionCalibrateRecoversTheSimulatedScanner) {
   std::ofstream(dir_ / "scanner.json") << R"({"x_c": 1.4, "z_xc": 120.0, "y_c": 1.2, "z_yc": 380.0})";
   const fs::path slides = dir_ / "slides";
-  ASSERT_EQ(Octcal("simulate " + slides.string() + " --scene slide --frames 2 --size small "
-                   "--scanner-distortion " + (dir_ / "scanner.json").string()).exit_code, 0);
-  const CommandResult r = Octcal("distortion-calibrate " + (slides / "slide_000.nrrd").string() + " " +
-                       (slides / "slide_001.nrrd").string() + " --json --out " +
-                       (dir_ / "model.json").string());
+  ASSERT_EQ(Octcal("simulate " + slides.string() +
+                   " --scene slide --frames 2 --size small "
+                   "--scanner-distortion " +
+                   (dir_ / "scanner.json").string())
+                .exit_code,
+            0);
+  const CommandResult r =
+      Octcal("distortion-calibrate " + (slides / "slide_000.nrrd").string() + " " +
+             (slides / "slide_001.nrrd").string() + " --json --out " + (dir_ / "model.json").string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j.at("status"), "ok");
@@ -113,9 +117,9 @@ TEST_F(CliTest, FailuresExitNonZeroWithOneLineOnStderr) {
 TEST_F(CliTest, DetectReportsATipOrAReason) {
   const fs::path ds = dir_ / "run";
   ASSERT_EQ(Octcal("simulate " + ds.string() + " --size small --trajectory random --frames 1").exit_code, 0);
-  CommandResult r = Octcal("detect " + (ds / "frame_000.nrrd").string() + " --json --overlay " +
-                           (dir_ / "o.png").string() + " --ply " + (dir_ / "c.ply").string() + " --distortion " +
-                           (ds / "dataset.json").string());
+  CommandResult r =
+      Octcal("detect " + (ds / "frame_000.nrrd").string() + " --json --overlay " + (dir_ / "o.png").string() +
+             " --ply " + (dir_ / "c.ply").string() + " --distortion " + (ds / "dataset.json").string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j.at("status"), "ok");
@@ -125,7 +129,8 @@ TEST_F(CliTest, DetectReportsATipOrAReason) {
   const nlohmann::json truth = nlohmann::json::parse(Slurp((dir_ / "run.truth.json").string()));
   // The visible tip lies within a few tens of µm of the sharp point (a constant offset).
   double d2 = 0.0;
-  for (int a = 0; a < 3; ++a) d2 += std::pow(j["tip_mm"][a].get<double>() - truth["frames"][0]["p_Tip_O_mm"][a].get<double>(), 2);
+  for (int a = 0; a < 3; ++a)
+    d2 += std::pow(j["tip_mm"][a].get<double>() - truth["frames"][0]["p_Tip_O_mm"][a].get<double>(), 2);
   EXPECT_LT(std::sqrt(d2), 0.03);
   EXPECT_GT(fs::file_size(dir_ / "o.png"), 0u);
   EXPECT_GT(fs::file_size(dir_ / "c.ply"), 0u);
@@ -145,7 +150,10 @@ TEST_F(CliTest, DetectReportsATipOrAReason) {
 TEST_F(CliTest, CalibrateThenEvaluateOnHeldOutPositions) {
   const fs::path t1 = dir_ / "t1", held = dir_ / "held";
   ASSERT_EQ(Octcal("simulate " + t1.string() + " --size small --trajectory 1 --threads 2").exit_code, 0);
-  ASSERT_EQ(Octcal("simulate " + held.string() + " --size small --trajectory random --frames 12 --cube-mm 1.0 --threads 2").exit_code, 0);
+  ASSERT_EQ(
+      Octcal("simulate " + held.string() + " --size small --trajectory random --frames 12 --cube-mm 1.0 --threads 2")
+          .exit_code,
+      0);
   CommandResult r = Octcal("calibrate " + t1.string() + " --json --out " + (dir_ / "cal.json").string() + " --tfm " +
                            (dir_ / "cal.tfm").string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -190,8 +198,8 @@ TEST_F(CliTest, RealHexapodDataHeldOutMedianWithin15Micrometres) {
   const fs::path data = fs::path(OCTCAL_SHARED_DATA_DIR) / "hexapod-needle-oct";
   if (!fs::exists(data)) GTEST_SKIP() << "real data not found at " << data;
   const fs::path cal = dir_ / "real.json";
-  CommandResult r = Octcal("calibrate " + data.string() + " --frames 0:199 --scale per-axis --detector end --json --out " +
-                           cal.string());
+  CommandResult r = Octcal("calibrate " + data.string() +
+                           " --frames 0:199 --scale per-axis --detector end --json --out " + cal.string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const nlohmann::json c = nlohmann::json::parse(r.out);
   EXPECT_EQ(c.at("detector"), "end");

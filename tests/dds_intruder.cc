@@ -19,13 +19,14 @@
 #include <chrono>
 #include <cstdio>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <set>
-#include <memory>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include <fastdds/rtps/common/InstanceHandle.h>
 #include <CLI/CLI.hpp>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
@@ -42,7 +43,6 @@
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
-#include <fastdds/rtps/common/InstanceHandle.h>
 #include <nlohmann/json.hpp>
 
 #include "octcalPubSubTypes.h"
@@ -198,7 +198,8 @@ int Run(const Args& a) {
         void* data = e.type->createData();
         fdds::SampleInfo info;
         while (e.reader->take_next_sample(data, &info) == ReturnCode_t::RETCODE_OK) {
-          if (!info.valid_data || info.sample_identity.writer_guid().guidPrefix == participant->guid().guidPrefix) continue;
+          if (!info.valid_data || info.sample_identity.writer_guid().guidPrefix == participant->guid().guidPrefix)
+            continue;
           ++e.samples;
           if (name == dds::kControl.name) run_id = static_cast<msg::CalibrationControl*>(data)->header().run_id();
         }
@@ -238,10 +239,14 @@ int main(int argc, char** argv) {
   app.add_option("--profile", a.profile, "Fast DDS XML profiles")->check(CLI::ExistingFile)->capture_default_str();
   app.add_option("--seconds", a.seconds, "How long to read and write")->capture_default_str();
   app.add_flag("--read-only", a.read_only, "Only read (no writers)");
-  app.add_option("--forge-translation", a.forge_translation, "T of the forged calibration (mm)")->expected(3)
+  app.add_option("--forge-translation", a.forge_translation, "T of the forged calibration (mm)")
+      ->expected(3)
       ->delimiter(',');
-  for (auto [flag, file] : {std::pair{"--identity-ca", &a.identity_ca}, {"--cert", &a.cert}, {"--key", &a.key},
-                            {"--permissions-ca", &a.permissions_ca}, {"--governance", &a.governance},
+  for (auto [flag, file] : {std::pair{"--identity-ca", &a.identity_ca},
+                            {"--cert", &a.cert},
+                            {"--key", &a.key},
+                            {"--permissions-ca", &a.permissions_ca},
+                            {"--governance", &a.governance},
                             {"--permissions", &a.permissions}}) {
     app.add_option(flag, *file)->check(CLI::ExistingFile);
   }

@@ -6,15 +6,15 @@
 #include <sstream>
 #include <string>
 
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
+#include <gtest/gtest.h>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
-#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
-#include <gtest/gtest.h>
 
 namespace octcal {
 namespace {
@@ -64,10 +64,12 @@ TEST_F(DeployProfilesTest, CalibrationIsReliableAndDurableForLateJoiners) {
 TEST_F(DeployProfilesTest, OnlyVolumeWritersGetALargeSharedMemorySegment) {
   auto segment_of = [](const char* profile) -> std::uint32_t {
     eprosima::fastdds::dds::DomainParticipantQos qos;
-    EXPECT_EQ(DomainParticipantFactory::get_instance()->get_participant_qos_from_profile(profile, qos), ReturnCode_t::RETCODE_OK)
+    EXPECT_EQ(DomainParticipantFactory::get_instance()->get_participant_qos_from_profile(profile, qos),
+              ReturnCode_t::RETCODE_OK)
         << profile;
     for (const auto& t : qos.transport().user_transports) {
-      if (auto shm = std::dynamic_pointer_cast<eprosima::fastdds::rtps::SharedMemTransportDescriptor>(t)) return shm->segment_size();
+      if (auto shm = std::dynamic_pointer_cast<eprosima::fastdds::rtps::SharedMemTransportDescriptor>(t))
+        return shm->segment_size();
     }
     return 0;
   };
@@ -96,7 +98,8 @@ TEST_F(DeployProfilesTest, VolumesAreLosslessAndBounded) {
   // tip detection reads in place, the one in its history and the one being written (a slot
   // reused earlier overwrites a volume while it is read: in_place_volume_test).
   eprosima::fastdds::dds::DataReaderQos in_place;
-  ASSERT_EQ(subscriber_->get_datareader_qos_from_profile("octcal_volumes_in_place", in_place), ReturnCode_t::RETCODE_OK);
+  ASSERT_EQ(subscriber_->get_datareader_qos_from_profile("octcal_volumes_in_place", in_place),
+            ReturnCode_t::RETCODE_OK);
   EXPECT_EQ(w.data_sharing().kind(), eprosima::fastdds::dds::AUTO);
   EXPECT_EQ(in_place.data_sharing().kind(), eprosima::fastdds::dds::AUTO);
   EXPECT_EQ(in_place.history().kind, eprosima::fastdds::dds::KEEP_ALL_HISTORY_QOS);

@@ -11,8 +11,8 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Core>
 #include <gtest/gtest.h>
+#include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
 #include "tests/process.h"
@@ -43,9 +43,9 @@ class PipelineTest : public ::testing::Test {
     fs::remove_all(suite_dir_);
     fs::create_directories(suite_dir_);
     std::string out;
-    ASSERT_EQ(testing::RunToEnd({kOctcal, "simulate", (suite_dir_ / "run").string(), "--size", "tiny", "--seed", "5",
-                                 "--json"},
-                                (suite_dir_ / "simulate").string(), &out),
+    ASSERT_EQ(testing::RunToEnd(
+                  {kOctcal, "simulate", (suite_dir_ / "run").string(), "--size", "tiny", "--seed", "5", "--json"},
+                  (suite_dir_ / "simulate").string(), &out),
               0)
         << out;
   }
@@ -72,7 +72,8 @@ class PipelineTest : public ::testing::Test {
     args.insert(args.begin(), kServices + "/" + binary);
     args.push_back("--domain");
     args.push_back(std::to_string(domain_));
-    processes_.push_back(std::make_unique<Process>(args, (dir_ / (binary + std::to_string(processes_.size()))).string()));
+    processes_.push_back(
+        std::make_unique<Process>(args, (dir_ / (binary + std::to_string(processes_.size()))).string()));
     names_.push_back(binary + " on domain " + std::to_string(domain_));
     return *processes_.back();
   }

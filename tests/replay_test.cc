@@ -42,7 +42,8 @@ class ReplayTest : public ::testing::TestWithParam<std::string> {
     if (HasFailure()) {
       for (std::size_t k = 0; k < processes_.size(); ++k) {
         const std::string err = processes_[k]->Stderr();
-        std::cerr << "---- " << names_[k] << " (last lines of stderr)\n" << err.substr(err.size() > 3000 ? err.size() - 3000 : 0) << "\n";
+        std::cerr << "---- " << names_[k] << " (last lines of stderr)\n"
+                  << err.substr(err.size() > 3000 ? err.size() - 3000 : 0) << "\n";
       }
     }
     processes_.clear();  // kills what still runs
@@ -60,7 +61,8 @@ class ReplayTest : public ::testing::TestWithParam<std::string> {
   }
   int Octcal(std::vector<std::string> args, int domain, nlohmann::json* result, const std::string& log) {
     args.insert(args.begin(), kOctcal);
-    for (const std::string& a : std::vector<std::string>{"--domain", std::to_string(domain), "--json"}) args.push_back(a);
+    for (const std::string& a : std::vector<std::string>{"--domain", std::to_string(domain), "--json"})
+      args.push_back(a);
     std::string out;
     const int code = testing::RunToEnd(args, (dir_ / log).string(), &out);
     if (!out.empty()) *result = nlohmann::json::parse(out.substr(0, out.find('\n')));
@@ -112,8 +114,8 @@ TEST_P(ReplayTest, ReplayedVolumesGiveTheLiveTips) {
 
   // Live: the recorder and the tip detection both read the volumes, the echo the tips.
   Process& recorder = Start("octcal-recorder", {"--out", session}, live_domain);
-  Process& live_tips = Start("echo", {"echo", "octcal/tip/raw", "--count", std::to_string(kFrames), "--timeout", "600"},
-                             live_domain);
+  Process& live_tips =
+      Start("echo", {"echo", "octcal/tip/raw", "--count", std::to_string(kFrames), "--timeout", "600"}, live_domain);
   Start("octcal-estimation", {}, live_domain);
   Start("octcal-distortion", {"--model", run + "/dataset.json"}, live_domain);
   Start("octcal-tip-detection", {}, live_domain);
@@ -123,7 +125,8 @@ TEST_P(ReplayTest, ReplayedVolumesGiveTheLiveTips) {
   Start("octcal-acquisition", {"--dataset", run, "--volume-readers", "2"}, live_domain);
   Start("octcal-robot", {"--dataset", run}, live_domain);
   nlohmann::json live;
-  ASSERT_EQ(Octcal({"calibrate", "--live", "--trajectory", "dataset", "--timeout", "600"}, live_domain, &live, "live"), 0)
+  ASSERT_EQ(Octcal({"calibrate", "--live", "--trajectory", "dataset", "--timeout", "600"}, live_domain, &live, "live"),
+            0)
       << live.dump();
   ASSERT_EQ(live_tips.WaitFor(60s).value_or(-1), 0) << live_tips.Stderr();
   ASSERT_NO_FATAL_FAILURE(Stop(recorder));
@@ -135,13 +138,14 @@ TEST_P(ReplayTest, ReplayedVolumesGiveTheLiveTips) {
   // the acquisition (DDS Security: the one role that may write volumes).
   Start("octcal-distortion", {"--model", run + "/dataset.json"}, replay_domain);
   Start("octcal-tip-detection", {}, replay_domain);
-  Process& replay_tips = Start(
-      "echo", {"echo", "octcal/tip/raw", "--count", std::to_string(kFrames), "--timeout", "600"}, replay_domain);
+  Process& replay_tips =
+      Start("echo", {"echo", "octcal/tip/raw", "--count", std::to_string(kFrames), "--timeout", "600"}, replay_domain);
   ASSERT_NO_FATAL_FAILURE(WaitForReaders(replay_domain, "octcal/tip/raw", 2));  // the distortion and the echo
   nlohmann::json replay;
-  ASSERT_EQ(Octcal({"replay", session, "--rate", "0", "--topics", "octcal/oct/volume", "--security-role", "acquisition"},
-                   replay_domain, &replay, "replay"),
-            0)
+  ASSERT_EQ(
+      Octcal({"replay", session, "--rate", "0", "--topics", "octcal/oct/volume", "--security-role", "acquisition"},
+             replay_domain, &replay, "replay"),
+      0)
       << replay.dump();
   EXPECT_EQ(replay.at("topics").at("octcal/oct/volume"), kFrames);
   ASSERT_EQ(replay_tips.WaitFor(120s).value_or(-1), 0) << replay_tips.Stderr();

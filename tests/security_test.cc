@@ -85,7 +85,9 @@ class SecurityTest : public ::testing::Test {
                                 (suite_ / "simulate").string(), &out),
               0);
     // A complete set of another's making, and an identity of the real CA that has expired.
-    ASSERT_EQ(testing::RunToEnd({kMakeCredentials, "init", (suite_ / "rogue").string()}, (suite_ / "rogue").string(), &out), 0);
+    ASSERT_EQ(
+        testing::RunToEnd({kMakeCredentials, "init", (suite_ / "rogue").string()}, (suite_ / "rogue").string(), &out),
+        0);
     // Issued by the real CAs, in a copy of the credentials: the tests run in parallel processes,
     // and openssl's CA records are not for concurrent writers.
     issuer_ = suite_ / "issuer";
@@ -107,7 +109,8 @@ class SecurityTest : public ::testing::Test {
     if (!HasFailure()) return;
     for (std::size_t k = 0; k < processes_.size(); ++k) {
       const std::string err = processes_[k]->Stderr();
-      std::cerr << "---- " << names_[k] << " (last lines of stderr)\n" << err.substr(err.size() > 3000 ? err.size() - 3000 : 0) << "\n";
+      std::cerr << "---- " << names_[k] << " (last lines of stderr)\n"
+                << err.substr(err.size() > 3000 ? err.size() - 3000 : 0) << "\n";
     }
   }
 
@@ -119,7 +122,8 @@ class SecurityTest : public ::testing::Test {
   // A service on this test's domain (extra arguments after its own).
   Process& Service(const std::string& binary, std::vector<std::string> args) {
     args.insert(args.begin(), kServices + "/" + binary);
-    for (const std::string& a : {std::string("--domain"), std::to_string(domain_), std::string("--profile"), profile_}) {
+    for (const std::string& a :
+         {std::string("--domain"), std::to_string(domain_), std::string("--profile"), profile_}) {
       args.push_back(a);
     }
     return Start(args, binary);
@@ -174,10 +178,10 @@ class SecurityTest : public ::testing::Test {
                                "--cert",        (identity_dir / name / "cert.pem").string(),
                                "--key",         (identity_dir / name / "key.pem").string()};
     if (permissions_dir.empty()) return f;
-    for (const std::string& a : {std::string("--permissions-ca"), (permissions_dir / "permissions_ca.pem").string(),
-                                 std::string("--governance"), (permissions_dir / "governance.smime").string(),
-                                 std::string("--permissions"),
-                                 (permissions_dir / permissions_name / "permissions.smime").string()}) {
+    for (const std::string& a :
+         {std::string("--permissions-ca"), (permissions_dir / "permissions_ca.pem").string(),
+          std::string("--governance"), (permissions_dir / "governance.smime").string(), std::string("--permissions"),
+          (permissions_dir / permissions_name / "permissions.smime").string()}) {
       f.push_back(a);
     }
     return f;
@@ -211,9 +215,11 @@ fs::path SecurityTest::credentials_, SecurityTest::suite_, SecurityTest::issuer_
 // read and write whenever it is let, and what the next test refuses is the security's doing.
 TEST_F(SecurityTest, ControlsTheIntruderReadsAndForgesWhereItIsLet) {
   domain_ = 70;
-  Process& listener = Start({kIntruder, "--domain", std::to_string(domain_), "--seconds", "8", "--read-only"}, "listener");
-  Process& echo = Start({kOctcal, "echo", "octcal/calibration/result", "--no-security", "--domain", std::to_string(domain_),
-                         "--count", "1", "--timeout", "20"}, "open echo");
+  Process& listener =
+      Start({kIntruder, "--domain", std::to_string(domain_), "--seconds", "8", "--read-only"}, "listener");
+  Process& echo = Start({kOctcal, "echo", "octcal/calibration/result", "--no-security", "--domain",
+                         std::to_string(domain_), "--count", "1", "--timeout", "20"},
+                        "open echo");
   const nlohmann::json forger = Intrude({}, "open forger");
   ASSERT_EQ(echo.WaitFor(20s).value_or(-1), 0) << echo.Stderr();
   const nlohmann::json heard = FirstJson(echo.Stdout());
@@ -242,17 +248,19 @@ TEST_F(SecurityTest, SecuredPipelineShutsOutEveryIntruder) {
   domain_ = 72;
   const nlohmann::json live = CalibratedPipeline({});
   ASSERT_EQ(live.value("status", ""), "ok");
-  Process& navigation = Start({kOctcal, "echo", "octcal/calibration/result", "--security-role", "navigation", "--domain",
-                               std::to_string(domain_), "--profile", profile_, "--timeout", "120"},
+  Process& navigation = Start({kOctcal, "echo", "octcal/calibration/result", "--security-role", "navigation",
+                               "--domain", std::to_string(domain_), "--profile", profile_, "--timeout", "120"},
                               "navigation");
 
   // No certificate at all.
   ExpectShutOut(Intrude({}, "no certificate"), "no certificate");
   // The navigation client's valid identity and permissions: it may read the calibration, and
   // Fast DDS refuses it the writers its permissions do not grant.
-  const nlohmann::json reader = Intrude(Files(credentials_, "navigation", credentials_, "navigation"), "read-only identity");
+  const nlohmann::json reader =
+      Intrude(Files(credentials_, "navigation", credentials_, "navigation"), "read-only identity");
   ASSERT_EQ(reader.value("participant", ""), "ok") << reader.dump();
-  EXPECT_GT(reader.at("topics").at("octcal/calibration/result").at("samples"), 0) << "a valid identity reads what it may";
+  EXPECT_GT(reader.at("topics").at("octcal/calibration/result").at("samples"), 0)
+      << "a valid identity reads what it may";
   for (const char* topic : {"octcal/robot/state", "octcal/calibration/result", "octcal/calibration/control"}) {
     EXPECT_EQ(reader.at("topics").at(topic).at("writer"), "refused") << topic;
     EXPECT_EQ(reader.at("topics").at(topic).at("matched_readers"), 0) << topic;
@@ -263,14 +271,15 @@ TEST_F(SecurityTest, SecuredPipelineShutsOutEveryIntruder) {
   ExpectShutOut(Intrude(Files(credentials_, "navigation", "", ""), "no access control"), "no access control");
   // The estimation's identity with permissions for its subject signed by another CA (and a
   // governance of that CA's): valid on its own, refused by the pipeline.
-  const nlohmann::json rogue = Intrude(Files(credentials_, "estimation", suite_ / "rogue", "estimation"), "rogue permissions");
+  const nlohmann::json rogue =
+      Intrude(Files(credentials_, "estimation", suite_ / "rogue", "estimation"), "rogue permissions");
   ASSERT_EQ(rogue.value("participant", ""), "ok") << "locally valid: " << rogue.dump();
   ExpectShutOut(rogue, "rogue permissions");
   // An identity of the real CA that expired 10 minutes ago, run on a clock set back to when it
   // was valid (libfaketime, 30 minutes), so that only the pipeline's check can refuse it.
-  const nlohmann::json expired = Intrude(Files(issuer_, "expired-estimation", issuer_, "expired-estimation"), "expired",
-                                         {"/usr/bin/env", "FAKETIME_DONT_FAKE_MONOTONIC=1", "faketime", "-m",
-                                          Utc(-30min, "%Y-%m-%d %H:%M:%S UTC")});
+  const nlohmann::json expired = Intrude(
+      Files(issuer_, "expired-estimation", issuer_, "expired-estimation"), "expired",
+      {"/usr/bin/env", "FAKETIME_DONT_FAKE_MONOTONIC=1", "faketime", "-m", Utc(-30min, "%Y-%m-%d %H:%M:%S UTC")});
   ASSERT_EQ(expired.value("participant", ""), "ok") << "valid on its own clock: " << expired.dump();
   ExpectShutOut(expired, "expired certificate");
   // On the real clock Fast DDS refuses to create it at all.
@@ -296,8 +305,10 @@ TEST_F(SecurityTest, SecuredPipelineShutsOutEveryIntruder) {
 // unsecured run and in no datagram of a secured one.
 TEST_F(SecurityTest, CaptureOfASecuredRunHoldsNoPlaintextCalibration) {
   std::string xml = Slurp(kProfiles);
-  for (const std::string shm : {"<transport_id>octcal_shm</transport_id>", "<transport_id>octcal_shm_volumes</transport_id>"}) {
-    for (std::size_t at; (at = xml.find("          " + shm + "\n")) != std::string::npos;) xml.erase(at, shm.size() + 11);
+  for (const std::string shm :
+       {"<transport_id>octcal_shm</transport_id>", "<transport_id>octcal_shm_volumes</transport_id>"}) {
+    for (std::size_t at; (at = xml.find("          " + shm + "\n")) != std::string::npos;)
+      xml.erase(at, shm.size() + 11);
   }
   // Data sharing off on every endpoint: the profiles leave it at Fast DDS's default (AUTO) on the
   // small topics, and their bounded types then went through /dev/shm between the open run's
@@ -322,9 +333,11 @@ TEST_F(SecurityTest, CaptureOfASecuredRunHoldsNoPlaintextCalibration) {
     domain_ = domain;
     const fs::path pcap = dir_ / (name + ".pcap");
     Process& tcpdump = Start({"/usr/bin/tcpdump", "-i", "lo", "-U", "-n", "-B", "131072", "-w", pcap.string(), "udp"},
-                              "tcpdump " + name);
-    for (int i = 0; i < 100 && tcpdump.Stderr().find("listening on") == std::string::npos; ++i) std::this_thread::sleep_for(50ms);
-    EXPECT_NE(tcpdump.Stderr().find("listening on"), std::string::npos) << "tcpdump did not start: " << tcpdump.Stderr();
+                             "tcpdump " + name);
+    for (int i = 0; i < 100 && tcpdump.Stderr().find("listening on") == std::string::npos; ++i)
+      std::this_thread::sleep_for(50ms);
+    EXPECT_NE(tcpdump.Stderr().find("listening on"), std::string::npos)
+        << "tcpdump did not start: " << tcpdump.Stderr();
     const nlohmann::json live = CalibratedPipeline(security);
     // (A 128 MiB kernel buffer: a run's burst of volume datagrams, some 30 MB at tiny size,
     // overran the default 2 MiB one.) The late navigation client gets the durable calibration
@@ -351,7 +364,8 @@ TEST_F(SecurityTest, CaptureOfASecuredRunHoldsNoPlaintextCalibration) {
     EXPECT_GT(bytes.size(), 100000u) << "hardly anything went over the loopback: the profile is not UDP-only";
     return bytes.find(needle) != std::string::npos;
   };
-  EXPECT_TRUE(captured(74, {"--no-security"}, "open")) << "the unsecured calibration must be visible, else the search is blind";
+  EXPECT_TRUE(captured(74, {"--no-security"}, "open"))
+      << "the unsecured calibration must be visible, else the search is blind";
   EXPECT_FALSE(captured(73, {}, "secured")) << "plaintext calibration in a secured run's datagrams";
 }
 

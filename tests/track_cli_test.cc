@@ -12,8 +12,8 @@
 #include <sstream>
 #include <string>
 
-#include <Eigen/Geometry>
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
 #include "tests/command_line.h"
@@ -41,10 +41,10 @@ class TrackCliTest : public ::testing::Test {
 };
 
 // Real data: missing is a failure on CI (the data is part of its checkout), a skip elsewhere.
-#define REQUIRE_REAL_DATA(folder)                                                        \
-  if (!fs::exists(folder)) {                                                             \
-    if (std::getenv("CI")) FAIL() << "real data not found at " << (folder) << " (CI)";   \
-    GTEST_SKIP() << "real data not found at " << (folder);                               \
+#define REQUIRE_REAL_DATA(folder)                                                      \
+  if (!fs::exists(folder)) {                                                           \
+    if (std::getenv("CI")) FAIL() << "real data not found at " << (folder) << " (CI)"; \
+    GTEST_SKIP() << "real data not found at " << (folder);                             \
   }
 
 double Percentile(std::vector<double> v, double p) {
@@ -91,9 +91,10 @@ TEST_F(TrackCliTest, FollowsTheRealHexapodRecordingWithinTheIssuesTargets) {
   std::vector<double> sorted = errors;
   std::sort(sorted.begin(), sorted.end());
   const double median_um = 1000 * sorted[sorted.size() / 2], p95_um = 1000 * Percentile(errors, 0.95);
-  std::printf("real recording, frames 200-1999: prequential median %.2f um, p95 %.2f um over %zu frames; "
-              "%d refused, %zu steps, %d frames in alarm\n",
-              median_um, p95_um, errors.size(), refused, j.at("steps").size(), j.at("frames_in_alarm").get<int>());
+  std::printf(
+      "real recording, frames 200-1999: prequential median %.2f um, p95 %.2f um over %zu frames; "
+      "%d refused, %zu steps, %d frames in alarm\n",
+      median_um, p95_um, errors.size(), refused, j.at("steps").size(), j.at("frames_in_alarm").get<int>());
   EXPECT_LE(median_um, 15.0);
   EXPECT_LE(p95_um, 40.0);
   EXPECT_GT(fs::file_size(plot), 10000u);
@@ -157,16 +158,18 @@ TEST_F(TrackCliTest, TakesASimulatedStepInAndEndsOnTheTruth) {
     const Eigen::Vector3d tool_true = X.topLeftCorner<3, 3>() * p_w + X.topRightCorner<3, 1>() - o;
     const nlohmann::json& f = j["frames"][frame];
     return Eigen::Vector3d(f["tool_at_working_point_mm"][0], f["tool_at_working_point_mm"][1],
-                           f["tool_at_working_point_mm"][2]) - tool_true;
+                           f["tool_at_working_point_mm"][2]) -
+           tool_true;
   };
   // A constant bias b of the detected tip (the axis locator's, a few µm at small size) is
   // invisible to any calibration: T absorbs it and the tool is off by R·b at every frame. What
   // the tracker must get right is the step: the error it ends with equals the one it had just
   // before the jump (frame 114, 1710 s), up to the averaging of 35 pairs of a few µm of scatter.
   const Eigen::Vector3d before = error_at(114), after = error_at(j["frames"].size() - 1);
-  std::printf("simulated step: taken in at %.0f s, %.1f um; error at the working point %.2f um before it, "
-              "%.2f um at the end (change %.2f um)\n",
-              step_time, 1000 * step.norm(), 1000 * before.norm(), 1000 * after.norm(), 1000 * (after - before).norm());
+  std::printf(
+      "simulated step: taken in at %.0f s, %.1f um; error at the working point %.2f um before it, "
+      "%.2f um at the end (change %.2f um)\n",
+      step_time, 1000 * step.norm(), 1000 * before.norm(), 1000 * after.norm(), 1000 * (after - before).norm());
   EXPECT_LT((after - before).norm(), 0.003);
   // The bias itself stays within a third of a B-scan spacing (48 µm at small size).
   EXPECT_LT(after.norm(), 0.016);

@@ -34,10 +34,14 @@ enum class When { kInHistory, kTakenUnread, kHalfRead, kReadNotReturned };
 const char* Name(Leave l) { return l == Leave::kExit ? "Exit" : "Kill"; }
 const char* Name(When w) {
   switch (w) {
-    case When::kInHistory: return "InHistory";
-    case When::kTakenUnread: return "TakenUnread";
-    case When::kHalfRead: return "HalfRead";
-    case When::kReadNotReturned: return "ReadNotReturned";
+    case When::kInHistory:
+      return "InHistory";
+    case When::kTakenUnread:
+      return "TakenUnread";
+    case When::kHalfRead:
+      return "HalfRead";
+    case When::kReadNotReturned:
+      return "ReadNotReturned";
   }
   return "?";
 }
@@ -92,7 +96,8 @@ TEST_P(WriterLeavesTest, TheReaderSurvivesAndTakesTheNextWriter) {
     ASSERT_EQ(writer->WaitFor(10s), std::optional<int>(0)) << writer->Stderr();
     // Once the reader has unmatched the writer, Fast DDS has let go of its pool.
     const auto deadline = std::chrono::steady_clock::now() + 10s;
-    while (reader.matched_writers() > 0 && std::chrono::steady_clock::now() < deadline) std::this_thread::sleep_for(10ms);
+    while (reader.matched_writers() > 0 && std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(10ms);
     ASSERT_EQ(reader.matched_writers(), 0) << "the writer that exited is still matched";
   } else {
     writer->Signal(SIGKILL);
@@ -143,13 +148,14 @@ TEST_P(WriterLeavesTest, TheReaderSurvivesAndTakesTheNextWriter) {
   EXPECT_EQ(next.WaitFor(10s), std::optional<int>(0));
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    EveryPoint, WriterLeavesTest,
-    ::testing::Combine(::testing::Values(Leave::kExit, Leave::kKill),
-                       ::testing::Values(When::kInHistory, When::kTakenUnread, When::kHalfRead, When::kReadNotReturned)),
-    [](const ::testing::TestParamInfo<std::tuple<Leave, When>>& info) {
-      return std::string(Name(std::get<0>(info.param))) + std::string(Name(std::get<1>(info.param)));
-    });
+INSTANTIATE_TEST_SUITE_P(EveryPoint, WriterLeavesTest,
+                         ::testing::Combine(::testing::Values(Leave::kExit, Leave::kKill),
+                                            ::testing::Values(When::kInHistory, When::kTakenUnread, When::kHalfRead,
+                                                              When::kReadNotReturned)),
+                         [](const ::testing::TestParamInfo<std::tuple<Leave, When>>& info) {
+                           return std::string(Name(std::get<0>(info.param))) +
+                                  std::string(Name(std::get<1>(info.param)));
+                         });
 
 }  // namespace
 }  // namespace octcal

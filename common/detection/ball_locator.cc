@@ -8,12 +8,12 @@
 #include <vector>
 
 #include <ceres/ceres.h>
-#include <Eigen/Eigenvalues>
 #include <pcl/console/print.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 #include <pcl/sample_consensus/ransac.h>
 #include <pcl/sample_consensus/sac_model_sphere.h>
+#include <Eigen/Eigenvalues>
 
 #include "common/detection/needle_geometry.h"
 
@@ -34,8 +34,8 @@ struct SphereResidual {
 
 // RANSAC sphere with the radius prior (PCL's sphere model). Returns false if no sphere has
 // enough inliers or the sphere is not under its cap (the ball is seen from above).
-bool RansacSphere(const std::vector<Eigen::Vector3d>& points, const NeedleDetectorOptions& o,
-                  Eigen::Vector3d* centre, double* radius, std::vector<int>* inliers) {
+bool RansacSphere(const std::vector<Eigen::Vector3d>& points, const NeedleDetectorOptions& o, Eigen::Vector3d* centre,
+                  double* radius, std::vector<int>* inliers) {
   // No sphere is a status (reported by the caller), not a console message from PCL.
   pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
@@ -126,7 +126,8 @@ void LocateBall(const Volume& volume, const Segmentation& seg, int needle, const
     for (int n : inliers) {
       const Eigen::Vector3d& p = points[static_cast<std::size_t>(n)];
       if ((p - centre).head<2>().norm() < a) {
-        covered.insert({static_cast<int>(std::lround(p.x() / g.dx_mm)), static_cast<int>(std::lround(p.y() / g.dy_mm))});
+        covered.insert(
+            {static_cast<int>(std::lround(p.x() / g.dx_mm)), static_cast<int>(std::lround(p.y() / g.dy_mm))});
       }
     }
     const double disc_a_scans = 3.14159265358979323846 * a * a / (g.dx_mm * g.dy_mm);

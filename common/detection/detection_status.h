@@ -15,15 +15,15 @@ namespace octcal {
 /// is one of these, never a point.
 enum class DetectionStatus {
   kOk,
-  kNoNeedle,          ///< No cluster with enough needle votes (or too little of its surface).
-  kTwoNeedles,        ///< A second cluster rivals the needle's votes.
-  kTouchesTissue,     ///< The needle's cluster has merged with other structures.
-  kTipOutOfView,      ///< The tip is at (or beyond) the field's edge.
-  kTipAmbiguous,      ///< Both ends inside the field and no insertion direction given.
-  kTooSteep,          ///< The needle points within 60° of the beam.
-  kNoBall,            ///< No sphere of the ball's radius under a visible cap.
-  kBadVolume,         ///< A volume the detector cannot read (services: not uint8, bad sizes).
-  kVolumeOverwritten, ///< Services: the shared slot was reused while the volume was read.
+  kNoNeedle,           ///< No cluster with enough needle votes (or too little of its surface).
+  kTwoNeedles,         ///< A second cluster rivals the needle's votes.
+  kTouchesTissue,      ///< The needle's cluster has merged with other structures.
+  kTipOutOfView,       ///< The tip is at (or beyond) the field's edge.
+  kTipAmbiguous,       ///< Both ends inside the field and no insertion direction given.
+  kTooSteep,           ///< The needle points within 60° of the beam.
+  kNoBall,             ///< No sphere of the ball's radius under a visible cap.
+  kBadVolume,          ///< A volume the detector cannot read (services: not uint8, bad sizes).
+  kVolumeOverwritten,  ///< Services: the shared slot was reused while the volume was read.
 };
 inline constexpr EnumNames<DetectionStatus, 10> kDetectionStatusNames{{
     {DetectionStatus::kOk, "ok"},

@@ -99,10 +99,13 @@ std::optional<cv::RotatedRect> FitEllipse(const std::vector<cv::Point2f>& points
     v[static_cast<std::size_t>(i)] = d.y * scale;
   }
 
-  const std::optional<Vector<5>> g = LeastSquares<5>(n, 10000.0, [&](int i) {
-    const double x = u[static_cast<std::size_t>(i)], y = v[static_cast<std::size_t>(i)];
-    return Vector<5>(-x * x, -y * y, -x * y, x, y);
-  }, &buffer);
+  const std::optional<Vector<5>> g = LeastSquares<5>(
+      n, 10000.0,
+      [&](int i) {
+        const double x = u[static_cast<std::size_t>(i)], y = v[static_cast<std::size_t>(i)];
+        return Vector<5>(-x * x, -y * y, -x * y, x, y);
+      },
+      &buffer);
   if (!g) return std::nullopt;
 
   Eigen::Matrix2d centre_system;
@@ -110,10 +113,13 @@ std::optional<cv::RotatedRect> FitEllipse(const std::vector<cv::Point2f>& points
   const Eigen::Vector2d r = Eigen::JacobiSVD<Eigen::Matrix2d>(centre_system, Eigen::ComputeFullU | Eigen::ComputeFullV)
                                 .solve(Eigen::Vector2d((*g)(3), (*g)(4)));
 
-  const std::optional<Vector<3>> h = LeastSquares<3>(n, 1.0, [&](int i) {
-    const double x = u[static_cast<std::size_t>(i)] - r(0), y = v[static_cast<std::size_t>(i)] - r(1);
-    return Vector<3>(x * x, y * y, x * y);
-  }, &buffer);
+  const std::optional<Vector<3>> h = LeastSquares<3>(
+      n, 1.0,
+      [&](int i) {
+        const double x = u[static_cast<std::size_t>(i)] - r(0), y = v[static_cast<std::size_t>(i)] - r(1);
+        return Vector<3>(x * x, y * y, x * y);
+      },
+      &buffer);
   if (!h) return std::nullopt;
 
   const double a = (*h)(0), b = (*h)(1), cross = (*h)(2);

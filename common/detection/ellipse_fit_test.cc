@@ -8,8 +8,8 @@
 #include <utility>
 #include <vector>
 
-#include <Eigen/Dense>
 #include <gtest/gtest.h>
+#include <Eigen/Dense>
 #include <opencv2/imgproc.hpp>
 
 #include "common/random/splitmix64.h"
@@ -75,8 +75,12 @@ void ExpectSameAsOpenCv(const std::vector<cv::Point2f>& points, const char* what
   ASSERT_TRUE(got.has_value()) << what << " " << index << ": " << points.size() << " points";
   const double size = std::max(expected.size.width, expected.size.height);
   const double tol = 1e-5 * std::max(1.0, size);
-  EXPECT_NEAR(got->center.x, expected.center.x, 1e-5 * std::max(1.0, std::fabs(static_cast<double>(expected.center.x))) + tol) << what << " " << index;
-  EXPECT_NEAR(got->center.y, expected.center.y, 1e-5 * std::max(1.0, std::fabs(static_cast<double>(expected.center.y))) + tol) << what << " " << index;
+  EXPECT_NEAR(got->center.x, expected.center.x,
+              1e-5 * std::max(1.0, std::fabs(static_cast<double>(expected.center.x))) + tol)
+      << what << " " << index;
+  EXPECT_NEAR(got->center.y, expected.center.y,
+              1e-5 * std::max(1.0, std::fabs(static_cast<double>(expected.center.y))) + tol)
+      << what << " " << index;
   EXPECT_NEAR(got->size.width, expected.size.width, tol) << what << " " << index;
   EXPECT_NEAR(got->size.height, expected.size.height, tol) << what << " " << index;
   const double half_difference = 0.5 * std::fabs(expected.size.height - expected.size.width);
@@ -97,7 +101,8 @@ TEST(FitEllipse, SameAsOpenCvOnScatteredPoints) {
   SplitMix64 rng(13);
   for (int i = 0; i < 400; ++i) {
     std::vector<cv::Point2f> points(6 + static_cast<std::size_t>(rng.Uniform() * 60));
-    for (cv::Point2f& p : points) p = cv::Point2f(static_cast<float>(10.0 * rng.Uniform()), static_cast<float>(3.0 * rng.Uniform()));
+    for (cv::Point2f& p : points)
+      p = cv::Point2f(static_cast<float>(10.0 * rng.Uniform()), static_cast<float>(3.0 * rng.Uniform()));
     ExpectSameAsOpenCv(points, "scattered", i);
   }
 }

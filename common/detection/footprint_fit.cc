@@ -37,8 +37,7 @@ struct FootprintCost {
 
 }  // namespace
 
-FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max, double tau,
-                          double length) {
+FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max, double tau, double length) {
   FootprintFit fit;
   std::vector<double> v_in;
   for (const WindowSample& w : window) {

@@ -39,10 +39,10 @@ std::uint64_t AtLeastFiveOfNine(const std::uint64_t (&a)[9]) {
   const std::uint64_t s0 = full_add(a[0], a[1], a[2], &c0);
   const std::uint64_t s1 = full_add(a[3], a[4], a[5], &c1);
   const std::uint64_t s2 = full_add(a[6], a[7], a[8], &c2);
-  const std::uint64_t ones = full_add(s0, s1, s2, &c3);       // weight 1
+  const std::uint64_t ones = full_add(s0, s1, s2, &c3);  // weight 1
   std::uint64_t c4;
-  const std::uint64_t t = full_add(c0, c1, c2, &c4);          // weight 2; c4 weight 4
-  const std::uint64_t twos = t ^ c3, c5 = t & c3;             // c5 weight 4
+  const std::uint64_t t = full_add(c0, c1, c2, &c4);  // weight 2; c4 weight 4
+  const std::uint64_t twos = t ^ c3, c5 = t & c3;     // c5 weight 4
   const std::uint64_t fours = c4 ^ c5, eights = c4 & c5;
   return eights | (fours & (twos | ones));
 }
@@ -90,7 +90,8 @@ void ScanAScanPortable(const std::uint8_t* a, std::size_t nz, std::size_t chunks
                        std::uint64_t* sum_sq) {
   AddSumsPortable(a, nz, sum, sum_sq);
   if (count_bright) {
-    for (std::size_t k = 0; k < nz; ++k) counts[k] = static_cast<std::uint8_t>(counts[k] + (a[k] >= bright_level ? 1 : 0));
+    for (std::size_t k = 0; k < nz; ++k)
+      counts[k] = static_cast<std::uint8_t>(counts[k] + (a[k] >= bright_level ? 1 : 0));
   }
   for (std::size_t c = 0; c < chunks; ++c) {
     const std::size_t end = std::min(nz, (c + 1) * kChunkSamples);
@@ -109,7 +110,8 @@ __attribute__((target("avx2"), always_inline)) inline __m256i SquaresAvx2(__m256
 }
 
 // counts[n] += (v_n ≥ level) for 32 samples: v ≥ level ⇔ max(v, level) = v, a mask of −1.
-__attribute__((target("avx2"), always_inline)) inline void CountBrightAvx2(__m256i v, __m256i level, std::uint8_t* counts) {
+__attribute__((target("avx2"), always_inline)) inline void CountBrightAvx2(__m256i v, __m256i level,
+                                                                           std::uint8_t* counts) {
   const __m256i bright = _mm256_cmpeq_epi8(_mm256_max_epu8(v, level), v);
   _mm256_storeu_si256(reinterpret_cast<__m256i*>(counts),
                       _mm256_sub_epi8(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(counts)), bright));
@@ -149,14 +151,17 @@ __attribute__((target("avx2"))) void ScanAScanAvx2(const std::uint8_t* a, std::s
   _mm256_store_si256(reinterpret_cast<__m256i*>(q8), q);
   *sum += s4[0] + s4[1] + s4[2] + s4[3];
   for (std::uint32_t lane : q8) *sum_sq += lane;
-  if (k < nz) ScanAScanPortable(a + k, nz - k, chunks - c, count_bright, bright_level, counts + k, chunk_max + c, sum, sum_sq);
+  if (k < nz)
+    ScanAScanPortable(a + k, nz - k, chunks - c, count_bright, bright_level, counts + k, chunk_max + c, sum, sum_sq);
 }
 
 void ScanAScan(const std::uint8_t* a, std::size_t nz, std::size_t chunks, bool count_bright, std::uint8_t bright_level,
                std::uint8_t* counts, std::uint8_t* chunk_max, std::uint64_t* sum, std::uint64_t* sum_sq) {
   static const bool avx2 = __builtin_cpu_supports("avx2");
-  if (avx2) ScanAScanAvx2(a, nz, chunks, count_bright, bright_level, counts, chunk_max, sum, sum_sq);
-  else ScanAScanPortable(a, nz, chunks, count_bright, bright_level, counts, chunk_max, sum, sum_sq);
+  if (avx2)
+    ScanAScanAvx2(a, nz, chunks, count_bright, bright_level, counts, chunk_max, sum, sum_sq);
+  else
+    ScanAScanPortable(a, nz, chunks, count_bright, bright_level, counts, chunk_max, sum, sum_sq);
 }
 #else
 void ScanAScan(const std::uint8_t* a, std::size_t nz, std::size_t chunks, bool count_bright, std::uint8_t bright_level,
@@ -191,7 +196,8 @@ void BScanMeanStd(std::uint64_t sum, std::uint64_t sum_sq, std::size_t samples, 
 
 void ShapeScan(const VolumeGeometry& g, VolumeScan* scan) {
   scan->chunks = static_cast<int>(ChunkCount(g.nz));
-  scan->chunk_max.resize(static_cast<std::size_t>(g.nx) * static_cast<std::size_t>(g.ny) * static_cast<std::size_t>(scan->chunks));
+  scan->chunk_max.resize(static_cast<std::size_t>(g.nx) * static_cast<std::size_t>(g.ny) *
+                         static_cast<std::size_t>(scan->chunks));
   scan->mean.resize(static_cast<std::size_t>(g.ny));
   scan->stddev.resize(static_cast<std::size_t>(g.ny));
 }
@@ -229,8 +235,8 @@ bool ScanVolume(const Volume& volume, double artifact_fraction, double artifact_
   const std::size_t nx = static_cast<std::size_t>(g.nx), ny = static_cast<std::size_t>(g.ny),
                     nz = static_cast<std::size_t>(g.nz);
   if (expected_rows.size() != nz) {
-    throw std::invalid_argument("ScanVolume: " + std::to_string(expected_rows.size()) + " expected artefact-row flags for " +
-                                std::to_string(nz) + " depth samples");
+    throw std::invalid_argument("ScanVolume: " + std::to_string(expected_rows.size()) +
+                                " expected artefact-row flags for " + std::to_string(nz) + " depth samples");
   }
   VolumeScan& scan = *out;
   ShapeScan(g, &scan);
@@ -306,7 +312,8 @@ T* AllocatePages(std::size_t count) {
 
 }  // namespace
 
-LazyForeground::LazyForeground(const Volume& volume, const VolumeScan& scan, std::vector<int> level, Workspace* workspace)
+LazyForeground::LazyForeground(const Volume& volume, const VolumeScan& scan, std::vector<int> level,
+                               Workspace* workspace)
     : volume_(volume), scan_(scan), level_(std::move(level)), ws_(*workspace) {
   const VolumeGeometry& g = volume.geometry();
   nx_ = g.nx;
@@ -315,15 +322,18 @@ LazyForeground::LazyForeground(const Volume& volume, const VolumeScan& scan, std
   words_ = static_cast<int>(ChunkCount(nz_));
   if (volume.type() != VoxelType::kUint8) throw std::invalid_argument("LazyForeground: volume is not uint8");
   data_ = volume.data<std::uint8_t>();
-  if (nx_ < 2 || nz_ < 2) throw std::invalid_argument("LazyForeground: a 3×3 filter needs at least 2 A-scans and 2 samples");
+  if (nx_ < 2 || nz_ < 2)
+    throw std::invalid_argument("LazyForeground: a 3×3 filter needs at least 2 A-scans and 2 samples");
   if (static_cast<int>(level_.size()) != ny_ || scan.chunks != words_ ||
-      scan.chunk_max.size() != static_cast<std::size_t>(nx_) * static_cast<std::size_t>(ny_) * static_cast<std::size_t>(words_) ||
+      scan.chunk_max.size() !=
+          static_cast<std::size_t>(nx_) * static_cast<std::size_t>(ny_) * static_cast<std::size_t>(words_) ||
       static_cast<int>(scan.artifact_row.size()) != nz_) {
     throw std::invalid_argument("LazyForeground: the scan or the levels do not belong to this volume");
   }
   allowed_.assign(static_cast<std::size_t>(words_), 0);
   for (int k = 0; k < nz_; ++k) {
-    if (!scan.artifact_row[static_cast<std::size_t>(k)]) allowed_[static_cast<std::size_t>(k / kChunkSamples)] |= std::uint64_t{1} << (k % kChunkSamples);
+    if (!scan.artifact_row[static_cast<std::size_t>(k)])
+      allowed_[static_cast<std::size_t>(k / kChunkSamples)] |= std::uint64_t{1} << (k % kChunkSamples);
   }
   const std::size_t a_scans = static_cast<std::size_t>(nx_) * static_cast<std::size_t>(ny_);
   const std::size_t n = a_scans * static_cast<std::size_t>(words_);
@@ -423,7 +433,8 @@ std::uint64_t LazyForeground::ComputeFiltered(int i, int j, int w, std::size_t i
 }
 
 int LazyForeground::FirstRaw(int i, int j) {
-  std::int16_t& cached = ws_.first_raw[static_cast<std::size_t>(j) * static_cast<std::size_t>(nx_) + static_cast<std::size_t>(i)];
+  std::int16_t& cached =
+      ws_.first_raw[static_cast<std::size_t>(j) * static_cast<std::size_t>(nx_) + static_cast<std::size_t>(i)];
   if (cached > 0) return cached - 1;
   int first = nz_;
   const int level = level_[static_cast<std::size_t>(j)];
@@ -461,7 +472,8 @@ void LazyForeground::FirstForegroundOfBScan(int j, int* top) {
   for (int i = 0; i < nx_; ++i) first[static_cast<std::size_t>(i)] = FirstRaw(i, j);
   for (int i = 0; i < nx_; ++i) {
     int start = nz_;
-    for (int q = std::max(0, i - 2); q <= std::min(nx_ - 1, i + 2); ++q) start = std::min(start, first[static_cast<std::size_t>(q)]);
+    for (int q = std::max(0, i - 2); q <= std::min(nx_ - 1, i + 2); ++q)
+      start = std::min(start, first[static_cast<std::size_t>(q)]);
     top[i] = FirstForegroundFrom(i, j, start);
   }
 }

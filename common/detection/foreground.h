@@ -32,11 +32,11 @@ namespace octcal {
 inline constexpr int kChunkSamples = 64;
 
 struct VolumeScan {
-  int chunks = 0;                        ///< Per A-scan: ⌈Nz / 64⌉.
-  std::vector<bool> artifact_row;        ///< Per depth sample k.
-  std::vector<double> mean, stddev;      ///< Per B-scan j, artefact rows counted as 0.
-  std::vector<std::uint8_t> chunk_max;   ///< Largest sample of chunk c of A-scan (i, j): [(j·Nx + i)·chunks + c].
-  std::vector<std::uint16_t> bright;     ///< Scratch: per B-scan and row, the A-scans bright there.
+  int chunks = 0;                       ///< Per A-scan: ⌈Nz / 64⌉.
+  std::vector<bool> artifact_row;       ///< Per depth sample k.
+  std::vector<double> mean, stddev;     ///< Per B-scan j, artefact rows counted as 0.
+  std::vector<std::uint8_t> chunk_max;  ///< Largest sample of chunk c of A-scan (i, j): [(j·Nx + i)·chunks + c].
+  std::vector<std::uint16_t> bright;    ///< Scratch: per B-scan and row, the A-scans bright there.
 };
 
 /// Artefact rows: depth rows with a sample ≥ `artifact_level` in more than `artifact_fraction`
@@ -70,8 +70,8 @@ void BScanMeanStd(std::uint64_t sum, std::uint64_t sum_sq, std::size_t samples, 
 /// The binary foreground of every B-scan j — v > level[j] outside artefact rows, then the 3×3
 /// median and the 3×3 Gaussian > 127 — as 64-bit words along depth: bit b of word w of A-scan
 /// (i, j) is the sample k = 64·w + b (bits at k ≥ Nz are 0). Words are computed on first use and
-/// kept (in a Workspace that outlives it). Calls for different B-scans may run on different threads at once; calls for one B-scan
-/// may not. The volume and the scan must outlive it.
+/// kept (in a Workspace that outlives it). Calls for different B-scans may run on different threads at once; calls for
+/// one B-scan may not. The volume and the scan must outlive it.
 class LazyForeground {
   struct FreeDeleter {
     void operator()(void* p) const { std::free(p); }
@@ -90,8 +90,8 @@ class LazyForeground {
     // Indexed by LazyForeground::Index: the words of neighbouring A-scans at one depth share a
     // cache line, as the 3×3 filters read them.
     Buffer<std::uint64_t> raw, median, filtered;
-    Buffer<std::uint8_t> state;        // which of the three words are set
-    Buffer<std::int16_t> first_raw;    // per A-scan: 0 = unknown, else first raw sample + 1
+    Buffer<std::uint8_t> state;      // which of the three words are set
+    Buffer<std::int16_t> first_raw;  // per A-scan: 0 = unknown, else first raw sample + 1
   };
 
   /// `level[j]`: the integer threshold of B-scan j (cv::threshold compares v > ⌊T_j⌋). Throws
@@ -135,12 +135,14 @@ class LazyForeground {
   // Word w of A-scan (i, j) in the workspace: A-scans fastest.
   std::size_t Index(int i, int j, int w) const {
     return (static_cast<std::size_t>(j) * static_cast<std::size_t>(words_) + static_cast<std::size_t>(w)) *
-               static_cast<std::size_t>(nx_) + static_cast<std::size_t>(i);
+               static_cast<std::size_t>(nx_) +
+           static_cast<std::size_t>(i);
   }
   // Chunk w of A-scan (i, j) in VolumeScan::chunk_max: chunks fastest.
   std::size_t ChunkIndex(int i, int j, int w) const {
     return (static_cast<std::size_t>(j) * static_cast<std::size_t>(nx_) + static_cast<std::size_t>(i)) *
-               static_cast<std::size_t>(words_) + static_cast<std::size_t>(w);
+               static_cast<std::size_t>(words_) +
+           static_cast<std::size_t>(w);
   }
   std::uint64_t MedianWord(int i, int j, int w) {
     const std::size_t index = Index(i, j, w);
@@ -150,7 +152,7 @@ class LazyForeground {
   std::uint64_t ComputeRaw(int i, int j, int w, std::size_t index);
   std::uint64_t ComputeMedian(int i, int j, int w, std::size_t index);
   std::uint64_t ComputeFiltered(int i, int j, int w, std::size_t index);
-  int FirstRaw(int i, int j);  // first thresholded sample, or Nz
+  int FirstRaw(int i, int j);                        // first thresholded sample, or Nz
   int FirstForegroundFrom(int i, int j, int start);  // the search from the neighbours' first raw
 
   // state bits: which words are set; with the median, its value just before and after the word.

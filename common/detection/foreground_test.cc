@@ -49,14 +49,16 @@ std::vector<bool> ArtifactRows(const Volume& v, double fraction, int level) {
       for (int i = 0; i < g.nx; ++i) bright += v.data<std::uint8_t>()[v.Offset(i, j, k)] >= level;
     }
     if (bright > fraction * g.nx * g.ny) {
-      for (int kk = std::max(0, k - 2); kk <= std::min(g.nz - 1, k + 2); ++kk) rows[static_cast<std::size_t>(kk)] = true;
+      for (int kk = std::max(0, k - 2); kk <= std::min(g.nz - 1, k + 2); ++kk)
+        rows[static_cast<std::size_t>(kk)] = true;
     }
   }
   return rows;
 }
 
 // Every word of every A-scan, every first foreground sample, and the statistics, against OpenCV.
-void ExpectSameAsOpenCv(const Volume& v, const std::string& what, LazyForeground::Workspace* workspace, int threads = 1) {
+void ExpectSameAsOpenCv(const Volume& v, const std::string& what, LazyForeground::Workspace* workspace,
+                        int threads = 1) {
   const VolumeGeometry& g = v.geometry();
   const double k_sigma = 2.0;
   const VolumeScan scan = ScanVolume(v, 0.9, 128.0, threads);
@@ -69,7 +71,8 @@ void ExpectSameAsOpenCv(const Volume& v, const std::string& what, LazyForeground
     // Exactly cv::meanStdDev's doubles: the threshold must fall on the same integer.
     EXPECT_EQ(scan.mean[static_cast<std::size_t>(j)], reference.back().mean) << what << ", B-scan " << j;
     EXPECT_EQ(scan.stddev[static_cast<std::size_t>(j)], reference.back().stddev) << what << ", B-scan " << j;
-    level.push_back(static_cast<int>(std::floor(scan.mean[static_cast<std::size_t>(j)] + k_sigma * scan.stddev[static_cast<std::size_t>(j)])));
+    level.push_back(static_cast<int>(
+        std::floor(scan.mean[static_cast<std::size_t>(j)] + k_sigma * scan.stddev[static_cast<std::size_t>(j)])));
   }
   LazyForeground lazy(v, scan, level, workspace);
   int mismatches = 0, foreground = 0;
@@ -88,7 +91,8 @@ void ExpectSameAsOpenCv(const Volume& v, const std::string& what, LazyForeground
                         << " here and " << expected << " in OpenCV";
         }
       }
-      EXPECT_EQ(row[static_cast<std::size_t>(i)], first) << what << ", A-scan (" << i << ", " << j << "), along the B-scan";
+      EXPECT_EQ(row[static_cast<std::size_t>(i)], first)
+          << what << ", A-scan (" << i << ", " << j << "), along the B-scan";
       EXPECT_EQ(lazy.FirstForeground(i, j), first) << what << ", A-scan (" << i << ", " << j << ")";
     }
   }
@@ -114,7 +118,7 @@ Volume BlobVolume(int nx, int ny, int nz, std::uint32_t seed) {
       }
     }
     for (int i = 0; i < nx; ++i) {
-      d[v.Offset(i, j, 0)] = 250;  // an artefact row at the top edge
+      d[v.Offset(i, j, 0)] = 250;                        // an artefact row at the top edge
       if (i % 20 != 0) d[v.Offset(i, j, nz / 2)] = 200;  // and one bright in 95 % of the A-scans
     }
   }
@@ -155,7 +159,8 @@ TEST(ForegroundTest, RefusesWhatItCannotHonour) {
   const Volume v = BlobVolume(8, 2, 70, 5);
   const VolumeScan scan = ScanVolume(v, 0.9, 128.0, 1);
   LazyForeground::Workspace workspace;
-  EXPECT_THROW(LazyForeground(v, scan, std::vector<int>(3, 100), &workspace), std::invalid_argument);  // 3 levels, 2 B-scans
+  EXPECT_THROW(LazyForeground(v, scan, std::vector<int>(3, 100), &workspace),
+               std::invalid_argument);  // 3 levels, 2 B-scans
 }
 
 }  // namespace

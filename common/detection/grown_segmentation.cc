@@ -18,7 +18,6 @@ bool GrownPipelineApplies(const NeedleDetectorOptions& o, const VolumeGeometry& 
   return o.median_kernel_px == 3 && o.gaussian_kernel_px == 3 && g.nx >= 2 && g.nz >= 2;
 }
 
-
 namespace {
 
 // Steps 1–3 up to the first filtered foreground sample of every A-scan (top[j·Nx + i], −1:
@@ -35,7 +34,8 @@ LazyForeground& ScanAndFindTops(const Volume& volume, const NeedleDetectorOption
   const VolumeGeometry& g = volume.geometry();
   const auto nx = static_cast<std::size_t>(g.nx), ny = static_cast<std::size_t>(g.ny);
   VolumeScan& scan = ws->scan;
-  if (ws->artifact_rows.size() != static_cast<std::size_t>(g.nz)) ws->artifact_rows.assign(static_cast<std::size_t>(g.nz), false);
+  if (ws->artifact_rows.size() != static_cast<std::size_t>(g.nz))
+    ws->artifact_rows.assign(static_cast<std::size_t>(g.nz), false);
   ShapeScan(g, &scan);
   scan.artifact_row = ws->artifact_rows;  // the speculative foreground's mask
   speculative->emplace(volume, scan, std::vector<int>(ny, 255), &ws->foreground);
@@ -57,7 +57,6 @@ LazyForeground& ScanAndFindTops(const Volume& volume, const NeedleDetectorOption
   ParallelFor(g.ny, o.threads, [&](int j) { find_tops(**refound, j); });
   return **refound;
 }
-
 
 }  // namespace
 
@@ -87,14 +86,16 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, GrownW
   };
   for (int j = 0; j < g.ny; ++j) {
     for (const VoteEllipse& e : ellipses.x[static_cast<std::size_t>(j)]) {
-      collect(static_cast<int>(std::floor((e.cx - e.half_x) / g.dx_mm)), static_cast<int>(std::ceil((e.cx + e.half_x) / g.dx_mm)),
-              j, j, e.cz - e.half_z, e.cz + e.half_z, [&](int i, int, int k) { return e.Votes(i * g.dx_mm, k * g.dz_mm); });
+      collect(static_cast<int>(std::floor((e.cx - e.half_x) / g.dx_mm)),
+              static_cast<int>(std::ceil((e.cx + e.half_x) / g.dx_mm)), j, j, e.cz - e.half_z, e.cz + e.half_z,
+              [&](int i, int, int k) { return e.Votes(i * g.dx_mm, k * g.dz_mm); });
     }
   }
   for (int i = 0; i < g.nx; ++i) {
     for (const VoteEllipse& e : ellipses.y[static_cast<std::size_t>(i)]) {
-      collect(i, i, static_cast<int>(std::floor((e.cx - e.half_x) / g.dy_mm)), static_cast<int>(std::ceil((e.cx + e.half_x) / g.dy_mm)),
-              e.cz - e.half_z, e.cz + e.half_z, [&](int, int j, int k) { return e.Votes(j * g.dy_mm, k * g.dz_mm); });
+      collect(i, i, static_cast<int>(std::floor((e.cx - e.half_x) / g.dy_mm)),
+              static_cast<int>(std::ceil((e.cx + e.half_x) / g.dy_mm)), e.cz - e.half_z, e.cz + e.half_z,
+              [&](int, int j, int k) { return e.Votes(j * g.dy_mm, k * g.dz_mm); });
     }
   }
   std::sort(voted.begin(), voted.end());
@@ -105,16 +106,19 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, GrownW
   // pixel range of every cell per axis.
   const float inverse_leaf = 1.0f / static_cast<float>(o.voxel_leaf_mm);
   struct Axis {
-    std::vector<int> cell_of;     // per pixel index
-    std::vector<int> first;       // per cell: first pixel index; first[c + 1] ends it
+    std::vector<int> cell_of;  // per pixel index
+    std::vector<int> first;    // per cell: first pixel index; first[c + 1] ends it
     int cells() const { return static_cast<int>(first.size()) - 1; }
   };
   auto make_axis = [&](int n, double spacing) {
     Axis a;
-    for (int p = 0; p < n; ++p) a.cell_of.push_back(static_cast<int>(std::floor(static_cast<float>(p * spacing) * inverse_leaf)));
+    for (int p = 0; p < n; ++p)
+      a.cell_of.push_back(static_cast<int>(std::floor(static_cast<float>(p * spacing) * inverse_leaf)));
     a.first.assign(static_cast<std::size_t>(a.cell_of.back()) + 2, n);
     for (int p = n - 1; p >= 0; --p) a.first[static_cast<std::size_t>(a.cell_of[static_cast<std::size_t>(p)])] = p;
-    for (int c = a.cells() - 1; c >= 0; --c) a.first[static_cast<std::size_t>(c)] = std::min(a.first[static_cast<std::size_t>(c)], a.first[static_cast<std::size_t>(c) + 1]);
+    for (int c = a.cells() - 1; c >= 0; --c)
+      a.first[static_cast<std::size_t>(c)] =
+          std::min(a.first[static_cast<std::size_t>(c)], a.first[static_cast<std::size_t>(c) + 1]);
     return a;
   };
   const Axis ax = make_axis(g.nx, g.dx_mm), ay = make_axis(g.ny, g.dy_mm), az = make_axis(g.nz, g.dz_mm);
@@ -145,7 +149,8 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, GrownW
   std::vector<Cell> cells;
   // fn(i, j, k) for the foreground pixels of cell c in (j, i, k) order.
   auto for_each_pixel = [&](const Eigen::Vector3i& c, auto&& fn) {
-    const int k_begin = az.first[static_cast<std::size_t>(c.z())], k_end = az.first[static_cast<std::size_t>(c.z()) + 1];
+    const int k_begin = az.first[static_cast<std::size_t>(c.z())],
+              k_end = az.first[static_cast<std::size_t>(c.z()) + 1];
     for (int j = ay.first[static_cast<std::size_t>(c.y())]; j < ay.first[static_cast<std::size_t>(c.y()) + 1]; ++j) {
       for (int i = ax.first[static_cast<std::size_t>(c.x())]; i < ax.first[static_cast<std::size_t>(c.x()) + 1]; ++i) {
         foreground.ForEachForeground(i, j, k_begin, k_end, [&](int k) { fn(i, j, k); });
@@ -153,7 +158,8 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, GrownW
     }
   };
   auto cell_at = [&](const Eigen::Vector3i& c) -> int {  // index into cells; −1: empty, or already in a component
-    const std::size_t linear = (static_cast<std::size_t>(c.z()) * sy + static_cast<std::size_t>(c.y())) * sx + static_cast<std::size_t>(c.x());
+    const std::size_t linear =
+        (static_cast<std::size_t>(c.z()) * sy + static_cast<std::size_t>(c.y())) * sx + static_cast<std::size_t>(c.x());
     std::int32_t& state = lattice[linear];
     if (state != 0) return state < 0 ? -1 : state - 1;
     Eigen::Vector4d sum = Eigen::Vector4d::Zero();  // x, y, z, n in (j, i, k) order, as ClusterPixelsGrid adds them
@@ -195,9 +201,10 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, GrownW
     for (int d = 1; d <= r; ++d) {
       for (int c = 0; c + d < a.cells(); ++c) {
         const int last = a.first[static_cast<std::size_t>(c) + 1] - 1, next = a.first[static_cast<std::size_t>(c + d)];
-        const bool occupied = last >= a.first[static_cast<std::size_t>(c)] &&
-                              a.first[static_cast<std::size_t>(c + d) + 1] > next;
-        if (occupied) gaps[static_cast<std::size_t>(d)] = std::min(gaps[static_cast<std::size_t>(d)], (next - last) * spacing);
+        const bool occupied =
+            last >= a.first[static_cast<std::size_t>(c)] && a.first[static_cast<std::size_t>(c + d) + 1] > next;
+        if (occupied)
+          gaps[static_cast<std::size_t>(d)] = std::min(gaps[static_cast<std::size_t>(d)], (next - last) * spacing);
       }
     }
     return gaps;
@@ -209,7 +216,8 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, GrownW
     for (int dy = -r; dy <= r; ++dy) {
       for (int dx = -r; dx <= r; ++dx) {
         if (dx == 0 && dy == 0 && dz == 0) continue;
-        const double gx = gap_x[static_cast<std::size_t>(std::abs(dx))], gy = gap_y[static_cast<std::size_t>(std::abs(dy))],
+        const double gx = gap_x[static_cast<std::size_t>(std::abs(dx))],
+                     gy = gap_y[static_cast<std::size_t>(std::abs(dy))],
                      gz = gap_z[static_cast<std::size_t>(std::abs(dz))];
         // A margin of 10⁻⁴ for the centroids' rounding to float.
         if (gx * gx + gy * gy + gz * gz <= tolerance * tolerance * (1.0 + 1e-4)) reach.emplace_back(dx, dy, dz);
@@ -218,7 +226,9 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, GrownW
   }
   std::vector<std::ptrdiff_t> reach_step;  // each offset as a step of the lattice's linear index
   for (const Eigen::Vector3i& d : reach) {
-    reach_step.push_back((static_cast<std::ptrdiff_t>(d.z()) * static_cast<std::ptrdiff_t>(sy) + d.y()) * static_cast<std::ptrdiff_t>(sx) + d.x());
+    reach_step.push_back((static_cast<std::ptrdiff_t>(d.z()) * static_cast<std::ptrdiff_t>(sy) + d.y()) *
+                             static_cast<std::ptrdiff_t>(sx) +
+                         d.x());
   }
   std::vector<int> component_size;
   std::vector<std::size_t> component_first;  // smallest linear index, PCL's tie order
@@ -242,7 +252,8 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, GrownW
       for (std::size_t n = 0; n < reach.size(); ++n) {
         int b = -1;
         if (interior) {
-          const std::int32_t state = lattice[static_cast<std::size_t>(static_cast<std::ptrdiff_t>(a_linear) + reach_step[n])];
+          const std::int32_t state =
+              lattice[static_cast<std::size_t>(static_cast<std::ptrdiff_t>(a_linear) + reach_step[n])];
           if (state < 0) continue;  // empty, or already in a component
           b = state > 0 ? state - 1 : cell_at(ca + reach[n]);
         } else {
@@ -281,7 +292,9 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, GrownW
   for (int n = 0; n < static_cast<int>(cells.size()); ++n) {
     if (cells[static_cast<std::size_t>(n)].component >= 0) grown.push_back(n);
   }
-  std::sort(grown.begin(), grown.end(), [&](int x, int y) { return cells[static_cast<std::size_t>(x)].linear < cells[static_cast<std::size_t>(y)].linear; });
+  std::sort(grown.begin(), grown.end(), [&](int x, int y) {
+    return cells[static_cast<std::size_t>(x)].linear < cells[static_cast<std::size_t>(y)].linear;
+  });
   seg->grid.clear();
   seg->grid_cluster.clear();
   seg->cluster_votes.assign(order.size(), 0);
@@ -303,9 +316,12 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, GrownW
     if (cluster < 0) continue;
     ++seg->cluster_points[static_cast<std::size_t>(cluster)];
     if (cell.centroid.voted) ++seg->cluster_votes[static_cast<std::size_t>(cluster)];
-    for (int j = ay.first[static_cast<std::size_t>(cell.c.y())]; j < ay.first[static_cast<std::size_t>(cell.c.y()) + 1]; ++j) {
-      for (int i = ax.first[static_cast<std::size_t>(cell.c.x())]; i < ax.first[static_cast<std::size_t>(cell.c.x()) + 1]; ++i) {
-        ranges.push_back({j, i, az.first[static_cast<std::size_t>(cell.c.z())], az.first[static_cast<std::size_t>(cell.c.z()) + 1], cluster});
+    for (int j = ay.first[static_cast<std::size_t>(cell.c.y())]; j < ay.first[static_cast<std::size_t>(cell.c.y()) + 1];
+         ++j) {
+      for (int i = ax.first[static_cast<std::size_t>(cell.c.x())];
+           i < ax.first[static_cast<std::size_t>(cell.c.x()) + 1]; ++i) {
+        ranges.push_back({j, i, az.first[static_cast<std::size_t>(cell.c.z())],
+                          az.first[static_cast<std::size_t>(cell.c.z()) + 1], cluster});
       }
     }
   }
@@ -318,7 +334,8 @@ void SegmentAndGrow(const Volume& volume, const NeedleDetectorOptions& o, GrownW
       const std::size_t pixel = volume.Offset(range.i, range.j, k);
       while (next_voted != voted.end() && *next_voted < pixel) ++next_voted;
       const bool is_voted = next_voted != voted.end() && *next_voted == pixel;
-      seg->pixels.push_back({static_cast<std::uint16_t>(range.i), static_cast<std::uint16_t>(range.j), static_cast<std::uint16_t>(k), is_voted});
+      seg->pixels.push_back({static_cast<std::uint16_t>(range.i), static_cast<std::uint16_t>(range.j),
+                             static_cast<std::uint16_t>(k), is_voted});
       seg->pixel_cluster.push_back(range.cluster);
     });
   }

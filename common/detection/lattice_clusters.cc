@@ -16,8 +16,9 @@ namespace octcal::detection {
 // The voxel lattices index their cells with 4-byte ids.
 void RequireLatticeFits(std::size_t cells, double leaf_mm) {
   if (cells > std::size_t{1} << 31) {
-    throw std::invalid_argument("needle detector: a voxel grid of " + std::to_string(cells) + " cells; the voxel leaf " +
-                                std::to_string(leaf_mm) + " mm is too small for this volume");
+    throw std::invalid_argument("needle detector: a voxel grid of " + std::to_string(cells) +
+                                " cells; the voxel leaf " + std::to_string(leaf_mm) +
+                                " mm is too small for this volume");
   }
 }
 
@@ -72,7 +73,8 @@ void ClusterPixelsGrid(const Volume& volume, const NeedleDetectorOptions& o, Seg
   RequireLatticeFits(lattice_cells, o.voxel_leaf_mm);
   auto linear = [&](const Eigen::Vector3i& c) {
     return static_cast<std::uint32_t>((static_cast<std::size_t>(c.z() - lo.z()) * static_cast<std::size_t>(size.y()) +
-                                       static_cast<std::size_t>(c.y() - lo.y())) * static_cast<std::size_t>(size.x()) +
+                                       static_cast<std::size_t>(c.y() - lo.y())) *
+                                          static_cast<std::size_t>(size.x()) +
                                       static_cast<std::size_t>(c.x() - lo.x()));
   };
   // Occupied cells in lattice order (x fastest).
@@ -137,7 +139,8 @@ void ClusterPixelsGrid(const Volume& volume, const NeedleDetectorOptions& o, Seg
           const int x = ca.x() + dx;
           if (x < 0 || x >= size.x()) continue;
           const std::int32_t b = lattice[(static_cast<std::size_t>(ca.z() + dz) * static_cast<std::size_t>(size.y()) +
-                                          static_cast<std::size_t>(y)) * static_cast<std::size_t>(size.x()) +
+                                          static_cast<std::size_t>(y)) *
+                                             static_cast<std::size_t>(size.x()) +
                                          static_cast<std::size_t>(x)];
           if (b < 0) continue;
           const GridPoint& pb = seg->grid[static_cast<std::size_t>(b)];
@@ -160,7 +163,8 @@ void ClusterPixelsGrid(const Volume& volume, const NeedleDetectorOptions& o, Seg
     return component_size[static_cast<std::size_t>(x)] > component_size[static_cast<std::size_t>(y)];
   });
   std::vector<int> cluster_of_root(static_cast<std::size_t>(cells), -1);
-  for (std::size_t c = 0; c < roots.size(); ++c) cluster_of_root[static_cast<std::size_t>(roots[c])] = static_cast<int>(c);
+  for (std::size_t c = 0; c < roots.size(); ++c)
+    cluster_of_root[static_cast<std::size_t>(roots[c])] = static_cast<int>(c);
   seg->grid_cluster.assign(static_cast<std::size_t>(cells), -1);
   seg->cluster_votes.assign(roots.size(), 0);
   seg->cluster_points.assign(roots.size(), 0);

@@ -39,7 +39,8 @@ Segmentation Blobs(const VolumeGeometry& g, unsigned seed) {
   std::vector<Blob> blobs;
   for (int b = 0; b < 12; ++b) {
     blobs.push_back({Eigen::Vector3d(u(random) * g.nx, u(random) * g.ny, u(random) * g.nz),
-                     Eigen::Vector3d(1 + 8 * u(random), 0.5 + 2 * u(random), 1 + 10 * u(random)), u(random) < 0.5 ? 0.1 : 0.0});
+                     Eigen::Vector3d(1 + 8 * u(random), 0.5 + 2 * u(random), 1 + 10 * u(random)),
+                     u(random) < 0.5 ? 0.1 : 0.0});
   }
   Segmentation seg;
   for (int j = 0; j < g.ny; ++j) {
@@ -47,8 +48,8 @@ Segmentation Blobs(const VolumeGeometry& g, unsigned seed) {
       for (int k = 0; k < g.nz; ++k) {
         for (const Blob& b : blobs) {
           if (((Eigen::Vector3d(i, j, k) - b.centre).cwiseQuotient(b.radius)).squaredNorm() > 1.0) continue;
-          seg.pixels.push_back({static_cast<std::uint16_t>(i), static_cast<std::uint16_t>(j), static_cast<std::uint16_t>(k),
-                                u(random) < b.voted});
+          seg.pixels.push_back({static_cast<std::uint16_t>(i), static_cast<std::uint16_t>(j),
+                                static_cast<std::uint16_t>(k), u(random) < b.voted});
           break;
         }
       }
@@ -71,7 +72,8 @@ std::vector<int> Partition(const Segmentation& seg) {
 
 std::vector<std::pair<int, int>> SizesAndVotes(const Segmentation& seg) {
   std::vector<std::pair<int, int>> out;
-  for (std::size_t c = 0; c < seg.cluster_points.size(); ++c) out.emplace_back(seg.cluster_points[c], seg.cluster_votes[c]);
+  for (std::size_t c = 0; c < seg.cluster_points.size(); ++c)
+    out.emplace_back(seg.cluster_points[c], seg.cluster_votes[c]);
   std::sort(out.begin(), out.end());
   return out;
 }

@@ -24,8 +24,8 @@ bool NeedleDetectorOptions::IsValid(std::string* error) const {
     why << "needle_diameter_mm = " << needle_diameter_mm << " is outside (0, 5)";
   } else if (!(threshold_k >= 0.0 && threshold_k < 20.0)) {
     why << "threshold_k = " << threshold_k << " is outside [0, 20)";
-  } else if (median_kernel_px < 1 || median_kernel_px % 2 == 0 || median_kernel_px > 15 ||
-             gaussian_kernel_px < 1 || gaussian_kernel_px % 2 == 0 || gaussian_kernel_px > 15) {
+  } else if (median_kernel_px < 1 || median_kernel_px % 2 == 0 || median_kernel_px > 15 || gaussian_kernel_px < 1 ||
+             gaussian_kernel_px % 2 == 0 || gaussian_kernel_px > 15) {
     why << "filter kernels must be odd sizes in [1, 15] px";
   } else if (!(voxel_leaf_mm > 0.0 && voxel_leaf_mm < 0.5)) {
     why << "voxel_leaf_mm = " << voxel_leaf_mm << " is outside (0, 0.5)";
@@ -78,10 +78,12 @@ void ReportSegmentation(const detection::Segmentation& seg, NeedleDetection* r) 
 int ChooseNeedle(const detection::Segmentation& seg, const NeedleDetectorOptions& o, NeedleDetection* r) {
   int needle = -1;
   for (std::size_t c = 0; c < seg.cluster_votes.size(); ++c) {
-    if (needle < 0 || seg.cluster_votes[c] > seg.cluster_votes[static_cast<std::size_t>(needle)]) needle = static_cast<int>(c);
+    if (needle < 0 || seg.cluster_votes[c] > seg.cluster_votes[static_cast<std::size_t>(needle)])
+      needle = static_cast<int>(c);
   }
   for (std::size_t c = 0; c < seg.cluster_votes.size(); ++c) {
-    if (static_cast<int>(c) != needle) r->second_cluster_votes = std::max(r->second_cluster_votes, seg.cluster_votes[c]);
+    if (static_cast<int>(c) != needle)
+      r->second_cluster_votes = std::max(r->second_cluster_votes, seg.cluster_votes[c]);
   }
   if (needle >= 0) {
     r->needle_votes = seg.cluster_votes[static_cast<std::size_t>(needle)];
@@ -89,17 +91,19 @@ int ChooseNeedle(const detection::Segmentation& seg, const NeedleDetectorOptions
   }
   if (needle < 0 || r->needle_votes < o.min_needle_votes) {
     r->status = DetectionStatus::kNoNeedle;
-    r->message = "no cluster has at least " + std::to_string(o.min_needle_votes) + " needle votes (best: " +
-                 std::to_string(r->needle_votes) + ")";
+    r->message = "no cluster has at least " + std::to_string(o.min_needle_votes) +
+                 " needle votes (best: " + std::to_string(r->needle_votes) + ")";
   } else if (r->second_cluster_votes >= o.ambiguous_vote_ratio * r->needle_votes) {
     r->status = DetectionStatus::kTwoNeedles;
-    r->message = "clusters with " + std::to_string(r->needle_votes) + " and " + std::to_string(r->second_cluster_votes) +
-                 " votes";
+    r->message = "clusters with " + std::to_string(r->needle_votes) + " and " +
+                 std::to_string(r->second_cluster_votes) + " votes";
   } else if (r->needle_votes < o.min_voted_fraction * r->needle_cluster_points) {
     r->status = DetectionStatus::kTouchesTissue;
     r->message = "only " + std::to_string(r->needle_votes) + " of the needle cluster's " +
-                 std::to_string(r->needle_cluster_points) + " voxels look like needle: it has merged with other structures";
-  } else if (const double width = detection::LateralWidth(seg, needle); width > o.max_width_diameters * o.needle_diameter_mm) {
+                 std::to_string(r->needle_cluster_points) +
+                 " voxels look like needle: it has merged with other structures";
+  } else if (const double width = detection::LateralWidth(seg, needle);
+             width > o.max_width_diameters * o.needle_diameter_mm) {
     r->status = DetectionStatus::kTouchesTissue;
     r->message = "the needle's cluster spreads " + std::to_string(width) +
                  " mm across its axis: it has merged with other structures";
@@ -114,9 +118,12 @@ void LocateTip(const Volume& volume, const detection::Segmentation& seg, int nee
                const std::optional<FanModel>& distortion, NeedleDetection* r) {
   if (o.ball) return detection::LocateBall(volume, seg, needle, o, distortion, r);
   switch (o.method) {
-    case TipMethod::kPaper: return detection::LocateTipPaper(volume, seg, needle, o, distortion, r);
-    case TipMethod::kEnd: return detection::LocateTipEnd(volume, seg, needle, o, distortion, r);
-    case TipMethod::kAxis: return detection::LocateTipAxis(volume, seg, needle, o, distortion, r);
+    case TipMethod::kPaper:
+      return detection::LocateTipPaper(volume, seg, needle, o, distortion, r);
+    case TipMethod::kEnd:
+      return detection::LocateTipEnd(volume, seg, needle, o, distortion, r);
+    case TipMethod::kAxis:
+      return detection::LocateTipAxis(volume, seg, needle, o, distortion, r);
   }
 }
 
@@ -150,8 +157,10 @@ NeedleDetection NeedleDetector::Detect(const Volume& volume, const std::optional
   } else {
     detection::SegmentVolume(volume, o, &seg, &r.timings);
     if (!seg.pixels.empty()) {
-      if (o.clustering == Clustering::kPcl) detection::ClusterPixelsPcl(volume, o, &seg, &r.timings);
-      else detection::ClusterPixelsGrid(volume, o, &seg, &r.timings);
+      if (o.clustering == Clustering::kPcl)
+        detection::ClusterPixelsPcl(volume, o, &seg, &r.timings);
+      else
+        detection::ClusterPixelsGrid(volume, o, &seg, &r.timings);
     }
   }
   ReportSegmentation(seg, &r);

@@ -89,11 +89,10 @@ enum class Clustering { kGrown, kGrid, kPcl };
 inline constexpr EnumNames<Clustering, 3> kClusteringNames{
     {{Clustering::kGrown, "grown"}, {Clustering::kGrid, "grid"}, {Clustering::kPcl, "pcl"}}};
 enum class InsertionDirection { kPlusX, kMinusX, kPlusY, kMinusY };
-inline constexpr EnumNames<InsertionDirection, 4> kInsertionDirectionNames{
-    {{InsertionDirection::kPlusX, "+x"},
-     {InsertionDirection::kMinusX, "-x"},
-     {InsertionDirection::kPlusY, "+y"},
-     {InsertionDirection::kMinusY, "-y"}}};
+inline constexpr EnumNames<InsertionDirection, 4> kInsertionDirectionNames{{{InsertionDirection::kPlusX, "+x"},
+                                                                            {InsertionDirection::kMinusX, "-x"},
+                                                                            {InsertionDirection::kPlusY, "+y"},
+                                                                            {InsertionDirection::kMinusY, "-y"}}};
 
 inline std::string ToString(TipMethod method) { return NameOf(kTipMethodNames, method); }
 inline std::string ToString(Clustering clustering) { return NameOf(kClusteringNames, clustering); }
@@ -185,9 +184,9 @@ struct NeedleDetection {
   bool ok() const { return status == DetectionStatus::kOk; }
   std::string message;  ///< Detail for humans: what was seen, why there is no tip.
 
-  Eigen::Vector3d tip_mm = Eigen::Vector3d::Zero();      ///< Corrected OCT frame (or raw if no model).
-  Eigen::Vector3d tip_raw_mm = Eigen::Vector3d::Zero();  ///< Raw OCT coordinates.
-  Eigen::Vector3d axis = Eigen::Vector3d::Zero();        ///< Unit, towards the tip (axis method).
+  Eigen::Vector3d tip_mm = Eigen::Vector3d::Zero();       ///< Corrected OCT frame (or raw if no model).
+  Eigen::Vector3d tip_raw_mm = Eigen::Vector3d::Zero();   ///< Raw OCT coordinates.
+  Eigen::Vector3d axis = Eigen::Vector3d::Zero();         ///< Unit, towards the tip (axis method).
   std::optional<InsertionDirection> insertion_direction;  ///< Used or found.
 
   // Quality figures.
@@ -199,7 +198,7 @@ struct NeedleDetection {
   int needle_ellipses = 0;
   double ellipse_rms_residual_mm = 0.0;  ///< Of the needle ellipses' contour points.
   int footprint_a_scans = 0;
-  double taper_slope = 0.0;           ///< k of the footprint fit (tan of the bevel angle).
+  double taper_slope = 0.0;  ///< k of the footprint fit (tan of the bevel angle).
   double taper_rms_residual_mm = 0.0;
   double axis_rms_residual_mm = 0.0;  ///< Of the surface points about the fitted line.
   double edge_distance_mm = 0.0;      ///< Tip's distance to the scanned box's faces.

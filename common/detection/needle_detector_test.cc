@@ -66,11 +66,12 @@ TrackErrors Track(const SimulatedWorldOptions& world_options, const std::vector<
 }
 
 void Print(const char* label, const TrackErrors& e) {
-  std::printf("[%s] %d detected, %d refused; displacement error median (x, y, z) = (%.2f, %.2f, %.2f) um; "
-              "scatter (%.2f, %.2f, %.2f) um; mean offset (%.1f, %.1f, %.1f) um\n",
-              label, e.detected, e.failed, e.displacement_median_um.x(), e.displacement_median_um.y(),
-              e.displacement_median_um.z(), e.scatter_rms_um.x(), e.scatter_rms_um.y(), e.scatter_rms_um.z(),
-              e.offset_um.x(), e.offset_um.y(), e.offset_um.z());
+  std::printf(
+      "[%s] %d detected, %d refused; displacement error median (x, y, z) = (%.2f, %.2f, %.2f) um; "
+      "scatter (%.2f, %.2f, %.2f) um; mean offset (%.1f, %.1f, %.1f) um\n",
+      label, e.detected, e.failed, e.displacement_median_um.x(), e.displacement_median_um.y(),
+      e.displacement_median_um.z(), e.scatter_rms_um.x(), e.scatter_rms_um.y(), e.scatter_rms_um.z(), e.offset_um.x(),
+      e.offset_um.y(), e.offset_um.z());
 }
 
 SimulatedWorldOptions World(VolumeSize size, double sigma, bool ball = false) {
@@ -106,7 +107,7 @@ TEST(NeedleDetectorAccuracyTest, PaperMethodIsQuantisedToTheSliceSpacing) {
   Print("axis, small size, sigma 0, trajectory 1", axis);
   EXPECT_EQ(paper.failed, 0);
   const double slice_um = 1000.0 * PaperGeometry(VolumeSize::kSmall).dy_mm;
-  EXPECT_LE(paper.scatter_rms_um.y(), slice_um);   // within a slice
+  EXPECT_LE(paper.scatter_rms_um.y(), slice_um);                 // within a slice
   EXPECT_LT(axis.scatter_rms_um.y(), paper.scatter_rms_um.y());  // sub-slice beats first-slice
 }
 
@@ -116,7 +117,8 @@ TEST(NeedleDetectorTest, ThreadsDoNotChangeTheResult) {
   const SimulatedFrame frame = SimulatedWorld(w).Acquire(Eigen::Vector3d::Zero(), 0);
   NeedleDetectorOptions one, two;
   two.threads = 2;
-  const NeedleDetection a = DetectNeedle(frame.volume, w.distortion, one), b = DetectNeedle(frame.volume, w.distortion, two);
+  const NeedleDetection a = DetectNeedle(frame.volume, w.distortion, one),
+                        b = DetectNeedle(frame.volume, w.distortion, two);
   ASSERT_TRUE(a.ok()) << a.status;
   EXPECT_EQ(a.status, b.status);
   EXPECT_EQ(a.tip_mm, b.tip_mm);
@@ -166,8 +168,8 @@ TEST(NeedleDetectorAccuracyTest, BallCentreWithin2um) {
     const NeedleDetection d = DetectNeedle(frame.volume, w.distortion, options);
     ASSERT_TRUE(d.ok()) << d.status << ": " << d.message;
     const double error_um = 1000.0 * (d.tip_mm - *frame.truth.p_Ball_O).norm();
-    std::printf("  ball frame %zu: centre error %.2f um, radius %.4f mm, inliers %.2f\n", f, error_um,
-                d.ball_radius_mm, d.ball_inlier_ratio);
+    std::printf("  ball frame %zu: centre error %.2f um, radius %.4f mm, inliers %.2f\n", f, error_um, d.ball_radius_mm,
+                d.ball_inlier_ratio);
     EXPECT_LE(error_um, 2.0);
     EXPECT_NEAR(d.ball_radius_mm, 0.25, 0.005);
   }
@@ -236,7 +238,8 @@ TEST(NeedleDetectorFailureTest, NoBall) {
   NeedleDetectorOptions options;
   options.ball = true;
   const NeedleDetection d = DetectNeedle(Render(scene), FanModel::Paper(), options);
-  EXPECT_EQ(d.status, DetectionStatus::kNoBall) << d.message << " centre " << d.tip_mm.transpose() << " r " << d.ball_radius_mm << " inliers " << d.ball_inlier_ratio;
+  EXPECT_EQ(d.status, DetectionStatus::kNoBall) << d.message << " centre " << d.tip_mm.transpose() << " r "
+                                                << d.ball_radius_mm << " inliers " << d.ball_inlier_ratio;
 }
 
 TEST(NeedleDetectorFailureTest, RejectsBadInputs) {
@@ -373,7 +376,8 @@ TEST(NeedleDetectorClusteringTest, SameClustersWhenTheArtefactRowsChangeBetweenV
   int n = 0;
   NeedleDetector stream{NeedleDetectorOptions{}};
   for (const Volume* v : {&clean, &rows_a, &rows_a, &clean, &rows_b, &rows_a}) {
-    ExpectSameClusters(*v, w.distortion, NeedleDetectorOptions{}, "volume " + std::to_string(n++) + " of the stream", &stream);
+    ExpectSameClusters(*v, w.distortion, NeedleDetectorOptions{}, "volume " + std::to_string(n++) + " of the stream",
+                       &stream);
   }
 }
 
@@ -382,7 +386,8 @@ TEST(NeedleDetectorClusteringTest, SameClustersAsPclOnRealVolumes) {
   if (!std::filesystem::exists(folder)) GTEST_SKIP() << "real data not found at " << folder;
   const Dataset dataset = ReadDataset(folder);
   for (std::size_t f = 0; f < dataset.frames.size(); f += 20) {
-    ExpectSameClusters(ReadNrrd(dataset.VolumePath(f)), std::nullopt, NeedleDetectorOptions{}, "real frame " + std::to_string(f));
+    ExpectSameClusters(ReadNrrd(dataset.VolumePath(f)), std::nullopt, NeedleDetectorOptions{},
+                       "real frame " + std::to_string(f));
   }
 }
 

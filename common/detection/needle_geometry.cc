@@ -35,7 +35,8 @@ std::vector<SurfaceSample> NeedleSurface(const Volume& volume, const Segmentatio
     const double threshold = seg.bscan_threshold[static_cast<std::size_t>(j)];
     // The filtered mask may sit a sample off the raw threshold crossing.
     int k = std::max(1, k_top - 3);
-    while (k < std::min(g.nz - 1, k_top + 4) && (a[k] <= threshold || seg.artifact_row[static_cast<std::size_t>(k)])) ++k;
+    while (k < std::min(g.nz - 1, k_top + 4) && (a[k] <= threshold || seg.artifact_row[static_cast<std::size_t>(k)]))
+      ++k;
     const std::optional<double> depth = SurfacePeakDepth(a, g.nz, k);
     if (!depth) continue;
     SurfaceSample s{i, j, g.RawPoint_mm(i, j, *depth), Eigen::Vector3d::Zero()};
@@ -66,10 +67,14 @@ void FitLine(const std::vector<Eigen::Vector3d>& points, Eigen::Vector3d* centro
 
 Eigen::Vector3d DirectionVector(InsertionDirection d) {
   switch (d) {
-    case InsertionDirection::kPlusX: return Eigen::Vector3d::UnitX();
-    case InsertionDirection::kMinusX: return -Eigen::Vector3d::UnitX();
-    case InsertionDirection::kPlusY: return Eigen::Vector3d::UnitY();
-    case InsertionDirection::kMinusY: return -Eigen::Vector3d::UnitY();
+    case InsertionDirection::kPlusX:
+      return Eigen::Vector3d::UnitX();
+    case InsertionDirection::kMinusX:
+      return -Eigen::Vector3d::UnitX();
+    case InsertionDirection::kPlusY:
+      return Eigen::Vector3d::UnitY();
+    case InsertionDirection::kMinusY:
+      return -Eigen::Vector3d::UnitY();
   }
   return Eigen::Vector3d::UnitY();
 }
@@ -77,8 +82,7 @@ Eigen::Vector3d DirectionVector(InsertionDirection d) {
 // Distance of a raw point to the nearest face of the scanned box (lateral or depth).
 double EdgeDistance(const VolumeGeometry& g, const Eigen::Vector3d& p_raw) {
   const Eigen::Vector3d e = g.Extent_mm();
-  return std::min({p_raw.x(), e.x() - p_raw.x(), p_raw.y(), e.y() - p_raw.y(), p_raw.z(),
-                   e.z() - p_raw.z()});
+  return std::min({p_raw.x(), e.x() - p_raw.x(), p_raw.y(), e.y() - p_raw.y(), p_raw.z(), e.z() - p_raw.z()});
 }
 
 // Turns `axis` (a fitted needle direction, corrected mm) to point at the tip: the end of the
@@ -134,8 +138,9 @@ bool OrientTowardsTip(const VolumeGeometry& g, const Segmentation& seg, int need
 
 // The lateral axis closest to the needle's en-face direction.
 InsertionDirection NearestInsertionDirection(const Eigen::Vector3d& axis) {
-  return std::abs(axis.x()) > std::abs(axis.y()) ? (axis.x() > 0 ? InsertionDirection::kPlusX : InsertionDirection::kMinusX)
-                                                 : (axis.y() > 0 ? InsertionDirection::kPlusY : InsertionDirection::kMinusY);
+  return std::abs(axis.x()) > std::abs(axis.y())
+             ? (axis.x() > 0 ? InsertionDirection::kPlusX : InsertionDirection::kMinusX)
+             : (axis.y() > 0 ? InsertionDirection::kPlusY : InsertionDirection::kMinusY);
 }
 
 }  // namespace octcal::detection

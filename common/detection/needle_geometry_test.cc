@@ -26,7 +26,8 @@ VolumeGeometry Box() {
 Segmentation RodAlongX(int i0, int i1, int j, int k) {
   Segmentation seg;
   for (int i = i0; i <= i1; ++i) {
-    seg.pixels.push_back({static_cast<std::uint16_t>(i), static_cast<std::uint16_t>(j), static_cast<std::uint16_t>(k), true});
+    seg.pixels.push_back(
+        {static_cast<std::uint16_t>(i), static_cast<std::uint16_t>(j), static_cast<std::uint16_t>(k), true});
     seg.pixel_cluster.push_back(0);
   }
   return seg;

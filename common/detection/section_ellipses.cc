@@ -63,7 +63,8 @@ std::vector<cv::RotatedRect> NeedleEllipses(const std::vector<int>& top, double 
     if (CannotBeNeedleSection(begin, end, pitch_mm, o)) return;
     std::vector<cv::Point2f> points;
     for (int a = begin; a < end; ++a) {
-      points.emplace_back(static_cast<float>(a * pitch_mm), static_cast<float>(top[static_cast<std::size_t>(a)] * dz_mm));
+      points.emplace_back(static_cast<float>(a * pitch_mm),
+                          static_cast<float>(top[static_cast<std::size_t>(a)] * dz_mm));
     }
     const std::optional<cv::RotatedRect> fitted = FitEllipse(points);
     ++tally->fitted;
@@ -85,8 +86,9 @@ std::vector<cv::RotatedRect> NeedleEllipses(const std::vector<int>& top, double 
   int run_start = -1;
   for (int a = 0; a <= n; ++a) {
     const bool has = a < n && top[static_cast<std::size_t>(a)] >= 0;
-    const bool continues = has && run_start >= 0 &&
-                           std::abs(top[static_cast<std::size_t>(a)] - top[static_cast<std::size_t>(a - 1)]) * dz_mm <= max_jump_mm;
+    const bool continues =
+        has && run_start >= 0 &&
+        std::abs(top[static_cast<std::size_t>(a)] - top[static_cast<std::size_t>(a - 1)]) * dz_mm <= max_jump_mm;
     if (run_start >= 0 && !continues) {
       fit_run(run_start, a);
       run_start = -1;
@@ -114,7 +116,8 @@ SectionEllipses FindNeedleEllipses(const std::vector<int>& top, const VolumeGeom
     std::vector<VoteEllipse>* to;
     if (section < g.ny) {
       const auto j = static_cast<std::size_t>(section);
-      line.assign(top.begin() + static_cast<std::ptrdiff_t>(j * nx), top.begin() + static_cast<std::ptrdiff_t>((j + 1) * nx));
+      line.assign(top.begin() + static_cast<std::ptrdiff_t>(j * nx),
+                  top.begin() + static_cast<std::ptrdiff_t>((j + 1) * nx));
       found = NeedleEllipses(line, g.dx_mm, g.dz_mm, o, section, &tallies[j]);
       to = &out.x[j];
     } else {

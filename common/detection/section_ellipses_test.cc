@@ -25,7 +25,8 @@ std::vector<int> CircleTop(int n, double centre_mm, double depth_mm, double radi
   for (int a = 0; a < n; ++a) {
     const double dx = a * kPitch_mm - centre_mm;
     if (std::abs(dx) >= radius_mm) continue;
-    top[static_cast<std::size_t>(a)] = static_cast<int>(std::lround((depth_mm - std::sqrt(radius_mm * radius_mm - dx * dx)) / kDz_mm));
+    top[static_cast<std::size_t>(a)] =
+        static_cast<int>(std::lround((depth_mm - std::sqrt(radius_mm * radius_mm - dx * dx)) / kDz_mm));
   }
   return top;
 }
@@ -33,7 +34,8 @@ std::vector<int> CircleTop(int n, double centre_mm, double depth_mm, double radi
 TEST(SectionEllipsesTest, ANeedleCrossSectionIsOneEllipseOfItsDiameter) {
   const NeedleDetectorOptions o;
   EllipseTally tally;
-  const std::vector<cv::RotatedRect> found = NeedleEllipses(CircleTop(512, 1.5, 1.0, 0.155), kPitch_mm, kDz_mm, o, 7, &tally);
+  const std::vector<cv::RotatedRect> found =
+      NeedleEllipses(CircleTop(512, 1.5, 1.0, 0.155), kPitch_mm, kDz_mm, o, 7, &tally);
   ASSERT_EQ(found.size(), 1u);
   const double minor = std::min(found[0].size.width, found[0].size.height);
   // The contour is rounded to 2.5 µm depth samples: the fitted diameter is within a few samples.

@@ -23,7 +23,8 @@ int ThresholdLevel(double threshold) { return static_cast<int>(std::min(255.0, s
 // cv::meanStdDev's to the bit) into seg.
 void ThresholdsFromScan(const VolumeScan& scan, const NeedleDetectorOptions& o, Segmentation* seg) {
   seg->artifact_row = scan.artifact_row;
-  for (std::size_t j = 0; j < scan.mean.size(); ++j) seg->bscan_threshold[j] = BScanThreshold(o, scan.mean[j], scan.stddev[j]);
+  for (std::size_t j = 0; j < scan.mean.size(); ++j)
+    seg->bscan_threshold[j] = BScanThreshold(o, scan.mean[j], scan.stddev[j]);
 }
 
 namespace {
@@ -74,7 +75,8 @@ void SegmentVolume(const Volume& volume, const NeedleDetectorOptions& o, Segment
   std::vector<std::size_t> foreground(static_cast<std::size_t>(g.ny));
   ParallelFor(g.ny, o.threads, [&](int j) {
     binary[static_cast<std::size_t>(j)] = ThresholdBScan(volume, j, o, *seg);
-    foreground[static_cast<std::size_t>(j)] = static_cast<std::size_t>(cv::countNonZero(binary[static_cast<std::size_t>(j)]));
+    foreground[static_cast<std::size_t>(j)] =
+        static_cast<std::size_t>(cv::countNonZero(binary[static_cast<std::size_t>(j)]));
   });
   auto t1 = Clock::now();
   std::vector<int> top(static_cast<std::size_t>(g.nx) * static_cast<std::size_t>(g.ny));

@@ -41,12 +41,12 @@ struct GridPoint {
 
 /// The segmentation and the clusters, as every pipeline leaves them for the tip locators.
 struct Segmentation {
-  std::vector<ForegroundPixel> pixels;  ///< In (j, i, k) order, every pipeline.
-  std::vector<int> pixel_cluster;        ///< Per pixel, −1 = none.
-  std::vector<double> bscan_threshold;   ///< T_j.
-  std::vector<bool> artifact_row;        ///< Per depth sample.
-  std::vector<GridPoint> grid;           ///< The voxel grid (the grown pipeline: its clusters' cells only).
-  std::vector<int> grid_cluster;         ///< Per voxel-grid point, −1 = none.
+  std::vector<ForegroundPixel> pixels;             ///< In (j, i, k) order, every pipeline.
+  std::vector<int> pixel_cluster;                  ///< Per pixel, −1 = none.
+  std::vector<double> bscan_threshold;             ///< T_j.
+  std::vector<bool> artifact_row;                  ///< Per depth sample.
+  std::vector<GridPoint> grid;                     ///< The voxel grid (the grown pipeline: its clusters' cells only).
+  std::vector<int> grid_cluster;                   ///< Per voxel-grid point, −1 = none.
   std::vector<int> cluster_votes, cluster_points;  ///< Per cluster, largest first.
   EllipseTally ellipses;
 };

@@ -27,7 +27,8 @@ std::vector<std::array<int, 3>> GrownNeedleVoxels(const Volume& volume, const Se
                                                   double max_growth) {
   const VolumeGeometry& g = volume.geometry();
   const std::uint8_t* data = volume.data<std::uint8_t>();
-  std::vector<bool> seen(static_cast<std::size_t>(g.nx) * static_cast<std::size_t>(g.ny) * static_cast<std::size_t>(g.nz));
+  std::vector<bool> seen(static_cast<std::size_t>(g.nx) * static_cast<std::size_t>(g.ny) *
+                         static_cast<std::size_t>(g.nz));
   std::vector<std::array<int, 3>> voxels;
   for (std::size_t n = 0; n < seg.pixels.size(); ++n) {
     if (seg.pixel_cluster[n] != needle) continue;
@@ -141,7 +142,8 @@ void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, co
   // corrected mm: only the raw A-scans in the bounding box of its corners (mapped back through
   // the model at the window's depth, with two A-scans of margin for the model's curvature,
   // < 1 µm over a window) need the test.
-  const double z_window = fan ? fan->Correct(g.RawPoint_mm(0.5 * (g.nx - 1), 0.5 * (g.ny - 1), z_ref / g.dz_mm)).z() : z_ref;
+  const double z_window =
+      fan ? fan->Correct(g.RawPoint_mm(0.5 * (g.nx - 1), 0.5 * (g.ny - 1), z_ref / g.dz_mm)).z() : z_ref;
   Eigen::Vector2d lo = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
   for (const double sc : {s_max - o.taper_fit_length_mm, s_max + 3.0 * spacing}) {
     for (const double vc : {v_lo - 3.0 * spacing, v_hi + 3.0 * spacing}) {
@@ -153,8 +155,10 @@ void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, co
       hi = hi.cwiseMax(ij);
     }
   }
-  const int i_lo = std::max(0, static_cast<int>(std::floor(lo.x())) - 2), i_hi = std::min(g.nx - 1, static_cast<int>(std::ceil(hi.x())) + 2);
-  const int j_lo = std::max(0, static_cast<int>(std::floor(lo.y())) - 2), j_hi = std::min(g.ny - 1, static_cast<int>(std::ceil(hi.y())) + 2);
+  const int i_lo = std::max(0, static_cast<int>(std::floor(lo.x())) - 2),
+            i_hi = std::min(g.nx - 1, static_cast<int>(std::ceil(hi.x())) + 2);
+  const int j_lo = std::max(0, static_cast<int>(std::floor(lo.y())) - 2),
+            j_hi = std::min(g.ny - 1, static_cast<int>(std::ceil(hi.y())) + 2);
   std::vector<WindowSample> window;
   for (int j = j_lo; j <= j_hi; ++j) {
     for (int i = i_lo; i <= i_hi; ++i) {

@@ -10,11 +10,10 @@ FanModel FanModel::Paper() { return FanModel{1.489, 151.563, 1.068, 428.541}; }
 bool FanModel::IsValid(std::string* error) const {
   std::ostringstream why;
   if (!std::isfinite(x_c) || !std::isfinite(z_xc) || !std::isfinite(y_c) || !std::isfinite(z_yc)) {
-    why << "distortion parameters must be finite (x_c=" << x_c << ", z_xc=" << z_xc
-        << ", y_c=" << y_c << ", z_yc=" << z_yc << ")";
+    why << "distortion parameters must be finite (x_c=" << x_c << ", z_xc=" << z_xc << ", y_c=" << y_c
+        << ", z_yc=" << z_yc << ")";
   } else if (z_xc <= 1.0 || z_yc <= 1.0) {
-    why << "pivot distances z_xc=" << z_xc << " mm and z_yc=" << z_yc
-        << " mm must both exceed 1 mm";
+    why << "pivot distances z_xc=" << z_xc << " mm and z_yc=" << z_yc << " mm must both exceed 1 mm";
   } else {
     return true;
   }

@@ -7,8 +7,8 @@
 #include <stdexcept>
 
 #include <ceres/ceres.h>
-#include "common/volume/surface_peak.h"
 #include <Eigen/QR>
+#include "common/volume/surface_peak.h"
 
 namespace octcal {
 namespace {
@@ -47,8 +47,7 @@ double PlaneRms(const std::vector<Eigen::Vector3d>& points) {
 
 // Kåsa circle fit of (u, w) points: u² + w² + D u + E w + F = 0. Returns the centre (u_c, w_c)
 // and the radius.
-bool FitCircle(const std::vector<Eigen::Vector2d>& points, Eigen::Vector2d* centre,
-               double* radius) {
+bool FitCircle(const std::vector<Eigen::Vector2d>& points, Eigen::Vector2d* centre, double* radius) {
   if (points.size() < 5) return false;
   Eigen::Vector2d mean = Eigen::Vector2d::Zero();
   for (const auto& p : points) mean += p;
@@ -221,8 +220,8 @@ SlideCalibrationSummary CalibrateFromSlideSurfaces(const VolumeGeometry& g, int 
     for (std::size_t n = 0; n < points.size(); ++n) {
       if (!inlier[n]) continue;
       problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<PlaneResidual, 1, 4, 3>(new PlaneResidual(points[n].p_raw_mm)),
-          nullptr, fan, planes[static_cast<std::size_t>(points[n].volume)].data());
+          new ceres::AutoDiffCostFunction<PlaneResidual, 1, 4, 3>(new PlaneResidual(points[n].p_raw_mm)), nullptr, fan,
+          planes[static_cast<std::size_t>(points[n].volume)].data());
     }
     problem.SetManifold(fan, new ceres::SubsetManifold(4, {0, 2}));  // the gauge: x_c, y_c
     problem.SetParameterLowerBound(fan, 1, 2.0);
@@ -269,8 +268,8 @@ SlideCalibrationSummary CalibrateFromSlideSurfaces(const VolumeGeometry& g, int 
     for (std::size_t n = 0; n < points.size(); ++n) {
       if (!inlier[n]) continue;
       problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<PlaneResidual, 1, 4, 3>(new PlaneResidual(points[n].p_raw_mm)),
-          nullptr, fan, planes[static_cast<std::size_t>(points[n].volume)].data());
+          new ceres::AutoDiffCostFunction<PlaneResidual, 1, 4, 3>(new PlaneResidual(points[n].p_raw_mm)), nullptr, fan,
+          planes[static_cast<std::size_t>(points[n].volume)].data());
       ++used;
     }
     problem.SetManifold(fan, new ceres::SubsetManifold(4, {0, 2}));
@@ -315,9 +314,9 @@ SlideCalibrationSummary CalibrateFromSlideSurfaces(const VolumeGeometry& g, int 
   if (used < static_cast<int>(0.5 * static_cast<double>(points.size())) ||
       summary.flatness_rms_after_mm > flatness_limit_mm) {
     std::ostringstream why;
-    why << "no flat surface: " << used << " of " << points.size()
-        << " located points fit one plane, with " << 1000.0 * summary.flatness_rms_after_mm
-        << " µm RMS (limit " << 1000.0 * flatness_limit_mm << " µm); is this a slide volume?";
+    why << "no flat surface: " << used << " of " << points.size() << " located points fit one plane, with "
+        << 1000.0 * summary.flatness_rms_after_mm << " µm RMS (limit " << 1000.0 * flatness_limit_mm
+        << " µm); is this a slide volume?";
     summary.status = SlideCalibrationStatus::kNotFlat;
     summary.message = why.str();
     return summary;
@@ -350,15 +349,13 @@ SlideCalibrationSummary CalibrateFromSlideSurfaces(const VolumeGeometry& g, int 
     }
   }
   if (x_count > 0 && y_count > 0) {
-    summary.paper_recipe = FanModel{x_sum.x() / x_count, x_sum.y() / x_count,
-                                    y_sum.x() / y_count, y_sum.y() / y_count};
+    summary.paper_recipe = FanModel{x_sum.x() / x_count, x_sum.y() / x_count, y_sum.x() / y_count, y_sum.y() / y_count};
   }
 
   std::ostringstream report;
-  report << "z_xc = " << summary.model.z_xc << " ± " << summary.z_xc_stderr_mm << " mm, z_yc = "
-         << summary.model.z_yc << " ± " << summary.z_yc_stderr_mm << " mm; flatness "
-         << 1000.0 * summary.flatness_rms_before_mm << " → " << 1000.0 * summary.flatness_rms_after_mm
-         << " µm RMS over " << used << " points";
+  report << "z_xc = " << summary.model.z_xc << " ± " << summary.z_xc_stderr_mm << " mm, z_yc = " << summary.model.z_yc
+         << " ± " << summary.z_yc_stderr_mm << " mm; flatness " << 1000.0 * summary.flatness_rms_before_mm << " → "
+         << 1000.0 * summary.flatness_rms_after_mm << " µm RMS over " << used << " points";
   summary.message = report.str();
   summary.status = SlideCalibrationStatus::kOk;
   return summary;

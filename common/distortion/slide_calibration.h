@@ -89,7 +89,7 @@ struct SlideCalibrationSummary {
   double flatness_rms_before_mm = 0.0;  ///< RMS distance of raw points from their best plane.
   double flatness_rms_after_mm = 0.0;   ///< RMS distance of corrected points from the plane.
   int points_used = 0;
-  int points_rejected = 0;  ///< Outliers, saturated or missing surfaces.
+  int points_rejected = 0;              ///< Outliers, saturated or missing surfaces.
   std::vector<Eigen::Vector3d> planes;  ///< (a, b, c) of z' = a x' + b y' + c per volume.
   int iterations = 0;
 };

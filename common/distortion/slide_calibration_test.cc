@@ -3,8 +3,8 @@
 #include <cmath>
 #include <cstdio>
 
-#include <Eigen/Geometry>
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 
 #include "common/simulation/oct_renderer.h"
 #include "common/simulation/simulated_world.h"
@@ -17,14 +17,12 @@ constexpr double kDeg = 3.14159265358979323846 / 180.0;
 // The scanner under test: the paper's pivots, perturbed.
 FanModel TrueModel() { return FanModel{1.43, 140.0, 1.21, 460.0}; }
 
-Volume SlideVolume(double tilt_x_deg, double tilt_y_deg, double depth_mm, double noise_sigma,
-                   std::uint64_t seed) {
+Volume SlideVolume(double tilt_x_deg, double tilt_y_deg, double depth_mm, double noise_sigma, std::uint64_t seed) {
   Scene scene;
   SlideModel slide;
   slide.p_Point_O = Eigen::Vector3d(1.5, 1.55, depth_mm);
   slide.normal_O = (Eigen::AngleAxisd(tilt_x_deg * kDeg, Eigen::Vector3d::UnitY()) *
-                    Eigen::AngleAxisd(tilt_y_deg * kDeg, Eigen::Vector3d::UnitX()) *
-                    Eigen::Vector3d::UnitZ());
+                    Eigen::AngleAxisd(tilt_y_deg * kDeg, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitZ());
   scene.slide = slide;
   OctRealism realism;
   realism.added_noise_sigma = noise_sigma;
@@ -76,10 +74,10 @@ TEST_F(SlideCalibrationTest, RecoversTheCorrectionWithoutNoise) {
   const SlideCalibrationSummary s = Calibrate(clean_);
   ASSERT_TRUE(s.ok()) << s.message;
   const double max_error = MaxCorrectionErrorAfterRigidAlignment(s.model);
-  std::printf("[sigma 0] %s\n  z_xc %.2f (true 140), z_yc %.2f (true 460); paper recipe "
-              "z_xc %.2f, z_yc %.2f; max correction error after rigid alignment %.3f um\n",
-              s.message.c_str(), s.model.z_xc, s.model.z_yc, s.paper_recipe.z_xc,
-              s.paper_recipe.z_yc, 1000 * max_error);
+  std::printf(
+      "[sigma 0] %s\n  z_xc %.2f (true 140), z_yc %.2f (true 460); paper recipe "
+      "z_xc %.2f, z_yc %.2f; max correction error after rigid alignment %.3f um\n",
+      s.message.c_str(), s.model.z_xc, s.model.z_yc, s.paper_recipe.z_xc, s.paper_recipe.z_yc, 1000 * max_error);
   // Issue #2 targets: pivot distances within 5 %, correction within 2 µm, flatness ≤ 1 µm.
   EXPECT_NEAR(s.model.z_xc, 140.0, 0.05 * 140.0);
   EXPECT_NEAR(s.model.z_yc, 460.0, 0.05 * 460.0);
@@ -94,10 +92,10 @@ TEST_F(SlideCalibrationTest, StaysUsefulWithTheNoiseOfSigma20) {
   const SlideCalibrationSummary s = Calibrate(noisy_);
   ASSERT_TRUE(s.ok()) << s.message;
   const double max_error = MaxCorrectionErrorAfterRigidAlignment(s.model);
-  std::printf("[sigma 20] %s\n  z_xc %.2f, z_yc %.2f; paper recipe z_xc %.2f, z_yc %.2f; max "
-              "correction error %.3f um\n",
-              s.message.c_str(), s.model.z_xc, s.model.z_yc, s.paper_recipe.z_xc,
-              s.paper_recipe.z_yc, 1000 * max_error);
+  std::printf(
+      "[sigma 20] %s\n  z_xc %.2f, z_yc %.2f; paper recipe z_xc %.2f, z_yc %.2f; max "
+      "correction error %.3f um\n",
+      s.message.c_str(), s.model.z_xc, s.model.z_yc, s.paper_recipe.z_xc, s.paper_recipe.z_yc, 1000 * max_error);
   // With noise the surface depths scatter more, but 130k A-scans still pin the curvature:
   // allow twice the clean-data tolerances.
   EXPECT_NEAR(s.model.z_xc, 140.0, 0.10 * 140.0);
@@ -132,8 +130,7 @@ TEST_F(SlideCalibrationTest, FitsTheSameFromSurfacesFoundOneVolumeAtATime) {
 
 TEST_F(SlideCalibrationTest, RefusesAVolumeWithoutASlide) {
   Scene empty;
-  const Volume v = RenderOctVolume(empty, PaperGeometry(VolumeSize::kTiny), FanModel::Paper(),
-                                   OctRealism{}, 3);
+  const Volume v = RenderOctVolume(empty, PaperGeometry(VolumeSize::kTiny), FanModel::Paper(), OctRealism{}, 3);
   const SlideCalibrationSummary s = CalibrateFromSlides({&v}, SlideCalibrationOptions{});
   EXPECT_FALSE(s.ok());
   EXPECT_NE(s.message.find("no flat surface"), std::string::npos) << s.message;

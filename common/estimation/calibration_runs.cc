@@ -152,8 +152,7 @@ RunUpdate CalibrationRuns::Solve(Run& run) {
       if (complete) {
         // A report received again (a durable resend) re-solves to the same calibration: the
         // watch and its tracker go on; only a changed calibration restarts them.
-        const bool changed = !complete_ || complete_->run_id != run.run_id ||
-                             complete_->summary.Matrix() != s.Matrix();
+        const bool changed = !complete_ || complete_->run_id != run.run_id || complete_->summary.Matrix() != s.Matrix();
         complete_ = update.calibration;
         complete_run_ = run;
         if (changed) {
@@ -193,10 +192,12 @@ std::optional<HealthReport> CalibrationRuns::CheckHealth(const Run& run, std::ui
   const RegistrationSummary& s = complete_->summary;
   // A pair of another kind (tip position vs full pose) than the calibration's cannot be checked.
   if (pair.R_flange.has_value() != s.tool_offset_mm.has_value()) return std::nullopt;
-  const Eigen::Vector3d p_Tip_R = pair.R_flange ? Eigen::Vector3d(*pair.R_flange * *s.tool_offset_mm + pair.p_R) : pair.p_R;
+  const Eigen::Vector3d p_Tip_R =
+      pair.R_flange ? Eigen::Vector3d(*pair.R_flange * *s.tool_offset_mm + pair.p_R) : pair.p_R;
   const double error = (p_Tip_R - s.Apply(pair.p_O)).norm();
   health_errors_mm_.push_back(error);
-  if (static_cast<int>(health_errors_mm_.size()) > options_.health_window) health_errors_mm_.erase(health_errors_mm_.begin());
+  if (static_cast<int>(health_errors_mm_.size()) > options_.health_window)
+    health_errors_mm_.erase(health_errors_mm_.begin());
   HealthReport h;
   h.run_id = run.run_id;
   h.move_id = move;
@@ -298,12 +299,14 @@ std::vector<RunUpdate> CalibrationRuns::Restore(const nlohmann::json& state) {
       report.position_mm = VectorFrom(s, "position_mm");
       report.move_count = run.move_count;
       report.time_s = s.value("time_s", 0.0);
-      if (!std::isfinite(report.time_s)) throw std::invalid_argument("time_s of move " + std::to_string(report.move_id) + " is not finite");
+      if (!std::isfinite(report.time_s))
+        throw std::invalid_argument("time_s of move " + std::to_string(report.move_id) + " is not finite");
       if (s.contains("quaternion_wxyz")) {
         const auto q = s.at("quaternion_wxyz").get<std::array<double, 4>>();
         report.q_flange = Eigen::Quaterniond(q[0], q[1], q[2], q[3]);
         if (!report.q_flange->coeffs().allFinite() || report.q_flange->norm() < 0.5) {
-          throw std::invalid_argument("quaternion_wxyz of move " + std::to_string(report.move_id) + " is not a rotation");
+          throw std::invalid_argument("quaternion_wxyz of move " + std::to_string(report.move_id) +
+                                      " is not a rotation");
         }
       }
       run.robot[report.move_id] = report;

@@ -47,7 +47,7 @@ struct RobotReport {
   std::optional<Eigen::Quaterniond> q_flange;  ///< Full pose: the flange's rotation.
   std::uint32_t move_count = 0;                ///< Moves in the run.
   bool watch_run = false;
-  double time_s = 0.0;                         ///< When the robot reported (its clock).
+  double time_s = 0.0;  ///< When the robot reported (its clock).
 };
 
 /// One corrected tip observation of one move (OCT frame, mm).
@@ -75,9 +75,9 @@ struct CalibrationEstimate {
 
 struct RunProgress {
   std::uint32_t run_id = 0;
-  std::uint32_t move_id = 0;      ///< The move just handled (watch runs), else 0.
-  std::uint32_t pairs = 0;        ///< Pairs with a tip.
-  std::uint32_t observations = 0; ///< Moves with both halves (tip or refusal).
+  std::uint32_t move_id = 0;       ///< The move just handled (watch runs), else 0.
+  std::uint32_t pairs = 0;         ///< Pairs with a tip.
+  std::uint32_t observations = 0;  ///< Moves with both halves (tip or refusal).
   std::uint32_t pairs_expected = 0;
   double mean_residual_mm = 0.0;
   std::string message;
@@ -93,8 +93,8 @@ struct HealthReport {
   bool alarm = false;
   /// Drift tracking (all zero while the tracker collects its start pairs).
   DriftTrackerStatus tracking = DriftTrackerStatus::kCollecting;
-  std::optional<double> prequential_error_mm;  ///< Newest pair by the tracked calibration before it.
-  double predicted_error_mm = 0.0;              ///< Tracked calibration at the working point (RMS).
+  std::optional<double> prequential_error_mm;                     ///< Newest pair by the tracked calibration before it.
+  double predicted_error_mm = 0.0;                                ///< Tracked calibration at the working point (RMS).
   Eigen::Vector3d drift_rate_mm_per_h = Eigen::Vector3d::Zero();  ///< Robot frame, at the working point.
   double drift_rate_sigma_mm_per_h = 0.0;
   std::string message;  ///< The state and what to do (a few moves re-anchor an alarm).
@@ -113,7 +113,7 @@ struct CalibrationRunsOptions {
   /// Alarm when the tracked calibration's predicted error at the working point exceeds this
   /// (the clinical need: the tip placed to ~10 µm).
   double health_threshold_mm = 0.010;
-  int health_window = 10;            ///< Pairs in the running error.
+  int health_window = 10;  ///< Pairs in the running error.
   /// The drift tracker of watch runs (its alarm threshold is health_threshold_mm; it starts
   /// with the complete run's registration options).
   DriftTrackerOptions tracking;
@@ -167,8 +167,8 @@ class CalibrationRuns {
   std::optional<Run> complete_run_;
   std::optional<CalibrationEstimate> complete_;
   std::vector<double> health_errors_mm_;  ///< The watch's last `health_window` errors.
-  std::optional<DriftTracker> tracker_;    ///< Since the last complete calibration.
-  std::vector<double> recent_errors_mm_;   ///< The tracker's last three prequential errors.
+  std::optional<DriftTracker> tracker_;   ///< Since the last complete calibration.
+  std::vector<double> recent_errors_mm_;  ///< The tracker's last three prequential errors.
 };
 
 /// The pair of a robot report and a tip (the tip's point in the OCT frame).

@@ -5,9 +5,9 @@
 #include <sstream>
 #include <stdexcept>
 
-#include <boost/math/distributions/chi_squared.hpp>
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
+#include <boost/math/distributions/chi_squared.hpp>
 
 namespace octcal {
 namespace {
@@ -72,8 +72,8 @@ bool DriftFilterOptions::IsValid(std::string* error) const {
   return false;
 }
 
-DriftFilter::DriftFilter(const RegistrationSummary& start, const std::vector<TimedPair>& pairs,
-                         const DriftNoise& noise, const DriftFilterOptions& options)
+DriftFilter::DriftFilter(const RegistrationSummary& start, const std::vector<TimedPair>& pairs, const DriftNoise& noise,
+                         const DriftFilterOptions& options)
     : noise_(noise), options_(options) {
   std::string error;
   if (!noise.IsValid(&error)) throw std::invalid_argument("drift filter noise: " + error);

@@ -62,7 +62,7 @@ namespace octcal {
 /// The noise of the model above (units in the names; rates per second).
 struct DriftNoise {
   Eigen::Vector3d tip_sigma_O_mm = Eigen::Vector3d(0.010, 0.010, 0.003);  ///< σ_O per OCT axis.
-  double robot_sigma_mm = 0.001;          ///< σ_robot: the robot's repeatability.
+  double robot_sigma_mm = 0.001;                                          ///< σ_robot: the robot's repeatability.
   double translation_mm2_per_s = 2.8e-8;  ///< q_c: random walk of c (2.8e-8: 10 µm over an hour).
   double rate_mm2_per_s3 = 1e-14;         ///< q_a: random walk of the drift rate v.
   double rotation_rad2_per_s = 1e-14;     ///< q_θ.
@@ -79,10 +79,10 @@ struct TimedPair {
 };
 
 struct DriftFilterOptions {
-  double gate_probability = 1e-3;  ///< α_gate: the chance that a good pair is gated out.
-  double step_probability = 1e-3;  ///< α_step: per pair, the chance of a false step.
-  int step_window = 20;            ///< Onsets tried: the last this many pairs.
-  int step_min_pairs = 3;          ///< A step needs at least this many pairs after its onset.
+  double gate_probability = 1e-3;            ///< α_gate: the chance that a good pair is gated out.
+  double step_probability = 1e-3;            ///< α_step: per pair, the chance of a false step.
+  int step_window = 20;                      ///< Onsets tried: the last this many pairs.
+  int step_min_pairs = 3;                    ///< A step needs at least this many pairs after its onset.
   double initial_rate_sigma_mm_per_h = 0.1;  ///< Prior σ of v at the start (100 µm/h).
   /// Test for steps (the test needs a noise model worth its probabilities: the tracker turns it
   /// on once the noise is learned or given).
@@ -94,11 +94,11 @@ struct DriftFilterOptions {
 /// What the filter did with one pair.
 struct DriftFilterStep {
   Eigen::Vector3d residual_mm = Eigen::Vector3d::Zero();  ///< r_k before the update.
-  double nis = 0.0;              ///< d² = rᵀ S⁻¹ r.
-  double log_likelihood = 0.0;   ///< log N(r; 0, S), at the gate for a gated pair.
-  bool used = false;             ///< Passed the gate and updated the estimate.
-  std::optional<int> step_onset; ///< A step was declared: its onset (index of the pair).
-  Eigen::Vector3d step_mm = Eigen::Vector3d::Zero();  ///< ν̂ of that step.
+  double nis = 0.0;                                       ///< d² = rᵀ S⁻¹ r.
+  double log_likelihood = 0.0;                            ///< log N(r; 0, S), at the gate for a gated pair.
+  bool used = false;                                      ///< Passed the gate and updated the estimate.
+  std::optional<int> step_onset;                          ///< A step was declared: its onset (index of the pair).
+  Eigen::Vector3d step_mm = Eigen::Vector3d::Zero();      ///< ν̂ of that step.
 };
 
 /// The filter's estimate: the nominal parameters and the covariance of the error state.
@@ -132,8 +132,8 @@ class DriftFilter {
   /// positions, X(p_O) − R_F·o with flange poses of rotation `R_F` (the flange position).
   Eigen::Vector3d ToolFor(const Eigen::Vector3d& p_O, const std::optional<Eigen::Matrix3d>& R_F, double time_s) const;
   /// Covariance (mm²) of ToolFor at `time_s`, a pending step included: what the error of the
-  /// estimate is expected to be there. With poses, X(p_O) alone is uncertain along what the tool offset compensates (only
-  /// the tool's rotations tell c from o); the robot's use of the calibration is this difference.
+  /// estimate is expected to be there. With poses, X(p_O) alone is uncertain along what the tool offset compensates
+  /// (only the tool's rotations tell c from o); the robot's use of the calibration is this difference.
   Eigen::Matrix3d ToolCovariance(const Eigen::Vector3d& p_O, const std::optional<Eigen::Matrix3d>& R_F,
                                  double time_s) const;
 

@@ -43,14 +43,14 @@ struct DriftTrackerOptions {
   /// The start's batch calibration (robust, per-axis scale by default: real scanners'
   /// spacings are only nominal and may mirror an axis).
   RegistrationOptions start;
-  int start_pairs = 10;        ///< Pairs of the batch start (≥ 6: the tool offset needs them).
+  int start_pairs = 10;  ///< Pairs of the batch start (≥ 6: the tool offset needs them).
   DriftFilterOptions filter;
-  DriftNoise noise;            ///< Before anything is learned (tip σ: from the start's residuals).
-  bool learn_noise = true;     ///< Maximum likelihood on the past (else `noise` stays).
+  DriftNoise noise;         ///< Before anything is learned (tip σ: from the start's residuals).
+  bool learn_noise = true;  ///< Maximum likelihood on the past (else `noise` stays).
   /// First learning, and the step test's start (its probabilities need the noise known to a few
   /// %: σ from n pairs is uncertain by ~1/√(2n) per axis, 7 % at 100); then each doubling.
   int learn_first_pairs = 100;
-  int history_pairs = 5000;    ///< Pairs kept for learning and replays (the oldest are dropped).
+  int history_pairs = 5000;           ///< Pairs kept for learning and replays (the oldest are dropped).
   double alarm_threshold_mm = 0.010;  ///< Clinical need: the tip placed to ~10 µm.
   /// Where the predicted error is judged (OCT mm); default the start pairs' centroid.
   std::optional<Eigen::Vector3d> working_point_O_mm;
@@ -78,8 +78,8 @@ inline std::string ToString(PairOutcome outcome) { return NameOf(kPairOutcomeNam
 
 struct DriftTrackerUpdate {
   PairOutcome outcome = PairOutcome::kCollected;
-  std::optional<double> error_mm;  ///< Prequential error; none before the start.
-  double nis = 0.0;                ///< Normalised innovation d² (χ²₃ when all is well).
+  std::optional<double> error_mm;          ///< Prequential error; none before the start.
+  double nis = 0.0;                        ///< Normalised innovation d² (χ²₃ when all is well).
   std::optional<Eigen::Vector3d> step_mm;  ///< The step taken in (robot frame), with kStep.
   std::optional<int> step_onset_pair;      ///< Index (among the pairs fed) where it began.
 };
@@ -97,23 +97,23 @@ inline std::string ToString(DriftTrackerStatus status) { return NameOf(kDriftTra
 
 struct DriftTrackerSummary {
   DriftTrackerStatus status = DriftTrackerStatus::kCollecting;
-  std::string message;  ///< One line: why collecting, or the state and what to do.
+  std::string message;              ///< One line: why collecting, or the state and what to do.
   RegistrationSummary calibration;  ///< ok = false while collecting.
   double time_s = 0.0;              ///< When the summary holds.
   Eigen::Vector3d working_point_O_mm = Eigen::Vector3d::Zero();
   std::optional<Eigen::Matrix3d> working_rotation_F;  ///< With full poses.
-  double predicted_error_mm = 0.0;  ///< RMS error expected at the working point now.
+  double predicted_error_mm = 0.0;                    ///< RMS error expected at the working point now.
   double alarm_threshold_mm = 0.0;
   bool alarm = false;
   Eigen::Vector3d drift_rate_mm_per_h = Eigen::Vector3d::Zero();  ///< Of X(t) p_w.
-  double drift_rate_sigma_mm_per_h = 0.0;  ///< √tr of its covariance.
+  double drift_rate_sigma_mm_per_h = 0.0;                         ///< √tr of its covariance.
   /// Tool position for the working point now minus at the start (robot frame).
   Eigen::Vector3d drift_since_start_mm = Eigen::Vector3d::Zero();
   Eigen::Vector3d tool_at_working_point_mm = Eigen::Vector3d::Zero();  ///< X(t) p_w (− R_w o).
   double seconds_since_last_used_pair = 0.0;
   int pairs = 0, pairs_used = 0, outliers = 0, steps = 0;
-  DriftNoise noise;           ///< The noise in use.
-  int noise_learned_at = 0;   ///< Pairs when it was last learned (0: never).
+  DriftNoise noise;          ///< The noise in use.
+  int noise_learned_at = 0;  ///< Pairs when it was last learned (0: never).
 };
 
 class DriftTracker {

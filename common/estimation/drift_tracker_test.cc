@@ -19,7 +19,7 @@ struct SimRun {
   std::vector<double> prequential_mm;  ///< Per frame (NaN before the start).
   std::vector<double> truth_mm;        ///< |X_true(t) p_w − X̂(t) p_w| after each frame.
   std::vector<bool> alarm;
-  std::vector<int> steps;              ///< Frames whose pair confirmed a step.
+  std::vector<int> steps;  ///< Frames whose pair confirmed a step.
   DriftTrackerSummary last;
 };
 
@@ -117,10 +117,11 @@ TEST(DriftTrackerTest, FollowsASlowDriftWithinOneAndAHalfTimesTheStillFigure) {
   const double still_prequential = Median(still.prequential_mm, 100, 600);
   const double drifting_prequential = Median(drifting.prequential_mm, 100, 600);
   const double still_truth = Median(still.truth_mm, 100, 600), drifting_truth = Median(drifting.truth_mm, 100, 600);
-  std::printf("prequential median: still %.2f µm, drifting %.2f µm; true error: still %.2f µm, drifting %.2f µm; "
-              "drift rate estimated %.1f µm/h (true 10)\n",
-              1000 * still_prequential, 1000 * drifting_prequential, 1000 * still_truth, 1000 * drifting_truth,
-              1000 * drifting.last.drift_rate_mm_per_h.norm());
+  std::printf(
+      "prequential median: still %.2f µm, drifting %.2f µm; true error: still %.2f µm, drifting %.2f µm; "
+      "drift rate estimated %.1f µm/h (true 10)\n",
+      1000 * still_prequential, 1000 * drifting_prequential, 1000 * still_truth, 1000 * drifting_truth,
+      1000 * drifting.last.drift_rate_mm_per_h.norm());
   EXPECT_LE(drifting_prequential, 1.5 * still_prequential);
   EXPECT_LE(drifting_truth, 1.5 * still_truth);
   for (int f : still.steps) ADD_FAILURE() << "a step declared at frame " << f << " of the still mount";
@@ -144,7 +145,8 @@ TEST(DriftTrackerTest, RecoversFromA50MicrometreStepAndItsAlarmFollowsTheTruth) 
   for (int f = 500; f < 700; ++f) {
     if (stepped.truth_mm[f] <= 1.5 * still_truth && back < 0) back = f;
   }
-  std::printf("still true error %.2f µm; after the step back within 1.5x at frame %d; steps at", 1000 * still_truth, back);
+  std::printf("still true error %.2f µm; after the step back within 1.5x at frame %d; steps at", 1000 * still_truth,
+              back);
   for (int f : still.steps) std::printf(" (still %d)", f);
   for (int f : stepped.steps) std::printf(" %d", f);
   std::printf("\n");
@@ -163,8 +165,8 @@ TEST(DriftTrackerTest, RecoversFromA50MicrometreStepAndItsAlarmFollowsTheTruth) 
     // with the truth above for longer than N frames.
     int lag = 0;
     while (lag <= N && f - lag >= 0 && (stepped.truth_mm[f - lag] > threshold) != stepped.alarm[f]) ++lag;
-    EXPECT_LE(lag, N) << "frame " << f << ": alarm " << stepped.alarm[f] << ", truth "
-                      << 1000 * stepped.truth_mm[f] << " µm" << (truth_above ? " (above)" : "");
+    EXPECT_LE(lag, N) << "frame " << f << ": alarm " << stepped.alarm[f] << ", truth " << 1000 * stepped.truth_mm[f]
+                      << " µm" << (truth_above ? " (above)" : "");
   }
   EXPECT_FALSE(stepped.alarm[499]);
   bool fired = false;
@@ -175,9 +177,9 @@ TEST(DriftTrackerTest, RecoversFromA50MicrometreStepAndItsAlarmFollowsTheTruth) 
 // Wrong tips (0.1–0.3 mm off, as detections on the wrong structure; two and three in a row, each
 // off its own way) are gated out: the true error of the calibration stays what it is without them.
 TEST(DriftTrackerTest, WrongTipsDoNotDragTheEstimate) {
-  const std::vector<std::pair<int, Eigen::Vector3d>> wrong{
-      {150, {0.3, 0.0, 0.0}}, {151, {0.0, -0.2, 0.05}}, {230, {0.0, 0.0, 0.1}},
-      {300, {-0.25, 0.1, 0.0}}, {301, {0.1, 0.2, 0.0}}, {302, {0.0, 0.0, -0.15}}};
+  const std::vector<std::pair<int, Eigen::Vector3d>> wrong{{150, {0.3, 0.0, 0.0}}, {151, {0.0, -0.2, 0.05}},
+                                                           {230, {0.0, 0.0, 0.1}}, {300, {-0.25, 0.1, 0.0}},
+                                                           {301, {0.1, 0.2, 0.0}}, {302, {0.0, 0.0, -0.15}}};
   const SimRun clean = Simulate(MountDrift{}, 350, 9), dirty = Simulate(MountDrift{}, 350, 9, wrong);
   EXPECT_EQ(dirty.last.outliers - clean.last.outliers, 6);
   EXPECT_TRUE(dirty.steps.empty());

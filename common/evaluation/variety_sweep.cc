@@ -27,7 +27,9 @@ std::string SizeName(VolumeSize size) {
 }
 
 nlohmann::json Vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
-Eigen::Vector3d Vec(const nlohmann::json& j) { return {j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>()}; }
+Eigen::Vector3d Vec(const nlohmann::json& j) {
+  return {j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>()};
+}
 
 // Scores one (σ, method) from the per-frame detections (scatter and QKT e_i, see the header).
 void Score(const std::vector<NeedleDetection>& detections, const std::vector<SimulatedFrame>& frames,
@@ -126,7 +128,8 @@ SweepSceneResult RunSweepScene(const SweepScene& scene, const SweepOptions& opti
   const int n = static_cast<int>(trajectory.size());
   const std::size_t combos = options.sigmas.size() * options.methods.size();
   std::vector<SimulatedFrame> frames(static_cast<std::size_t>(n));
-  std::vector<std::vector<NeedleDetection>> detections(combos, std::vector<NeedleDetection>(static_cast<std::size_t>(n)));
+  std::vector<std::vector<NeedleDetection>> detections(combos,
+                                                       std::vector<NeedleDetection>(static_cast<std::size_t>(n)));
   std::vector<double> render_s(static_cast<std::size_t>(n)), detect_s(static_cast<std::size_t>(n));
   ParallelFor(n, options.threads, [&](int index) {
     const auto f = static_cast<std::size_t>(index);
@@ -176,20 +179,34 @@ nlohmann::json ToJson(const SweepSceneResult& r) {
   for (const SweepScore& s : r.scores) {
     nlohmann::json frames = nlohmann::json::array();
     for (const SweepFrame& f : s.per_frame) {
-      frames.push_back({{"status", f.status}, {"error_um", Vec(f.error_um)}, {"needle_ellipses", f.needle_ellipses},
-                        {"needle_votes", f.needle_votes}, {"footprint_a_scans", f.footprint_a_scans},
-                        {"clusters", f.clusters}, {"taper_slope", f.taper_slope}, {"taper_rms_um", f.taper_rms_um},
+      frames.push_back({{"status", f.status},
+                        {"error_um", Vec(f.error_um)},
+                        {"needle_ellipses", f.needle_ellipses},
+                        {"needle_votes", f.needle_votes},
+                        {"footprint_a_scans", f.footprint_a_scans},
+                        {"clusters", f.clusters},
+                        {"taper_slope", f.taper_slope},
+                        {"taper_rms_um", f.taper_rms_um},
                         {"axis_rms_um", f.axis_rms_um}});
     }
-    scores.push_back({{"method", s.method}, {"sigma", s.sigma}, {"frames", s.frames}, {"detected", s.detected},
-                      {"refusals", s.refusals}, {"scatter_median_um", Vec(s.scatter_median_um)},
-                      {"scatter_needle_um", Vec(s.scatter_needle_um)}, {"offset_um", Vec(s.offset_um)},
+    scores.push_back({{"method", s.method},
+                      {"sigma", s.sigma},
+                      {"frames", s.frames},
+                      {"detected", s.detected},
+                      {"refusals", s.refusals},
+                      {"scatter_median_um", Vec(s.scatter_median_um)},
+                      {"scatter_needle_um", Vec(s.scatter_needle_um)},
+                      {"offset_um", Vec(s.offset_um)},
                       {"mean_ei_um", s.mean_ei_um ? nlohmann::json(*s.mean_ei_um) : nlohmann::json(nullptr)},
                       {"per_frame", frames}});
   }
-  return {{"scene", {{"key", r.scene.Key()}, {"bevel_roll_deg", r.scene.bevel_roll_deg},
-                     {"bevel_angle_deg", r.scene.bevel_angle_deg}, {"seed", r.scene.seed},
-                     {"size", SizeName(r.scene.size)}, {"gauge", r.scene.gauge}}},
+  return {{"scene",
+           {{"key", r.scene.Key()},
+            {"bevel_roll_deg", r.scene.bevel_roll_deg},
+            {"bevel_angle_deg", r.scene.bevel_angle_deg},
+            {"seed", r.scene.seed},
+            {"size", SizeName(r.scene.size)},
+            {"gauge", r.scene.gauge}}},
           {"render_s", r.render_s},
           {"detect_s", r.detect_s},
           {"scores", scores}};

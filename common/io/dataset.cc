@@ -10,9 +10,7 @@ namespace {
 
 using nlohmann::json;
 
-[[noreturn]] void Fail(const std::string& where, const std::string& what) {
-  throw InputError(where + ": " + what);
-}
+[[noreturn]] void Fail(const std::string& where, const std::string& what) { throw InputError(where + ": " + what); }
 
 double Number(const json& object, const char* key, const std::string& where) {
   if (!object.contains(key)) Fail(where, std::string("missing \"") + key + "\"");
@@ -28,8 +26,7 @@ Eigen::Matrix<double, N, 1> Vector(const json& object, const char* key, const st
   if (!object.contains(key)) Fail(where, std::string("missing \"") + key + "\"");
   const json& v = object.at(key);
   if (!v.is_array() || v.size() != N) {
-    Fail(where, std::string("\"") + key + "\" must be an array of " + std::to_string(N) +
-                    " numbers");
+    Fail(where, std::string("\"") + key + "\" must be an array of " + std::to_string(N) + " numbers");
   }
   Eigen::Matrix<double, N, 1> out;
   for (int i = 0; i < N; ++i) {
@@ -46,8 +43,7 @@ json Without(json object, std::initializer_list<const char*> keys) {
   return object;
 }
 
-DatasetFrame ParseFrame(const json& j, const std::string& where,
-                        const std::filesystem::path& folder) {
+DatasetFrame ParseFrame(const json& j, const std::string& where, const std::filesystem::path& folder) {
   if (!j.is_object()) Fail(where, "must be an object");
   DatasetFrame frame;
   if (!j.contains("volume") || !j.at("volume").is_string()) {
@@ -69,8 +65,7 @@ DatasetFrame ParseFrame(const json& j, const std::string& where,
     p.position_mm = Vector<3>(pose, "position_mm", pose_where);
     const Eigen::Vector4d q = Vector<4>(pose, "quaternion_wxyz", pose_where);
     if (std::abs(q.norm() - 1.0) > 1e-6) {
-      Fail(pose_where, "\"quaternion_wxyz\" has norm " + std::to_string(q.norm()) +
-                           ", not a unit quaternion");
+      Fail(pose_where, "\"quaternion_wxyz\" has norm " + std::to_string(q.norm()) + ", not a unit quaternion");
     }
     p.rotation = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized();
     frame.robot_pose = p;
@@ -109,8 +104,7 @@ void WriteJsonFile(const json& j, const std::filesystem::path& file) {
 
 FanModel FanModelFromJson(const json& j, const std::string& where) {
   if (!j.is_object()) Fail(where, "distortion must be an object with x_c, z_xc, y_c, z_yc");
-  FanModel m{Number(j, "x_c", where), Number(j, "z_xc", where), Number(j, "y_c", where),
-             Number(j, "z_yc", where)};
+  FanModel m{Number(j, "x_c", where), Number(j, "z_xc", where), Number(j, "y_c", where), Number(j, "z_yc", where)};
   std::string error;
   if (!m.IsValid(&error)) Fail(where, error);
   return m;
@@ -118,14 +112,11 @@ FanModel FanModelFromJson(const json& j, const std::string& where) {
 
 json ToJson(const Eigen::Vector3d& v) { return json{v.x(), v.y(), v.z()}; }
 
-json ToJson(const FanModel& m) {
-  return json{{"x_c", m.x_c}, {"z_xc", m.z_xc}, {"y_c", m.y_c}, {"z_yc", m.z_yc}};
-}
+json ToJson(const FanModel& m) { return json{{"x_c", m.x_c}, {"z_xc", m.z_xc}, {"y_c", m.y_c}, {"z_yc", m.z_yc}}; }
 
 FanModel ReadFanModel(const std::filesystem::path& file) {
   const json j = ReadJsonFile(file);
-  if (j.is_object() && j.contains("oct") && j.at("oct").is_object() &&
-      j.at("oct").contains("distortion")) {
+  if (j.is_object() && j.contains("oct") && j.at("oct").is_object() && j.at("oct").contains("distortion")) {
     return FanModelFromJson(j.at("oct").at("distortion"), file.string() + ": oct.distortion");
   }
   return FanModelFromJson(j, file.string());
@@ -168,8 +159,7 @@ Dataset ReadDataset(const std::filesystem::path& folder) {
   const json& frames = j.at("frames");
   if (frames.empty()) Fail(where, "\"frames\" is empty");
   for (std::size_t f = 0; f < frames.size(); ++f) {
-    dataset.frames.push_back(
-        ParseFrame(frames[f], where + ": frames[" + std::to_string(f) + "]", folder));
+    dataset.frames.push_back(ParseFrame(frames[f], where + ": frames[" + std::to_string(f) + "]", folder));
   }
   dataset.extra = Without(j, {"oct", "frames"});
   return dataset;
@@ -189,9 +179,8 @@ void WriteDataset(const Dataset& dataset, const std::filesystem::path& folder) {
       jf["robot_position_mm"] = ToJson(*f.robot_position_mm);
     } else if (f.robot_pose) {
       const RobotPose& p = *f.robot_pose;
-      jf["robot_pose"] = {
-          {"position_mm", ToJson(p.position_mm)},
-          {"quaternion_wxyz", {p.rotation.w(), p.rotation.x(), p.rotation.y(), p.rotation.z()}}};
+      jf["robot_pose"] = {{"position_mm", ToJson(p.position_mm)},
+                          {"quaternion_wxyz", {p.rotation.w(), p.rotation.x(), p.rotation.y(), p.rotation.z()}}};
     }
     frames.push_back(jf);
   }

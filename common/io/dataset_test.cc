@@ -16,8 +16,7 @@ class DatasetTest : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = fs::temp_directory_path() /
-           (std::string("octcal_dataset_test_") +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+           (std::string("octcal_dataset_test_") + ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::remove_all(dir_);
     fs::create_directories(dir_);
     std::ofstream(dir_ / "a.nrrd") << "x";
@@ -50,8 +49,8 @@ TEST_F(DatasetTest, RoundTripsBothFrameForms) {
   a.extra["note"] = "kept";
   DatasetFrame b;
   b.volume = "b.nrrd";
-  b.robot_pose = RobotPose{Eigen::Vector3d(4, 5, 6),
-                           Eigen::Quaterniond(Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitZ()))};
+  b.robot_pose =
+      RobotPose{Eigen::Vector3d(4, 5, 6), Eigen::Quaterniond(Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitZ()))};
   d.frames = {a, b};
   WriteDataset(d, dir_);
 

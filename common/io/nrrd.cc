@@ -53,18 +53,23 @@ ParsedHeader CheckHeader(const Nrrd& n, const NrrdIoState& nio, const std::files
   ParsedHeader out;
   if (n.dim != 3) Fail(file, "dimension is " + std::to_string(n.dim) + ", expected 3");
   switch (n.type) {
-    case nrrdTypeUChar: out.header.type = VoxelType::kUint8; break;
-    case nrrdTypeUShort: out.header.type = VoxelType::kUint16; break;
-    case nrrdTypeFloat: out.header.type = VoxelType::kFloat32; break;
+    case nrrdTypeUChar:
+      out.header.type = VoxelType::kUint8;
+      break;
+    case nrrdTypeUShort:
+      out.header.type = VoxelType::kUint16;
+      break;
+    case nrrdTypeFloat:
+      out.header.type = VoxelType::kFloat32;
+      break;
     default:
-      Fail(file, std::string("unsupported type \"") + airEnumStr(nrrdType, n.type) +
-                     "\" (expected uint8, uint16 or float)");
+      Fail(file,
+           std::string("unsupported type \"") + airEnumStr(nrrdType, n.type) + "\" (expected uint8, uint16 or float)");
   }
   if (nio.encoding == nrrdEncodingGzip) {
     out.gzip = true;
   } else if (nio.encoding != nrrdEncodingRaw) {
-    Fail(file, std::string("unsupported encoding \"") + nio.encoding->name +
-                   "\" (expected raw or gzip)");
+    Fail(file, std::string("unsupported encoding \"") + nio.encoding->name + "\" (expected raw or gzip)");
   }
   if (nio.dataFNArr && nio.dataFNArr->len > 0) {
     Fail(file, "detached data files are not supported (put the data in the .nrrd file)");
@@ -78,11 +83,15 @@ ParsedHeader CheckHeader(const Nrrd& n, const NrrdIoState& nio, const std::files
     int which = static_cast<int>(a);  // z, x, y in file order
     if (any_label) {
       const char* label = n.axis[a].label ? n.axis[a].label : "";
-      if (std::strcmp(label, "z") == 0) which = 0;
-      else if (std::strcmp(label, "x") == 0) which = 1;
-      else if (std::strcmp(label, "y") == 0) which = 2;
-      else Fail(file, std::string("axis ") + std::to_string(a) + " label \"" + label +
-                          "\" is not one of \"z\", \"x\", \"y\"");
+      if (std::strcmp(label, "z") == 0)
+        which = 0;
+      else if (std::strcmp(label, "x") == 0)
+        which = 1;
+      else if (std::strcmp(label, "y") == 0)
+        which = 2;
+      else
+        Fail(file,
+             std::string("axis ") + std::to_string(a) + " label \"" + label + "\" is not one of \"z\", \"x\", \"y\"");
       if (seen[which]) Fail(file, std::string("label \"") + label + "\" appears twice");
     }
     seen[which] = true;
@@ -96,15 +105,13 @@ ParsedHeader CheckHeader(const Nrrd& n, const NrrdIoState& nio, const std::files
   for (int w = 0; w < 3; ++w) {
     const NrrdAxisInfo& axis = n.axis[out.file_axis_of_zxy[w]];
     if (axis.size > static_cast<std::size_t>(VolumeGeometry::kMaxSamplesPerAxis)) {
-      Fail(file, std::string("size of axis ") + axis_names[w] + " is " +
-                     std::to_string(axis.size) + ", more than the " +
-                     std::to_string(VolumeGeometry::kMaxSamplesPerAxis) + " octcal accepts");
+      Fail(file, std::string("size of axis ") + axis_names[w] + " is " + std::to_string(axis.size) +
+                     ", more than the " + std::to_string(VolumeGeometry::kMaxSamplesPerAxis) + " octcal accepts");
     }
     *counts[w] = static_cast<int>(axis.size);
     if (!std::isfinite(axis.spacing) || axis.spacing <= 0.0) {
       Fail(file, std::string("spacing of axis ") + axis_names[w] +
-                     (std::isnan(axis.spacing) ? " is missing or NaN"
-                                                : " is " + std::to_string(axis.spacing)) +
+                     (std::isnan(axis.spacing) ? " is missing or NaN" : " is " + std::to_string(axis.spacing)) +
                      " (need a positive spacing in mm)");
     }
     *spacings[w] = axis.spacing;
@@ -140,15 +147,14 @@ std::size_t HeaderLength(const std::filesystem::path& file) {
 // Checks that the data part has exactly the bytes the header promises. Teem itself reports
 // short data; longer data it would silently ignore.
 void CheckDataLength(const std::filesystem::path& file, const ParsedHeader& parsed) {
-  const std::size_t expected =
-      parsed.header.geometry.voxel_count() * BytesPerVoxel(parsed.header.type);
+  const std::size_t expected = parsed.header.geometry.voxel_count() * BytesPerVoxel(parsed.header.type);
   const std::size_t file_size = std::filesystem::file_size(file);
   if (!parsed.gzip) {
     const std::size_t header = HeaderLength(file);
     const std::size_t actual = file_size > header ? file_size - header : 0;
     if (actual != expected) {
-      Fail(file, "raw data has " + std::to_string(actual) + " bytes but sizes and type need " +
-                     std::to_string(expected));
+      Fail(file,
+           "raw data has " + std::to_string(actual) + " bytes but sizes and type need " + std::to_string(expected));
     }
     return;
   }
@@ -157,13 +163,12 @@ void CheckDataLength(const std::filesystem::path& file, const ParsedHeader& pars
   in.seekg(-4, std::ios::end);
   unsigned char isize[4] = {0, 0, 0, 0};
   in.read(reinterpret_cast<char*>(isize), 4);
-  const std::uint32_t actual = static_cast<std::uint32_t>(isize[0]) |
-                               (static_cast<std::uint32_t>(isize[1]) << 8) |
+  const std::uint32_t actual = static_cast<std::uint32_t>(isize[0]) | (static_cast<std::uint32_t>(isize[1]) << 8) |
                                (static_cast<std::uint32_t>(isize[2]) << 16) |
                                (static_cast<std::uint32_t>(isize[3]) << 24);
   if (!in || actual != static_cast<std::uint32_t>(expected)) {
-    Fail(file, "gzip data decompresses to " + std::to_string(actual) +
-                   " bytes but sizes and type need " + std::to_string(expected));
+    Fail(file, "gzip data decompresses to " + std::to_string(actual) + " bytes but sizes and type need " +
+                   std::to_string(expected));
   }
 }
 

@@ -31,7 +31,6 @@ NrrdHeader ReadNrrdHeader(const std::filesystem::path& file);
 
 /// Writes a volume with labels "z" "x" "y" and spacings in mm. Throws std::runtime_error
 /// naming the file if it cannot be written.
-void WriteNrrd(const Volume& volume, const std::filesystem::path& file,
-               NrrdEncoding encoding = NrrdEncoding::kGzip);
+void WriteNrrd(const Volume& volume, const std::filesystem::path& file, NrrdEncoding encoding = NrrdEncoding::kGzip);
 
 }  // namespace octcal

@@ -18,15 +18,14 @@ class NrrdTest : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = fs::temp_directory_path() /
-           ("octcal_nrrd_test_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
-            "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+           ("octcal_nrrd_test_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::create_directories(dir_);
   }
   void TearDown() override { fs::remove_all(dir_); }
 
   // Writes a NRRD file by hand: the header lines, a blank line, then `data`.
-  fs::path WriteRaw(const std::string& name, const std::string& header_fields,
-                    const std::string& data) {
+  fs::path WriteRaw(const std::string& name, const std::string& header_fields, const std::string& data) {
     const fs::path file = dir_ / name;
     std::ofstream out(file, std::ios::binary);
     out << "NRRD0004\n" << header_fields << "\n" << data;
@@ -122,14 +121,12 @@ TEST_F(NrrdTest, RefusesNonNrrd) {
 }
 
 TEST_F(NrrdTest, RefusesTruncatedData) {
-  ExpectRefused(WriteRaw("short.nrrd", std::string("type: uint8\n") + kGoodFields,
-                         std::string(5, 'a')),
+  ExpectRefused(WriteRaw("short.nrrd", std::string("type: uint8\n") + kGoodFields, std::string(5, 'a')),
                 "raw data has 5 bytes but sizes and type need 8");
 }
 
 TEST_F(NrrdTest, RefusesTooMuchData) {
-  ExpectRefused(WriteRaw("long.nrrd", std::string("type: uint8\n") + kGoodFields,
-                         std::string(12, 'a')),
+  ExpectRefused(WriteRaw("long.nrrd", std::string("type: uint8\n") + kGoodFields, std::string(12, 'a')),
                 "raw data has 12 bytes but sizes and type need 8");
 }
 
@@ -142,9 +139,9 @@ TEST_F(NrrdTest, RefusesTruncatedGzip) {
 }
 
 TEST_F(NrrdTest, RefusesUnsupportedType) {
-  ExpectRefused(WriteRaw("double.nrrd", std::string("type: double\nendian: little\n") + kGoodFields,
-                         std::string(64, 'a')),
-                "unsupported type \"double\"");
+  ExpectRefused(
+      WriteRaw("double.nrrd", std::string("type: double\nendian: little\n") + kGoodFields, std::string(64, 'a')),
+      "unsupported type \"double\"");
 }
 
 TEST_F(NrrdTest, RefusesWrongDimension) {
@@ -158,10 +155,9 @@ TEST_F(NrrdTest, RefusesWrongDimension) {
 TEST_F(NrrdTest, RefusesMissingFields) {
   ExpectRefused(WriteRaw("nosizes.nrrd", "type: uint8\ndimension: 3\nencoding: raw\n", "abcd"),
                 "cannot read NRRD header");
-  ExpectRefused(WriteRaw("nospacing.nrrd",
-                         "type: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n",
-                         std::string(8, 'a')),
-                "spacing of axis z is missing or NaN");
+  ExpectRefused(
+      WriteRaw("nospacing.nrrd", "type: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n", std::string(8, 'a')),
+      "spacing of axis z is missing or NaN");
 }
 
 TEST_F(NrrdTest, RefusesBadSpacings) {
@@ -192,12 +188,10 @@ TEST_F(NrrdTest, RefusesAbsurdSizesBeforeAllocating) {
 }
 
 TEST_F(NrrdTest, RefusesBadLabels) {
-  ExpectRefused(WriteRaw("lab.nrrd",
-                         std::string("type: uint8\n") + kGoodFields + "labels: \"z\" \"x\" \"q\"\n",
+  ExpectRefused(WriteRaw("lab.nrrd", std::string("type: uint8\n") + kGoodFields + "labels: \"z\" \"x\" \"q\"\n",
                          std::string(8, 'a')),
                 "label \"q\"");
-  ExpectRefused(WriteRaw("dup.nrrd",
-                         std::string("type: uint8\n") + kGoodFields + "labels: \"z\" \"x\" \"x\"\n",
+  ExpectRefused(WriteRaw("dup.nrrd", std::string("type: uint8\n") + kGoodFields + "labels: \"z\" \"x\" \"x\"\n",
                          std::string(8, 'a')),
                 "appears twice");
 }

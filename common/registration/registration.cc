@@ -140,8 +140,9 @@ Estimate Refine(const std::vector<PointPair>& pairs, const std::vector<int>& use
   ceres::Solve(options, &problem, &summary);
   Estimate out = e;
   ceres::AngleAxisToRotationMatrix(aa, ceres::ColumnMajorAdapter3x3(out.R.data()));
-  out.scale = form.sign.cwiseProduct(shared ? Eigen::Vector3d::Constant(std::exp(log_s[0]))
-                                             : Eigen::Vector3d(std::exp(log_s[0]), std::exp(log_s[1]), std::exp(log_s[2])));
+  out.scale =
+      form.sign.cwiseProduct(shared ? Eigen::Vector3d::Constant(std::exp(log_s[0]))
+                                    : Eigen::Vector3d(std::exp(log_s[0]), std::exp(log_s[1]), std::exp(log_s[2])));
   out.T = Eigen::Vector3d(t[0], t[1], t[2]);
   if (e.offset) out.offset = Eigen::Vector3d(o[0], o[1], o[2]);
   return out;
@@ -303,10 +304,10 @@ void QuaternionRegistration(const std::vector<Eigen::Vector3d>& p_O, const std::
   for (std::size_t i = 0; i < p_O.size(); ++i) S += (p_O[i] - mo) * (p_R[i] - mr).transpose();
   // Horn's N: its largest eigenvector is the quaternion (w, x, y, z) of R.
   Eigen::Matrix4d N;
-  N << S(0, 0) + S(1, 1) + S(2, 2), S(1, 2) - S(2, 1), S(2, 0) - S(0, 2), S(0, 1) - S(1, 0),
-      S(1, 2) - S(2, 1), S(0, 0) - S(1, 1) - S(2, 2), S(0, 1) + S(1, 0), S(2, 0) + S(0, 2),
-      S(2, 0) - S(0, 2), S(0, 1) + S(1, 0), -S(0, 0) + S(1, 1) - S(2, 2), S(1, 2) + S(2, 1),
-      S(0, 1) - S(1, 0), S(2, 0) + S(0, 2), S(1, 2) + S(2, 1), -S(0, 0) - S(1, 1) + S(2, 2);
+  N << S(0, 0) + S(1, 1) + S(2, 2), S(1, 2) - S(2, 1), S(2, 0) - S(0, 2), S(0, 1) - S(1, 0), S(1, 2) - S(2, 1),
+      S(0, 0) - S(1, 1) - S(2, 2), S(0, 1) + S(1, 0), S(2, 0) + S(0, 2), S(2, 0) - S(0, 2), S(0, 1) + S(1, 0),
+      -S(0, 0) + S(1, 1) - S(2, 2), S(1, 2) + S(2, 1), S(0, 1) - S(1, 0), S(2, 0) + S(0, 2), S(1, 2) + S(2, 1),
+      -S(0, 0) - S(1, 1) + S(2, 2);
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(N);
   const Eigen::Vector4d q = eig.eigenvectors().col(3);
   *R = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
@@ -314,8 +315,8 @@ void QuaternionRegistration(const std::vector<Eigen::Vector3d>& p_O, const std::
 }
 
 std::vector<Eigen::Vector3d> KalmanSmoothTrack(const std::vector<Eigen::Vector3d>& z,
-                                               const std::vector<Eigen::Vector3d>& p_R,
-                                               const Eigen::Matrix3d& R_hat, double sigma_m, double sigma_p) {
+                                               const std::vector<Eigen::Vector3d>& p_R, const Eigen::Matrix3d& R_hat,
+                                               double sigma_m, double sigma_p) {
   const std::size_t n = z.size();
   if (n == 0) return {};
   // Isotropic covariances stay isotropic: P is a scalar times I.
@@ -361,7 +362,10 @@ RegistrationSummary Register(const std::vector<PointPair>& pairs, const Registra
       return out;
     }
   }
-  const int unknowns = 6 + (options.scale == ScaleModel::kSimilarity ? 1 : options.scale == ScaleModel::kPerAxis ? 3 : 0) +
+  const int unknowns = 6 +
+                       (options.scale == ScaleModel::kSimilarity ? 1
+                        : options.scale == ScaleModel::kPerAxis  ? 3
+                                                                 : 0) +
                        (poses ? 3 : 0);
   const std::size_t min_pairs = poses ? 6 : 3;
   if (n < min_pairs) {
@@ -380,9 +384,10 @@ RegistrationSummary Register(const std::vector<PointPair>& pairs, const Registra
   // A rotation cannot map a mirrored frame; only the per-axis model can reverse an axis.
   if (options.scale != ScaleModel::kPerAxis && n >= 10 && LinearStart(pairs, all, false).det_M < 0.0) {
     out.status = RegistrationStatus::kMirroredFrame;
-    out.message = "the OCT frame is mirrored relative to the robot's (the affine fit of the pairs has a negative "
-                  "determinant): no rotation maps one onto the other; use the per-axis scale model, which can "
-                  "reverse an axis";
+    out.message =
+        "the OCT frame is mirrored relative to the robot's (the affine fit of the pairs has a negative "
+        "determinant): no rotation maps one onto the other; use the per-axis scale model, which can "
+        "reverse an axis";
     return out;
   }
   const bool similarity = options.scale == ScaleModel::kSimilarity;
@@ -438,7 +443,8 @@ RegistrationSummary Register(const std::vector<PointPair>& pairs, const Registra
     std::vector<double> sorted = r0;
     std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(n / 2), sorted.end());
     const double scale0 = 1.4826 * sorted[n / 2];
-    const double threshold = options.ransac_threshold_mm > 0.0 ? options.ransac_threshold_mm : std::max(0.005, 4.0 * scale0);
+    const double threshold =
+        options.ransac_threshold_mm > 0.0 ? options.ransac_threshold_mm : std::max(0.005, 4.0 * scale0);
     SplitMix64 rng(options.seed);
     std::vector<int> best;
     const std::size_t sample_size = poses ? 6 : 3;
@@ -521,8 +527,8 @@ RegistrationSummary Register(const std::vector<PointPair>& pairs, const Registra
     const double f2 = eig.eigenvalues().sum() - eig.eigenvalues()[k];
     sum_ratio += (2.0 / 3.0) * options.tre_distance_mm * options.tre_distance_mm / std::max(f2, 1e-12);
   }
-  out.predicted_tre_mm = std::sqrt(out.fle_rms_mm * out.fle_rms_mm / static_cast<double>(o.size()) *
-                                   (1.0 + sum_ratio / 3.0));
+  out.predicted_tre_mm =
+      std::sqrt(out.fle_rms_mm * out.fle_rms_mm / static_cast<double>(o.size()) * (1.0 + sum_ratio / 3.0));
   // Rotation covariance of the linearised fit: σ² (Σ [a_i]×ᵀ [a_i]×)⁻¹, a_i = R (p_i − p̄).
   Eigen::Matrix3d J = Eigen::Matrix3d::Zero();
   for (const auto& p : o) {
@@ -555,8 +561,8 @@ RegistrationSummary Register(const std::vector<PointPair>& pairs, const Registra
   for (double r : out.residuals_mm) mean += r;
   mean /= static_cast<double>(out.residuals_mm.size());
   report << ToString(options.method) << " (" << ToString(options.scale) << ") on " << use.size() << " of " << n
-         << " pairs: mean e_i " << 1000.0 * mean << " µm, predicted TRE " << 1000.0 * out.predicted_tre_mm
-         << " µm at " << options.tre_distance_mm << " mm";
+         << " pairs: mean e_i " << 1000.0 * mean << " µm, predicted TRE " << 1000.0 * out.predicted_tre_mm << " µm at "
+         << options.tre_distance_mm << " mm";
   out.message = report.str();
   out.status = RegistrationStatus::kOk;
   return out;

@@ -43,8 +43,8 @@ inline constexpr EnumNames<ScaleModel, 3> kScaleModelNames{
 /// A registration's outcome: a transform (kOk), or why the pairs cannot give one.
 enum class RegistrationStatus {
   kOk,
-  kInvalidPairs,   ///< A pair has a coordinate or rotation that is not finite.
-  kMixedPairs,     ///< Some frames give tip positions, others full poses.
+  kInvalidPairs,  ///< A pair has a coordinate or rotation that is not finite.
+  kMixedPairs,    ///< Some frames give tip positions, others full poses.
   kTooFewPairs,
   kDegenerate,     ///< The track cannot observe the transform (coincident, collinear, coplanar).
   kMirroredFrame,  ///< The OCT frame is mirrored; only the per-axis model can represent it.
@@ -101,13 +101,13 @@ struct RegistrationSummary {
   Eigen::Matrix4d Matrix() const;                   ///< [R·S | T; 0 0 0 1].
   Eigen::Vector3d Apply(const Eigen::Vector3d& p_O) const { return R * scale.cwiseProduct(p_O) + T; }
 
-  std::vector<bool> inlier;         ///< Per input pair (robust: false = outlier).
-  std::vector<double> residuals_mm;  ///< e_i = |p_R,i − X p_O,i| per used pair.
-  std::vector<double> loo_errors_mm; ///< Leave-one-out prediction error per used pair.
-  double fle_rms_mm = 0.0;           ///< Estimated fiducial localisation error (3D RMS).
-  double predicted_tre_mm = 0.0;     ///< Fitzpatrick TRE at tre_distance_mm from the centroid.
-  double rotation_stderr_deg = 0.0;  ///< RMS of the rotation error predicted by the fit.
-  double rotation_bound90_deg = 0.0; ///< 90 % bound on the rotation error angle.
+  std::vector<bool> inlier;                   ///< Per input pair (robust: false = outlier).
+  std::vector<double> residuals_mm;           ///< e_i = |p_R,i − X p_O,i| per used pair.
+  std::vector<double> loo_errors_mm;          ///< Leave-one-out prediction error per used pair.
+  double fle_rms_mm = 0.0;                    ///< Estimated fiducial localisation error (3D RMS).
+  double predicted_tre_mm = 0.0;              ///< Fitzpatrick TRE at tre_distance_mm from the centroid.
+  double rotation_stderr_deg = 0.0;           ///< RMS of the rotation error predicted by the fit.
+  double rotation_bound90_deg = 0.0;          ///< 90 % bound on the rotation error angle.
   std::vector<Eigen::Vector3d> filtered_p_O;  ///< QKT: the smoothed OCT track.
 };
 
@@ -131,8 +131,7 @@ void QuaternionRegistration(const std::vector<Eigen::Vector3d>& p_O, const std::
 ///   measurement z_k = x_k + v_k, v_k ~ N(0, σ_m² I).
 /// Returns the smoothed positions.
 std::vector<Eigen::Vector3d> KalmanSmoothTrack(const std::vector<Eigen::Vector3d>& z_O,
-                                               const std::vector<Eigen::Vector3d>& p_R,
-                                               const Eigen::Matrix3d& R_hat, double sigma_measurement_mm,
-                                               double sigma_process_mm);
+                                               const std::vector<Eigen::Vector3d>& p_R, const Eigen::Matrix3d& R_hat,
+                                               double sigma_measurement_mm, double sigma_process_mm);
 
 }  // namespace octcal

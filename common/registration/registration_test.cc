@@ -3,8 +3,8 @@
 #include <cmath>
 #include <random>
 
-#include <Eigen/Geometry>
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 
 namespace octcal {
 namespace {
@@ -44,8 +44,8 @@ TEST(RegistrationTest, AllClosedFormsAgreeWithEigenUmeyamaOnExactData) {
     Eigen::Matrix3Xd src(3, 12), dst(3, 12);
     for (int k = 0; k < 12; ++k) src.col(k) = pairs[k].p_O, dst.col(k) = pairs[k].p_R;
     const Eigen::Matrix4d reference = Eigen::umeyama(src, dst, false);
-    for (auto method : {RegistrationMethod::kSvdt, RegistrationMethod::kQt, RegistrationMethod::kQkt,
-                        RegistrationMethod::kRobust}) {
+    for (auto method :
+         {RegistrationMethod::kSvdt, RegistrationMethod::kQt, RegistrationMethod::kQkt, RegistrationMethod::kRobust}) {
       RegistrationOptions o;
       o.method = method;
       const RegistrationSummary s = Register(pairs, o);
@@ -87,7 +87,8 @@ TEST(RegistrationTest, SimilarityAndPerAxisScaleAreRecovered) {
   EXPECT_LT((s.R - R).norm(), 1e-10);
 
   const Eigen::Vector3d scale(1.0, 0.97, 1.05);
-  for (std::size_t k = 0; k < pairs.size(); ++k) pairs[k].p_R = R * scale.cwiseProduct(pairs[k].p_O) + Eigen::Vector3d(1, 2, 3);
+  for (std::size_t k = 0; k < pairs.size(); ++k)
+    pairs[k].p_R = R * scale.cwiseProduct(pairs[k].p_O) + Eigen::Vector3d(1, 2, 3);
   o.scale = ScaleModel::kPerAxis;
   s = Register(pairs, o);
   ASSERT_TRUE(s.ok()) << s.message;
@@ -105,7 +106,8 @@ TEST(RegistrationTest, ToolOffsetFromFullPoses) {
   for (int k = 0; k < 40; ++k) {
     const Eigen::Matrix3d R_i = (Eigen::AngleAxisd(angle(rng), Eigen::Vector3d::UnitX()) *
                                  Eigen::AngleAxisd(angle(rng), Eigen::Vector3d::UnitY()) *
-                                 Eigen::AngleAxisd(angle(rng), Eigen::Vector3d::UnitZ())).toRotationMatrix();
+                                 Eigen::AngleAxisd(angle(rng), Eigen::Vector3d::UnitZ()))
+                                    .toRotationMatrix();
     const Eigen::Vector3d t_i(u(rng), u(rng), u(rng));
     const Eigen::Vector3d tip_R = R_i * offset + t_i;
     pairs.push_back({R.transpose() * (tip_R - T), t_i, R_i});
@@ -132,7 +134,8 @@ TEST(RegistrationTest, PerAxisScaleMapsAMirroredOctFrameAndRigidRefusesIt) {
   std::vector<PointPair> pairs;
   for (int k = 0; k < 40; ++k) {
     const Eigen::Matrix3d R_i = (Eigen::AngleAxisd(angle(rng), Eigen::Vector3d::UnitX()) *
-                                 Eigen::AngleAxisd(angle(rng), Eigen::Vector3d::UnitY())).toRotationMatrix();
+                                 Eigen::AngleAxisd(angle(rng), Eigen::Vector3d::UnitY()))
+                                    .toRotationMatrix();
     const Eigen::Vector3d t_i(u(rng), u(rng), u(rng));
     pairs.push_back({scale.cwiseInverse().cwiseProduct(R.transpose() * (R_i * offset + t_i - T)), t_i, R_i});
   }
@@ -157,7 +160,7 @@ TEST(RegistrationTest, RobustIgnoresOutliersAndSaysWhichTheyAre) {
   std::mt19937 rng(13);
   const Eigen::Matrix3d R = RandomRotation(&rng);
   auto pairs = Pairs(Track(), R, 1.0, Eigen::Vector3d(1, 1, 1), 0.001, &rng);
-  pairs[5].p_O += Eigen::Vector3d(0.05, 0, 0);   // a 50 µm detection blunder
+  pairs[5].p_O += Eigen::Vector3d(0.05, 0, 0);  // a 50 µm detection blunder
   pairs[17].p_O += Eigen::Vector3d(0, -0.08, 0.02);
   RegistrationOptions robust;
   const RegistrationSummary s = Register(pairs, robust);

@@ -4,9 +4,9 @@
 #include <random>
 
 #include <gtest/gtest.h>
-#include <opencv2/calib3d.hpp>
 #include <pcl/point_types.h>
 #include <pcl/registration/transformation_estimation_svd.h>
+#include <opencv2/calib3d.hpp>
 
 #include "common/registration/registration.h"
 
@@ -39,8 +39,10 @@ TEST(ThirdPartyAgreementTest, PclAndOpenCvGiveTheSameTransform) {
 
     // PCL works in float: its agreement is bounded by single precision over a ~30 mm scene.
     for (const PointPair& p : pairs) {
-      src.push_back(pcl::PointXYZ(static_cast<float>(p.p_O.x()), static_cast<float>(p.p_O.y()), static_cast<float>(p.p_O.z())));
-      dst.push_back(pcl::PointXYZ(static_cast<float>(p.p_R.x()), static_cast<float>(p.p_R.y()), static_cast<float>(p.p_R.z())));
+      src.push_back(
+          pcl::PointXYZ(static_cast<float>(p.p_O.x()), static_cast<float>(p.p_O.y()), static_cast<float>(p.p_O.z())));
+      dst.push_back(
+          pcl::PointXYZ(static_cast<float>(p.p_R.x()), static_cast<float>(p.p_R.y()), static_cast<float>(p.p_R.z())));
     }
     pcl::registration::TransformationEstimationSVD<pcl::PointXYZ, pcl::PointXYZ, double> pcl_svd;
     Eigen::Matrix4d pcl_T = Eigen::Matrix4d::Identity();

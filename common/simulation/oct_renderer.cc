@@ -54,8 +54,7 @@ struct NeedleGeometry {
 };
 
 // Appends the needle's geometry to `metal` and its secondary line, if any, to `lines`.
-void MakeNeedleGeometry(const NeedleModel& n, std::vector<NeedleGeometry>* metal,
-                        std::vector<NeedleGeometry>* lines) {
+void MakeNeedleGeometry(const NeedleModel& n, std::vector<NeedleGeometry>* metal, std::vector<NeedleGeometry>* lines) {
   NeedleGeometry g;
   g.axis = n.axis_O.normalized();
   g.tip = n.p_Tip_O;
@@ -88,9 +87,8 @@ void MakeNeedleGeometry(const NeedleModel& n, std::vector<NeedleGeometry>* metal
   }
 }
 
-bool IntersectCylinder(const Eigen::Vector3d& o, const Eigen::Vector3d& d,
-                       const Eigen::Vector3d& point_on_axis, const Eigen::Vector3d& axis,
-                       double radius, double* t0, double* t1) {
+bool IntersectCylinder(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& point_on_axis,
+                       const Eigen::Vector3d& axis, double radius, double* t0, double* t1) {
   const Eigen::Vector3d w = o - point_on_axis;
   const Eigen::Vector3d d_perp = d - d.dot(axis) * axis;
   const Eigen::Vector3d w_perp = w - w.dot(axis) * axis;
@@ -112,8 +110,8 @@ bool IntersectCylinder(const Eigen::Vector3d& o, const Eigen::Vector3d& d,
 // with [a0, a1] inside the outer cylinder, (b0, b1) inside the lumen and H the bevel's
 // half-space; the entry is the start of the first non-empty piece: the outer surface at a0,
 // the lumen's far wall at b1 (seen through the bevel's opening), or the bevel face.
-bool EnterNeedle(const NeedleGeometry& g, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
-                 double* t, Eigen::Vector3d* normal) {
+bool EnterNeedle(const NeedleGeometry& g, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double* t,
+                 Eigen::Vector3d* normal) {
   double a0, a1;
   if (!IntersectCylinder(o, d, g.axis_point, g.axis, g.radius, &a0, &a1)) return false;
   double h0 = -kInf, h1 = kInf;
@@ -154,8 +152,8 @@ bool EnterNeedle(const NeedleGeometry& g, const Eigen::Vector3d& o, const Eigen:
 
 class Renderer {
  public:
-  Renderer(const Scene& scene, const VolumeGeometry& geometry, const FanModel& distortion,
-           const OctRealism& realism, std::uint64_t seed)
+  Renderer(const Scene& scene, const VolumeGeometry& geometry, const FanModel& distortion, const OctRealism& realism,
+           std::uint64_t seed)
       : scene_(scene), g_(geometry), fan_(distortion), r_(realism), seed_(seed) {
     psf_sigma_mm_ = realism.axial_resolution_fwhm_mm / 2.3548200450309493;
     grey_per_db_ = (255.0 - realism.noise_floor_grey) / realism.dynamic_range_db;
@@ -202,9 +200,7 @@ class Renderer {
     double du, dv, weight;
   };
 
-  double Grey(double intensity) const {
-    return r_.noise_floor_grey + grey_per_db_ * 10.0 * std::log10(intensity);
-  }
+  double Grey(double intensity) const { return r_.noise_floor_grey + grey_per_db_ * 10.0 * std::log10(intensity); }
 
   // Adds R · (bin-averaged, peak-normalised Gaussian PSF centred at t) to the profile.
   void AddSurface(float* profile, double t, double reflectance) const {
@@ -253,8 +249,7 @@ class Renderer {
         const double t = -b - std::sqrt(disc);
         if (t > 0.0 && t < best.t) {
           best.t = t;
-          best.reflectance =
-              margin > 0.0 ? 0.0 : MetalReflectance((w + t * d).normalized(), d);
+          best.reflectance = margin > 0.0 ? 0.0 : MetalReflectance((w + t * d).normalized(), d);
         }
       }
     }
@@ -412,7 +407,8 @@ class Renderer {
     for (const OctRealism::FixedReflection& f : r_.fixed_reflections) AddSurface(specular, f.depth_mm, FromDb(f.db));
 
     // Speckle, noise floor, log compression; the test noise is added afterwards.
-    SplitMix64 rng(MixSeed(seed_, static_cast<std::uint64_t>(j) * static_cast<std::uint64_t>(g_.nx) + static_cast<std::uint64_t>(i)));
+    SplitMix64 rng(MixSeed(
+        seed_, static_cast<std::uint64_t>(j) * static_cast<std::uint64_t>(g_.nx) + static_cast<std::uint64_t>(i)));
     const RandomTables& tables = RandomTables::Get();
     for (int k = 0; k < nz; ++k) {
       const std::uint64_t bits = rng.Next();
@@ -421,8 +417,7 @@ class Renderer {
         grey = floor_grey_[bits & RandomTables::kMask];
       } else {
         const double e_floor = r_.speckle ? tables.exponential[bits & RandomTables::kMask] : 1.0;
-        const double e_speckle =
-            r_.speckle ? tables.exponential[(bits >> 16) & RandomTables::kMask] : 1.0;
+        const double e_speckle = r_.speckle ? tables.exponential[(bits >> 16) & RandomTables::kMask] : 1.0;
         grey = Grey(specular[k] + tissue[k] * e_speckle + e_floor);
       }
       if (r_.zero_below_grey > 0.0) {
@@ -451,7 +446,8 @@ class Renderer {
     const double near_decay = g_.dz_mm / r_.blooming_length_mm, streak_decay = g_.dz_mm / r_.streak_length_mm;
     for (int k = 0; k < nz; ++k) {
       const double distance = std::abs(k - k_peak);
-      specular[k] += static_cast<float>(near * std::exp(-distance * near_decay) + streak * std::exp(-distance * streak_decay));
+      specular[k] +=
+          static_cast<float>(near * std::exp(-distance * near_decay) + streak * std::exp(-distance * streak_decay));
     }
   }
 
@@ -507,8 +503,7 @@ bool OctRealism::IsValid(std::string* error) const {
   } else if (!(added_noise_sigma >= 0.0 && added_noise_sigma <= 255.0)) {
     why << "added_noise_sigma = " << added_noise_sigma << " is outside [0, 255]";
   } else if (!(metal_specular_exponent >= 1.0) || !std::isfinite(metal_specular_db) ||
-             !std::isfinite(metal_diffuse_db) || !std::isfinite(glass_surface_db) ||
-             !std::isfinite(tissue_db)) {
+             !std::isfinite(metal_diffuse_db) || !std::isfinite(glass_surface_db) || !std::isfinite(tissue_db)) {
     why << "reflectivities must be finite and the specular exponent ≥ 1";
   } else if (saturation_db && !std::isfinite(*saturation_db)) {
     why << "saturation_db must be finite";
@@ -522,9 +517,8 @@ bool OctRealism::IsValid(std::string* error) const {
     why << "streak_length_mm = " << streak_length_mm << " is outside (0, 100)";
   } else if (!(zero_below_grey >= 0.0 && zero_below_grey <= 255.0)) {
     why << "zero_below_grey = " << zero_below_grey << " is outside [0, 255]";
-  } else if (std::any_of(fixed_reflections.begin(), fixed_reflections.end(), [](const FixedReflection& f) {
-               return !std::isfinite(f.depth_mm) || !std::isfinite(f.db);
-             })) {
+  } else if (std::any_of(fixed_reflections.begin(), fixed_reflections.end(),
+                         [](const FixedReflection& f) { return !std::isfinite(f.depth_mm) || !std::isfinite(f.db); })) {
     why << "fixed reflections must have finite depths and levels";
   } else if (threads < 1 || threads > 256) {
     why << "threads = " << threads << " is outside [1, 256]";
@@ -535,8 +529,8 @@ bool OctRealism::IsValid(std::string* error) const {
   return false;
 }
 
-Volume RenderOctVolume(const Scene& scene, const VolumeGeometry& geometry,
-                       const FanModel& distortion, const OctRealism& realism, std::uint64_t seed) {
+Volume RenderOctVolume(const Scene& scene, const VolumeGeometry& geometry, const FanModel& distortion,
+                       const OctRealism& realism, std::uint64_t seed) {
   std::string error;
   if (!geometry.IsValid(&error)) throw std::invalid_argument("volume geometry: " + error);
   if (!distortion.IsValid(&error)) throw std::invalid_argument("distortion: " + error);

@@ -70,10 +70,10 @@ struct OctRealism {
   double tissue_db = 30.0;                  ///< Brightest retinal layer (nerve fibre layer).
   /// Detector saturation I_sat (dB); nullopt = not modelled (no blooming).
   std::optional<double> saturation_db;
-  double blooming_fraction = 1e-3;     ///< η_n: the clipped power's share at the echo (blooming).
-  double blooming_length_mm = 0.008;   ///< ℓ_n: its decay length.
-  double streak_fraction = 3e-5;       ///< η_s: the clipped power's share in the streak.
-  double streak_length_mm = 0.3;       ///< ℓ_s: the streak's decay length along the A-scan.
+  double blooming_fraction = 1e-3;    ///< η_n: the clipped power's share at the echo (blooming).
+  double blooming_length_mm = 0.008;  ///< ℓ_n: its decay length.
+  double streak_fraction = 3e-5;      ///< η_s: the clipped power's share in the streak.
+  double streak_length_mm = 0.3;      ///< ℓ_s: the streak's decay length along the A-scan.
   /// A reflection inside the scanner at a fixed raw depth (a fixed-pattern row in every A-scan).
   struct FixedReflection {
     double depth_mm = 0.0;
@@ -82,7 +82,7 @@ struct OctRealism {
   std::vector<FixedReflection> fixed_reflections;
   /// Grey levels below this are written as 0 (a scanner that zeroes its background); 0 = none.
   double zero_below_grey = 0.0;
-  int threads = 1;                          ///< B-scans rendered in parallel.
+  int threads = 1;  ///< B-scans rendered in parallel.
 
   bool IsValid(std::string* error) const;
 };
@@ -90,8 +90,8 @@ struct OctRealism {
 /// Renders `scene` with the scanner's sampling `geometry` and fan distortion `distortion`.
 /// Deterministic for a given seed (whatever `threads`). Throws std::invalid_argument if the
 /// geometry, the distortion or the realism settings are invalid.
-Volume RenderOctVolume(const Scene& scene, const VolumeGeometry& geometry,
-                       const FanModel& distortion, const OctRealism& realism, std::uint64_t seed);
+Volume RenderOctVolume(const Scene& scene, const VolumeGeometry& geometry, const FanModel& distortion,
+                       const OctRealism& realism, std::uint64_t seed);
 
 /// Adds zero-mean Gaussian noise of `sigma` grey levels to every voxel of a uint8 volume
 /// (rounded, clamped), as in the paper's noise test. Deterministic for a given seed.

@@ -95,12 +95,10 @@ TEST(OctRendererTest, RejectsInvalidSettings) {
   OctRealism r;
   r.dynamic_range_db = 0.0;
   EXPECT_THROW(RenderOctVolume(Scene{}, g, FanModel::Paper(), r, 1), std::invalid_argument);
-  EXPECT_THROW(RenderOctVolume(Scene{}, g, FanModel{1, 0, 1, 1}, OctRealism{}, 1),
-               std::invalid_argument);
+  EXPECT_THROW(RenderOctVolume(Scene{}, g, FanModel{1, 0, 1, 1}, OctRealism{}, 1), std::invalid_argument);
   VolumeGeometry bad = g;
   bad.dz_mm = -1;
-  EXPECT_THROW(RenderOctVolume(Scene{}, bad, FanModel::Paper(), OctRealism{}, 1),
-               std::invalid_argument);
+  EXPECT_THROW(RenderOctVolume(Scene{}, bad, FanModel::Paper(), OctRealism{}, 1), std::invalid_argument);
 }
 
 }  // namespace

@@ -54,8 +54,8 @@ void ApplyScannerProfile(ScannerProfile profile, VolumeSize size, SimulatedWorld
     // The recording's fixed rows: 0–6 saturated, 21–22 saturated with 20 and 23 in about half
     // the A-scans, 134 in about a fifth (every frame).
     const double dz = options->geometry.dz_mm;
-    r.fixed_reflections = {{0.5 * dz, 45.0}, {2.0 * dz, 45.0}, {3.5 * dz, 45.0}, {4.8 * dz, 31.0},
-                           {21.5 * dz, 32.0}, {134.0 * dz, 8.0}};
+    r.fixed_reflections = {{0.5 * dz, 45.0}, {2.0 * dz, 45.0},  {3.5 * dz, 45.0},
+                           {4.8 * dz, 31.0}, {21.5 * dz, 32.0}, {134.0 * dz, 8.0}};
     // Its saturated echoes are 8–10 samples (~50 µm) thick and a few A-scans streak deep down:
     // strong blooming, a faint long streak.
     EnableBlooming(&r);

@@ -14,14 +14,14 @@ namespace {
 
 // The look of a Thorlabs-like volume in numbers, as a person would judge it side by side.
 struct LookStats {
-  double zero_fraction = 0.0;      // of all voxels
-  std::set<int> fixed_rows;        // depth rows non-zero in > 90 % of A-scans
-  int needle_voxels = 0;           // ≥ 128 below row 30, off the rows non-zero in > 10 % of A-scans
-  double needle_saturated = 0.0;   // fraction of those at 255
-  double run_median = 0.0;         // median length (samples) of their runs along an A-scan
-  double band_separation = 0.0;    // depth (samples) between the two 2-means clusters of them
-  double deep_band_fraction = 0.0; // share of them in the deeper cluster
-  double deep_nonzero = 0.0;       // non-zero fraction below row 300 (specks)
+  double zero_fraction = 0.0;       // of all voxels
+  std::set<int> fixed_rows;         // depth rows non-zero in > 90 % of A-scans
+  int needle_voxels = 0;            // ≥ 128 below row 30, off the rows non-zero in > 10 % of A-scans
+  double needle_saturated = 0.0;    // fraction of those at 255
+  double run_median = 0.0;          // median length (samples) of their runs along an A-scan
+  double band_separation = 0.0;     // depth (samples) between the two 2-means clusters of them
+  double deep_band_fraction = 0.0;  // share of them in the deeper cluster
+  double deep_nonzero = 0.0;        // non-zero fraction below row 300 (specks)
 };
 
 LookStats Measure(const Volume& v) {
@@ -108,17 +108,19 @@ LookStats Measure(const Volume& v) {
 void Print(const char* label, const LookStats& s) {
   std::string rows;
   for (int k : s.fixed_rows) rows += std::to_string(k) + " ";
-  std::printf("[%s] zero %.4f, fixed rows {%s}, needle voxels %d (%.2f saturated, runs %.0f samples), bands %.0f samples "
-              "apart (%.2f deeper), deep specks %.5f\n",
-              label, s.zero_fraction, rows.c_str(), s.needle_voxels, s.needle_saturated, s.run_median, s.band_separation,
-              s.deep_band_fraction, s.deep_nonzero);
+  std::printf(
+      "[%s] zero %.4f, fixed rows {%s}, needle voxels %d (%.2f saturated, runs %.0f samples), bands %.0f samples "
+      "apart (%.2f deeper), deep specks %.5f\n",
+      label, s.zero_fraction, rows.c_str(), s.needle_voxels, s.needle_saturated, s.run_median, s.band_separation,
+      s.deep_band_fraction, s.deep_nonzero);
 }
 
 // The Thorlabs profile against the real recording's frame 0. Each tolerance is the spread the
 // same figure shows over the real frames 0, 50, …, 350 (measured once; docs/simulation.md) plus
 // a margin, so a simulated frame passes if it looks like another real frame would.
 TEST(ScannerProfileTest, ThorlabsProfileLooksLikeTheRealRecording) {
-  const std::filesystem::path file = std::filesystem::path(OCTCAL_SHARED_DATA_DIR) / "hexapod-needle-oct/frame_000.nrrd";
+  const std::filesystem::path file =
+      std::filesystem::path(OCTCAL_SHARED_DATA_DIR) / "hexapod-needle-oct/frame_000.nrrd";
   if (!std::filesystem::exists(file)) {
     if (std::getenv("CI")) FAIL() << "the real data set is required in CI and is missing: " << file;
     GTEST_SKIP() << "real data not found at " << file << " (set OCTCAL_SHARED_DATA_DIR)";
@@ -144,13 +146,13 @@ TEST(ScannerProfileTest, ThorlabsProfileLooksLikeTheRealRecording) {
   std::vector<int> differ;
   std::set_symmetric_difference(r.fixed_rows.begin(), r.fixed_rows.end(), s.fixed_rows.begin(), s.fixed_rows.end(),
                                 std::back_inserter(differ));
-  EXPECT_LE(differ.size(), 1u);                             // real frames: rows 0–6, 21, 22 in every one
+  EXPECT_LE(differ.size(), 1u);                                          // real frames: rows 0–6, 21, 22 in every one
   EXPECT_NEAR(s.needle_voxels, r.needle_voxels, 0.5 * r.needle_voxels);  // real: 5672–8120
-  EXPECT_NEAR(s.needle_saturated, r.needle_saturated, 0.12);  // real: 0.70–0.77: a bright arc, no speckle
-  EXPECT_NEAR(s.run_median, r.run_median, 3.0);               // real: 8–10 samples thick
-  EXPECT_NEAR(s.band_separation, r.band_separation, 35.0);    // real: 95–129 samples: the second band
-  EXPECT_NEAR(s.deep_band_fraction, r.deep_band_fraction, 0.2);  // real: 0.51–0.64
-  EXPECT_LE(s.deep_nonzero, 0.002);                           // real: ≤ 0.0008: the background is zeroed
+  EXPECT_NEAR(s.needle_saturated, r.needle_saturated, 0.12);             // real: 0.70–0.77: a bright arc, no speckle
+  EXPECT_NEAR(s.run_median, r.run_median, 3.0);                          // real: 8–10 samples thick
+  EXPECT_NEAR(s.band_separation, r.band_separation, 35.0);               // real: 95–129 samples: the second band
+  EXPECT_NEAR(s.deep_band_fraction, r.deep_band_fraction, 0.2);          // real: 0.51–0.64
+  EXPECT_LE(s.deep_nonzero, 0.002);                                      // real: ≤ 0.0008: the background is zeroed
 }
 
 TEST(ScannerProfileTest, ThorlabsFrameIsMirroredAndItsHeaderSpacingsAreNominal) {

@@ -55,7 +55,7 @@ struct BallModel {
 /// A glass slide: a flat plate whose top surface is the calibration target of paper §III-A.
 struct SlideModel {
   Eigen::Vector3d p_Point_O = Eigen::Vector3d(1.5, 1.55, 1.2);  ///< A point on the top surface.
-  Eigen::Vector3d normal_O = Eigen::Vector3d::UnitZ();           ///< Unit, pointing into glass.
+  Eigen::Vector3d normal_O = Eigen::Vector3d::UnitZ();          ///< Unit, pointing into glass.
   double thickness_mm = 1.0;
   double refractive_index = 1.5;
 };
@@ -72,8 +72,8 @@ struct RetinaModel {
 /// vessel is a bright rim over a dark shadow that runs down through every layer below it.
 struct VesselModel {
   Eigen::Vector2d p_Point_O = Eigen::Vector2d(1.5, 1.55);  ///< En-face point on its centre line (x, y mm).
-  double direction_deg = 0.0;        ///< En-face direction of the centre line from +x towards +y.
-  double depth_mm = 0.05;            ///< Centre below the retina's surface, along its normal.
+  double direction_deg = 0.0;                              ///< En-face direction of the centre line from +x towards +y.
+  double depth_mm = 0.05;                                  ///< Centre below the retina's surface, along its normal.
   double radius_mm = 0.03;
   double relative_db = 4.0;          ///< Backscatter of blood relative to the nerve fibre layer.
   double attenuation_per_mm = 25.0;  ///< μ_t of whole blood (~1 µm wavelength: 20–30 /mm).
@@ -83,7 +83,7 @@ struct VesselModel {
 struct FloaterModel {
   Eigen::Vector3d p_Centre_O = Eigen::Vector3d(1.0, 1.0, 1.2);
   Eigen::Vector3d radii_mm = Eigen::Vector3d(0.08, 0.15, 0.04);  ///< Half-axes along x, y, z.
-  double relative_db = -10.0;       ///< Backscatter relative to the nerve fibre layer.
+  double relative_db = -10.0;                                    ///< Backscatter relative to the nerve fibre layer.
   double attenuation_per_mm = 2.0;
 };
 
@@ -92,7 +92,7 @@ struct Scene {
   std::optional<BallModel> ball;
   std::optional<SlideModel> slide;
   std::optional<RetinaModel> retina;
-  std::vector<VesselModel> vessels;    ///< Drawn only with a retina.
+  std::vector<VesselModel> vessels;  ///< Drawn only with a retina.
   std::vector<FloaterModel> floaters;
   /// Vitreous haze: uniform speckled backscatter between the objective and the retina, dB
   /// relative to the nerve fibre layer (e.g. −20); nullopt = clear vitreous.

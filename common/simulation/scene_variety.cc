@@ -89,8 +89,8 @@ NeedleModel RandomNeedle(const NeedleModel& base, const NeedleVariety& fixed, st
   NeedleVariety drawn;
   drawn.bevel_roll_deg = Between(&rng, 0.0, 360.0);
   drawn.bevel_angle_deg = Between(&rng, ranges.bevel_angle_min_deg, ranges.bevel_angle_max_deg);
-  drawn.gauge = ranges.gauge_min + static_cast<int>(rng.Next() % static_cast<std::uint64_t>(
-                                       ranges.gauge_max - ranges.gauge_min + 1));
+  drawn.gauge = ranges.gauge_min +
+                static_cast<int>(rng.Next() % static_cast<std::uint64_t>(ranges.gauge_max - ranges.gauge_min + 1));
   drawn.pitch_deg = Between(&rng, ranges.pitch_min_deg, ranges.pitch_max_deg);
   drawn.yaw_deg = Between(&rng, -ranges.yaw_max_deg, ranges.yaw_max_deg);
   if (fixed.bevel_roll_deg) drawn.bevel_roll_deg = fixed.bevel_roll_deg;
@@ -132,8 +132,7 @@ Distractors RandomDistractors(const VolumeGeometry& geometry, const RetinaModel&
                                      Between(&rng, 0.3, deepest));
       m.radii_mm = Eigen::Vector3d(Between(&rng, 0.04, 0.2), Between(&rng, 0.04, 0.2), Between(&rng, 0.02, 0.06));
       m.relative_db = Between(&rng, -16.0, -6.0);
-      if (!keep_clear ||
-          shaft_distance(m.p_Centre_O) >= 0.5 + m.radii_mm.maxCoeff() + 0.5 * keep_clear->diameter_mm) {
+      if (!keep_clear || shaft_distance(m.p_Centre_O) >= 0.5 + m.radii_mm.maxCoeff() + 0.5 * keep_clear->diameter_mm) {
         d.floaters.push_back(m);
         break;
       }

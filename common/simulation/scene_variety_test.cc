@@ -136,7 +136,7 @@ TEST(SceneVarietyTest, TheLumenIsSeenThroughTheBevelOpening) {
     return -1.0;
   };
   // The face z = (1 + r) + (y − 2)·tan β; within half a B-scan of y_axis it is within 0.012 mm of 1.0.
-  EXPECT_NEAR(first_bright(a), 1.0, 0.012 + 2.5 * g.dz_mm);         // solid: the bevel face, at the axis
+  EXPECT_NEAR(first_bright(a), 1.0, 0.012 + 2.5 * g.dz_mm);        // solid: the bevel face, at the axis
   EXPECT_NEAR(first_bright(b), 1.0 + r_i, 2.5 * g.dz_mm + 0.005);  // hollow: the lumen's far wall
   // Behind the bevel (on the closed shaft) both show the outer top line at 1.0 − r.
   const int j_shaft = static_cast<int>(std::lround(0.5 / g.dy_mm));
@@ -164,7 +164,8 @@ TEST(SceneVarietyTest, AVesselShadowsTheLayersBelowIt) {
     double sum = 0.0;
     int n = 0;
     for (int j = 0; j < g.ny; ++j) {
-      for (int k = static_cast<int>(1.85 / g.dz_mm); k < static_cast<int>(1.98 / g.dz_mm); ++k, ++n) sum += img.ValueAt(i, j, k);
+      for (int k = static_cast<int>(1.85 / g.dz_mm); k < static_cast<int>(1.98 / g.dz_mm); ++k, ++n)
+        sum += img.ValueAt(i, j, k);
     }
     return sum / n;
   };
@@ -192,7 +193,8 @@ TEST(SceneVarietyTest, BloomingStreaksTheAScanOfASaturatedEcho) {
   auto mean = [&](const Volume& v, int ii, double z0, double z1) {
     double sum = 0.0;
     int count = 0;
-    for (int k = static_cast<int>(z0 / g.dz_mm); k < static_cast<int>(z1 / g.dz_mm); ++k, ++count) sum += v.ValueAt(ii, j, k);
+    for (int k = static_cast<int>(z0 / g.dz_mm); k < static_cast<int>(z1 / g.dz_mm); ++k, ++count)
+      sum += v.ValueAt(ii, j, k);
     return sum / count;
   };
   // 0.05–0.15 mm below the top line (0.845 mm): η (P − I_sat) e^{−|z−z_P|/ℓ} ≈ 16 · 0.8 → ~11 dB

@@ -8,9 +8,7 @@
 #include "common/io/preview.h"
 
 namespace octcal {
-namespace {
-
-}  // namespace
+namespace {}  // namespace
 
 std::filesystem::path TruthFileFor(const std::filesystem::path& dataset_folder) {
   std::filesystem::path folder = dataset_folder;
@@ -41,8 +39,10 @@ nlohmann::json TruthJson(const SimulatedWorld& world, const std::vector<FrameTru
   j["encoder_noise_mm"] = world.options().encoder_noise_mm;
   j["needle_diameter_mm"] = world.options().needle.diameter_mm;
   const NeedleModel& n = world.options().needle;
-  j["needle"] = {{"diameter_mm", n.diameter_mm}, {"inner_diameter_mm", n.inner_diameter_mm},
-                 {"bevel_angle_deg", n.bevel_angle_deg}, {"bevel_roll_deg", n.bevel_roll_deg},
+  j["needle"] = {{"diameter_mm", n.diameter_mm},
+                 {"inner_diameter_mm", n.inner_diameter_mm},
+                 {"bevel_angle_deg", n.bevel_angle_deg},
+                 {"bevel_roll_deg", n.bevel_roll_deg},
                  {"axis_O_at_start", ToJson(n.axis_O.normalized())}};
   j["distractors"] = {{"vessels", world.options().retina ? world.options().vessels.size() : 0},
                       {"floaters", world.options().floaters.size()},
@@ -59,7 +59,8 @@ nlohmann::json TruthJson(const SimulatedWorld& world, const std::vector<FrameTru
     if (t.p_Ball_O) f["p_Ball_O_mm"] = ToJson(*t.p_Ball_O);
     if (world.options().mount_drift.Moves()) {  // the mount of this frame
       nlohmann::json m = nlohmann::json::array();
-      for (int r = 0; r < 4; ++r) m.push_back({t.X_RO.matrix()(r, 0), t.X_RO.matrix()(r, 1), t.X_RO.matrix()(r, 2), t.X_RO.matrix()(r, 3)});
+      for (int r = 0; r < 4; ++r)
+        m.push_back({t.X_RO.matrix()(r, 0), t.X_RO.matrix()(r, 1), t.X_RO.matrix()(r, 2), t.X_RO.matrix()(r, 3)});
       f["X_RO_matrix"] = m;
     }
     jf.push_back(f);
@@ -68,8 +69,7 @@ nlohmann::json TruthJson(const SimulatedWorld& world, const std::vector<FrameTru
   return j;
 }
 
-SimulateDatasetSummary SimulateDataset(const SimulatedWorld& world,
-                                       const std::vector<Eigen::Vector3d>& trajectory_mm,
+SimulateDatasetSummary SimulateDataset(const SimulatedWorld& world, const std::vector<Eigen::Vector3d>& trajectory_mm,
                                        const std::filesystem::path& folder, bool write_distortion,
                                        const std::string& preview_prefix,
                                        const std::function<void(int, int)>& progress) {
@@ -88,8 +88,7 @@ SimulateDatasetSummary SimulateDataset(const SimulatedWorld& world,
   for (int f = 0; f < total; ++f) {
     const auto start = std::chrono::steady_clock::now();
     const SimulatedFrame frame = world.Acquire(trajectory_mm[static_cast<std::size_t>(f)], f);
-    summary.render_seconds +=
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    summary.render_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     char name[32];
     std::snprintf(name, sizeof(name), "frame_%03d.nrrd", f);
     WriteNrrd(frame.volume, folder / name);

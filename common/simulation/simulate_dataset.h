@@ -31,8 +31,7 @@ std::filesystem::path TruthFileFor(const std::filesystem::path& dataset_folder);
 /// model into `oct.distortion` (as a calibrated scanner would have it). With `preview_prefix`
 /// non-empty, PNG previews of the first frame are written there. `progress(done, total)` is
 /// called after each frame. Throws on I/O failure.
-SimulateDatasetSummary SimulateDataset(const SimulatedWorld& world,
-                                       const std::vector<Eigen::Vector3d>& trajectory_mm,
+SimulateDatasetSummary SimulateDataset(const SimulatedWorld& world, const std::vector<Eigen::Vector3d>& trajectory_mm,
                                        const std::filesystem::path& folder, bool write_distortion,
                                        const std::string& preview_prefix = "",
                                        const std::function<void(int, int)>& progress = {});

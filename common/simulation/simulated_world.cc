@@ -11,9 +11,7 @@ namespace {
 
 constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
 
-double Gaussian(SplitMix64* rng) {
-  return RandomTables::Get().gaussian[rng->Next() & RandomTables::kMask];
-}
+double Gaussian(SplitMix64* rng) { return RandomTables::Get().gaussian[rng->Next() & RandomTables::kMask]; }
 
 Eigen::Vector3d RandomUnit(SplitMix64* rng) {
   Eigen::Vector3d v(Gaussian(rng), Gaussian(rng), Gaussian(rng));
@@ -24,8 +22,7 @@ Eigen::Vector3d RandomUnit(SplitMix64* rng) {
 
 std::vector<Eigen::Vector3d> PaperTrajectory1(double step_mm) {
   std::vector<Eigen::Vector3d> out{Eigen::Vector3d::Zero()};
-  const Eigen::Vector3d axes[3] = {Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ(),
-                                   Eigen::Vector3d::UnitY()};
+  const Eigen::Vector3d axes[3] = {Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ(), Eigen::Vector3d::UnitY()};
   for (const Eigen::Vector3d& axis : axes) {
     for (int s = 0; s < 10; ++s) out.push_back(out.back() + step_mm * axis);
   }
@@ -35,8 +32,7 @@ std::vector<Eigen::Vector3d> PaperTrajectory1(double step_mm) {
 std::vector<Eigen::Vector3d> PaperTrajectory2(double step_mm) {
   std::vector<Eigen::Vector3d> out{Eigen::Vector3d::Zero()};
   for (int repeat = 0; repeat < 2; ++repeat) {
-    const Eigen::Vector3d axes[3] = {Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ(),
-                                     Eigen::Vector3d::UnitY()};
+    const Eigen::Vector3d axes[3] = {Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ(), Eigen::Vector3d::UnitY()};
     for (const Eigen::Vector3d& axis : axes) {
       for (int s = 0; s < 5; ++s) out.push_back(out.back() + step_mm * axis);
     }
@@ -191,8 +187,8 @@ Scene SimulatedWorld::SceneFor(const FrameTruth& truth) const {
 
 SimulatedFrame SimulatedWorld::Acquire(const Eigen::Vector3d& offset_mm, int index) const {
   SimulatedFrame frame = Move(offset_mm, index);
-  frame.volume = RenderOctVolume(SceneFor(frame.truth), options_.geometry, options_.distortion,
-                                 options_.realism, MixSeed(options_.seed, 1000 + index));
+  frame.volume = RenderOctVolume(SceneFor(frame.truth), options_.geometry, options_.distortion, options_.realism,
+                                 MixSeed(options_.seed, 1000 + index));
   if (options_.header_spacing_scale != Eigen::Vector3d::Ones()) {
     VolumeGeometry header = options_.geometry;
     header.dx_mm /= options_.header_spacing_scale.x();
@@ -210,7 +206,8 @@ SimulatedFrame SimulatedWorld::Move(const Eigen::Vector3d& offset_mm, int index)
   SimulatedFrame frame;
   frame.reported_position_mm = start_R_ + offset_mm;
   if (options_.full_poses) frame.reported_rotation = Eigen::Quaterniond(R_flange);
-  frame.truth = TruthAt(offset_mm + options_.encoder_noise_mm * encoder_error, R_flange, index * options_.frame_period_s);
+  frame.truth =
+      TruthAt(offset_mm + options_.encoder_noise_mm * encoder_error, R_flange, index * options_.frame_period_s);
   return frame;
 }
 
@@ -237,11 +234,11 @@ std::vector<Eigen::Vector3d> SimulatedWorld::RandomTrajectory(int count, double 
   int attempts = 0;
   while (static_cast<int>(out.size()) < count) {
     if (++attempts > 1000 * count) {
-      throw std::invalid_argument("random trajectory: no feasible positions in a " +
-                                  std::to_string(cube_mm) + " mm cube");
+      throw std::invalid_argument("random trajectory: no feasible positions in a " + std::to_string(cube_mm) +
+                                  " mm cube");
     }
-    const Eigen::Vector3d offset = cube_mm * Eigen::Vector3d(rng.Uniform() - 0.5, rng.Uniform() - 0.5,
-                                                             rng.Uniform() - 0.5);
+    const Eigen::Vector3d offset =
+        cube_mm * Eigen::Vector3d(rng.Uniform() - 0.5, rng.Uniform() - 0.5, rng.Uniform() - 0.5);
     const Eigen::Vector3d p = TruthAt(offset, Eigen::Matrix3d::Identity()).p_Tip_raw;
     const double margin = 0.25;
     // 0.3 mm clearance above the retina, plus up to 0.2 mm for the bowl rising off-centre.

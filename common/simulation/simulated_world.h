@@ -75,12 +75,12 @@ struct SimulatedWorldOptions {
   /// nominal field of view is only approximate. Rendering uses the true spacings (`geometry`);
   /// the written volumes carry geometry.d / this.
   Eigen::Vector3d header_spacing_scale = Eigen::Vector3d::Ones();
-  double encoder_noise_mm = 0.001;  ///< σ per axis between reported and actual position.
+  double encoder_noise_mm = 0.001;       ///< σ per axis between reported and actual position.
   double mount_perturbation_deg = 20.0;  ///< Random mount: nominal (z flipped) ± this.
-  bool full_poses = false;  ///< Robot reports flange poses and rotates the tool.
-  double pose_rotation_deg = 3.0;  ///< σ of the random tool rotation per frame (full poses).
-  MountDrift mount_drift;          ///< None by default: X_RO is constant.
-  double frame_period_s = 15.0;    ///< Frame i is acquired at i · frame_period_s.
+  bool full_poses = false;               ///< Robot reports flange poses and rotates the tool.
+  double pose_rotation_deg = 3.0;        ///< σ of the random tool rotation per frame (full poses).
+  MountDrift mount_drift;                ///< None by default: X_RO is constant.
+  double frame_period_s = 15.0;          ///< Frame i is acquired at i · frame_period_s.
   std::uint64_t seed = 1;
 
   bool IsValid(std::string* error) const;
@@ -98,18 +98,18 @@ SlidePlacement RandomSlide(const VolumeGeometry& geometry, std::uint64_t seed, i
 
 /// What the world hides: the truth for one acquisition.
 struct FrameTruth {
-  Eigen::Vector3d p_Tip_O;          ///< Needle's sharp point, corrected OCT frame (mm).
-  Eigen::Vector3d p_Tip_raw;        ///< Same point in raw (distorted) OCT coordinates (true mm).
-  Eigen::Vector3d axis_O;           ///< Needle direction towards the tip.
-  std::optional<Eigen::Vector3d> p_Ball_O;  ///< Ball centre when there is a ball.
-  Eigen::Vector3d p_Tip_R;          ///< The tip in the robot frame (actual, not reported).
-  double time_s = 0.0;              ///< Acquisition time.
+  Eigen::Vector3d p_Tip_O;                                 ///< Needle's sharp point, corrected OCT frame (mm).
+  Eigen::Vector3d p_Tip_raw;                               ///< Same point in raw (distorted) OCT coordinates (true mm).
+  Eigen::Vector3d axis_O;                                  ///< Needle direction towards the tip.
+  std::optional<Eigen::Vector3d> p_Ball_O;                 ///< Ball centre when there is a ball.
+  Eigen::Vector3d p_Tip_R;                                 ///< The tip in the robot frame (actual, not reported).
+  double time_s = 0.0;                                     ///< Acquisition time.
   Eigen::Isometry3d X_RO = Eigen::Isometry3d::Identity();  ///< The mount at that time.
 };
 
 /// One acquisition: the robot's report and the OCT volume taken there, plus the truth.
 struct SimulatedFrame {
-  Eigen::Vector3d reported_position_mm;          ///< Tool reference point (translations).
+  Eigen::Vector3d reported_position_mm;                 ///< Tool reference point (translations).
   std::optional<Eigen::Quaterniond> reported_rotation;  ///< Flange rotation (full poses).
   Volume volume;
   FrameTruth truth;

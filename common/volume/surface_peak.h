@@ -19,7 +19,6 @@ namespace octcal {
 /// first sample of the bright run) in `a_scan` of `nz` samples. Climbs to the run's first
 /// local maximum. `saturated` is the grey level treated as clipped (255 for uint8).
 /// Returns nothing if the peak touches either end of the A-scan.
-std::optional<double> SurfacePeakDepth(const std::uint8_t* a_scan, int nz, int k_first,
-                                       int saturated = 255);
+std::optional<double> SurfacePeakDepth(const std::uint8_t* a_scan, int nz, int k_first, int saturated = 255);
 
 }  // namespace octcal

@@ -7,18 +7,24 @@ namespace octcal {
 
 std::size_t BytesPerVoxel(VoxelType type) {
   switch (type) {
-    case VoxelType::kUint8: return 1;
-    case VoxelType::kUint16: return 2;
-    case VoxelType::kFloat32: return 4;
+    case VoxelType::kUint8:
+      return 1;
+    case VoxelType::kUint16:
+      return 2;
+    case VoxelType::kFloat32:
+      return 4;
   }
   return 0;
 }
 
 int OpenCvDepth(VoxelType type) {
   switch (type) {
-    case VoxelType::kUint8: return CV_8U;
-    case VoxelType::kUint16: return CV_16U;
-    case VoxelType::kFloat32: return CV_32F;
+    case VoxelType::kUint8:
+      return CV_8U;
+    case VoxelType::kUint16:
+      return CV_16U;
+    case VoxelType::kFloat32:
+      return CV_32F;
   }
   return CV_8U;
 }
@@ -43,8 +49,7 @@ bool VolumeGeometry::IsValid(std::string* error) const {
   const char* spacing_names[3] = {"dx", "dy", "dz"};
   for (int a = 0; a < 3; ++a) {
     if (!std::isfinite(spacings[a]) || spacings[a] <= 0.0) {
-      why << "spacing " << spacing_names[a] << " = " << spacings[a]
-          << " mm is not a finite positive number";
+      why << "spacing " << spacing_names[a] << " = " << spacings[a] << " mm is not a finite positive number";
       if (error) *error = why.str();
       return false;
     }
@@ -53,8 +58,7 @@ bool VolumeGeometry::IsValid(std::string* error) const {
 }
 
 bool VolumeGeometry::operator==(const VolumeGeometry& o) const {
-  return nx == o.nx && ny == o.ny && nz == o.nz && dx_mm == o.dx_mm && dy_mm == o.dy_mm &&
-         dz_mm == o.dz_mm;
+  return nx == o.nx && ny == o.ny && nz == o.nz && dx_mm == o.dx_mm && dy_mm == o.dy_mm && dz_mm == o.dz_mm;
 }
 
 Volume::Volume(VoxelType type, const VolumeGeometry& geometry) : type_(type), geometry_(geometry) {
@@ -71,9 +75,10 @@ void RequireBytesFor(VoxelType type, const VolumeGeometry& geometry, std::size_t
   if (!geometry.IsValid(&error)) throw std::invalid_argument("invalid volume geometry: " + error);
   const std::size_t needed = geometry.voxel_count() * BytesPerVoxel(type);
   if (byte_count != needed) {
-    throw std::invalid_argument("volume data has " + std::to_string(byte_count) + " bytes, " + std::to_string(geometry.nx) +
-                                "×" + std::to_string(geometry.ny) + "×" + std::to_string(geometry.nz) + " " +
-                                ToString(type) + " needs " + std::to_string(needed));
+    throw std::invalid_argument("volume data has " + std::to_string(byte_count) + " bytes, " +
+                                std::to_string(geometry.nx) + "×" + std::to_string(geometry.ny) + "×" +
+                                std::to_string(geometry.nz) + " " + ToString(type) + " needs " +
+                                std::to_string(needed));
   }
 }
 
@@ -121,25 +126,27 @@ void Volume::CheckOwned() const {
 
 void Volume::CheckType(VoxelType requested) const {
   if (requested != type_) {
-    throw std::logic_error("volume holds " + ToString(type_) + " voxels, not " +
-                           ToString(requested));
+    throw std::logic_error("volume holds " + ToString(type_) + " voxels, not " + ToString(requested));
   }
 }
 
 double Volume::ValueAtOffset(std::size_t o) const {
   const std::uint8_t* b = bytes();
   switch (type_) {
-    case VoxelType::kUint8: return b[o];
-    case VoxelType::kUint16: return reinterpret_cast<const std::uint16_t*>(b)[o];
-    case VoxelType::kFloat32: return reinterpret_cast<const float*>(b)[o];
+    case VoxelType::kUint8:
+      return b[o];
+    case VoxelType::kUint16:
+      return reinterpret_cast<const std::uint16_t*>(b)[o];
+    case VoxelType::kFloat32:
+      return reinterpret_cast<const float*>(b)[o];
   }
   return 0.0;
 }
 
 cv::Mat Volume::BScanOver(const std::uint8_t* b, int j) const {
   if (j < 0 || j >= geometry_.ny) {
-    throw std::out_of_range("B-scan index " + std::to_string(j) + " is outside [0, " +
-                            std::to_string(geometry_.ny) + ")");
+    throw std::out_of_range("B-scan index " + std::to_string(j) + " is outside [0, " + std::to_string(geometry_.ny) +
+                            ")");
   }
   // OpenCV has no read-only Mat: the const overload hands out the const voxels by contract.
   return cv::Mat(geometry_.nx, geometry_.nz, CV_MAKETYPE(OpenCvDepth(type_), 1),

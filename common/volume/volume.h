@@ -29,10 +29,20 @@ inline std::string ToString(VoxelType type) { return NameOf(kVoxelTypeNames, typ
 /// Bytes per voxel: 1, 2 or 4.
 std::size_t BytesPerVoxel(VoxelType type);
 
-template <typename T> constexpr VoxelType VoxelTypeOf();
-template <> constexpr VoxelType VoxelTypeOf<std::uint8_t>() { return VoxelType::kUint8; }
-template <> constexpr VoxelType VoxelTypeOf<std::uint16_t>() { return VoxelType::kUint16; }
-template <> constexpr VoxelType VoxelTypeOf<float>() { return VoxelType::kFloat32; }
+template <typename T>
+constexpr VoxelType VoxelTypeOf();
+template <>
+constexpr VoxelType VoxelTypeOf<std::uint8_t>() {
+  return VoxelType::kUint8;
+}
+template <>
+constexpr VoxelType VoxelTypeOf<std::uint16_t>() {
+  return VoxelType::kUint16;
+}
+template <>
+constexpr VoxelType VoxelTypeOf<float>() {
+  return VoxelType::kFloat32;
+}
 
 /// Sample counts and spacings of a volume. Spacings in mm.
 struct VolumeGeometry {
@@ -53,17 +63,12 @@ struct VolumeGeometry {
   bool IsValid(std::string* error) const;
 
   std::size_t voxel_count() const {
-    return static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny) *
-           static_cast<std::size_t>(nz);
+    return static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny) * static_cast<std::size_t>(nz);
   }
   /// Raw coordinates (mm) of voxel (i, j, k); fractional indices are allowed.
-  Eigen::Vector3d RawPoint_mm(double i, double j, double k) const {
-    return {i * dx_mm, j * dy_mm, k * dz_mm};
-  }
+  Eigen::Vector3d RawPoint_mm(double i, double j, double k) const { return {i * dx_mm, j * dy_mm, k * dz_mm}; }
   /// Field of view (mm) spanned by the sample centres: ((N−1)·d per axis).
-  Eigen::Vector3d Extent_mm() const {
-    return {(nx - 1) * dx_mm, (ny - 1) * dy_mm, (nz - 1) * dz_mm};
-  }
+  Eigen::Vector3d Extent_mm() const { return {(nx - 1) * dx_mm, (ny - 1) * dy_mm, (nz - 1) * dz_mm}; }
   bool operator==(const VolumeGeometry& other) const;
 };
 
@@ -107,18 +112,20 @@ class Volume {
 
   /// Typed access to all voxels. Throws std::logic_error if T is not the voxel type (or, for
   /// the non-const one, if the volume is a view).
-  template <typename T> T* data() {
+  template <typename T>
+  T* data() {
     CheckType(VoxelTypeOf<T>());
     return reinterpret_cast<T*>(bytes());
   }
-  template <typename T> const T* data() const {
+  template <typename T>
+  const T* data() const {
     CheckType(VoxelTypeOf<T>());
     return reinterpret_cast<const T*>(bytes());
   }
 
   std::size_t Offset(int i, int j, int k) const {
-    return (static_cast<std::size_t>(j) * geometry_.nx + static_cast<std::size_t>(i)) *
-               geometry_.nz + static_cast<std::size_t>(k);
+    return (static_cast<std::size_t>(j) * geometry_.nx + static_cast<std::size_t>(i)) * geometry_.nz +
+           static_cast<std::size_t>(k);
   }
   /// Voxel value as double, whatever the type (no bounds check).
   double ValueAt(int i, int j, int k) const { return ValueAtOffset(Offset(i, j, k)); }

@@ -129,9 +129,10 @@ void Acquisition::Serve(const msg::AcquisitionRequest& request, std::chrono::ste
   std::optional<msg::OctVolume> sample;
   if (volume) {
     try {
-      sample = dds::ToMsg(std::move(*volume), dds::MakeHeader(request.header().run_id(), request.header().move_id(),
-                                                              request.header().acquisition_id()),
-                          request.flat_slide());
+      sample = dds::ToMsg(
+          std::move(*volume),
+          dds::MakeHeader(request.header().run_id(), request.header().move_id(), request.header().acquisition_id()),
+          request.flat_slide());
     } catch (const std::invalid_argument& e) {
       reason = e.what();
       volume.reset();
@@ -186,8 +187,9 @@ bool Acquisition::WriteOrRenew(std::unique_ptr<VolumeWriter>* writer, const dds:
   if (queue_.stopped()) return false;
   // Watchdog: a reader that stalled (or died with the volume unacknowledged) holds this writer's
   // history; a new writer starts clean and its readers match it afresh.
-  spdlog::error("{}: write refused for {} s with {} reader(s) matched: a reader stalled or died; making the writer anew",
-                spec.name, options_.subscriber_wait_s, (*writer)->matched_readers());
+  spdlog::error(
+      "{}: write refused for {} s with {} reader(s) matched: a reader stalled or died; making the writer anew",
+      spec.name, options_.subscriber_wait_s, (*writer)->matched_readers());
   had_all_readers_.erase(writer->get());
   writer->reset();
   *writer = std::make_unique<VolumeWriter>(node_, spec);

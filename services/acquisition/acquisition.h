@@ -88,8 +88,8 @@ class Acquisition {
   std::map<MoveKey, msg::AcquisitionStatus> served_ok_;  ///< The latest run's.
 
   dds::Node node_;
-  std::unique_ptr<VolumeWriter> volume_writer_;  ///< octcal/oct/volume
-  std::unique_ptr<VolumeWriter> slide_writer_;   ///< octcal/oct/slide
+  std::unique_ptr<VolumeWriter> volume_writer_;    ///< octcal/oct/volume
+  std::unique_ptr<VolumeWriter> slide_writer_;     ///< octcal/oct/slide
   std::set<const VolumeWriter*> had_all_readers_;  ///< Writers that once matched `volume_readers`.
   dds::Writer<msg::AcquisitionStatusPubSubType> status_writer_;
   dds::Reader<msg::SimRobotMotionPubSubType> motion_reader_;

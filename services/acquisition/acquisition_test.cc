@@ -62,7 +62,8 @@ TEST(AcquisitionTest, AnswersARepeatedRequestWithItsStatusAndNoSecondVolume) {
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
     while (std::chrono::steady_clock::now() < deadline) {
       std::shared_ptr<msg::AcquisitionStatus> s = statuses.TakeNext(std::chrono::milliseconds(200));
-      if (s && s->header().move_id() == move) return s->outcome() == msg::ACQUISITION_OK ? "ok" : s->message().to_string();
+      if (s && s->header().move_id() == move)
+        return s->outcome() == msg::ACQUISITION_OK ? "ok" : s->message().to_string();
     }
     return "no status";
   };

@@ -35,18 +35,24 @@ namespace {
 
 VoxelType FromMsg(msg::VoxelType t) {
   switch (t) {
-    case msg::VOXEL_UINT8: return VoxelType::kUint8;
-    case msg::VOXEL_UINT16: return VoxelType::kUint16;
-    case msg::VOXEL_FLOAT32: return VoxelType::kFloat32;
+    case msg::VOXEL_UINT8:
+      return VoxelType::kUint8;
+    case msg::VOXEL_UINT16:
+      return VoxelType::kUint16;
+    case msg::VOXEL_FLOAT32:
+      return VoxelType::kFloat32;
   }
   throw std::invalid_argument("OctVolume.voxel_type " + std::to_string(static_cast<int>(t)) + " is unknown");
 }
 
 msg::VoxelType ToMsg(VoxelType t) {
   switch (t) {
-    case VoxelType::kUint8: return msg::VOXEL_UINT8;
-    case VoxelType::kUint16: return msg::VOXEL_UINT16;
-    case VoxelType::kFloat32: return msg::VOXEL_FLOAT32;
+    case VoxelType::kUint8:
+      return msg::VOXEL_UINT8;
+    case VoxelType::kUint16:
+      return msg::VOXEL_UINT16;
+    case VoxelType::kFloat32:
+      return msg::VOXEL_FLOAT32;
   }
   return msg::VOXEL_UINT8;
 }
@@ -88,8 +94,9 @@ namespace {
 
 void RequireFitsOctVolume(const Volume& v) {
   if (v.byte_size() > kMaxVolumeBytes) {
-    throw std::invalid_argument("volume of " + std::to_string(v.byte_size()) + " bytes is larger than an OctVolume carries (" +
-                                std::to_string(kMaxVolumeBytes) + " bytes, 256 MiB)");
+    throw std::invalid_argument("volume of " + std::to_string(v.byte_size()) +
+                                " bytes is larger than an OctVolume carries (" + std::to_string(kMaxVolumeBytes) +
+                                " bytes, 256 MiB)");
   }
 }
 
@@ -187,13 +194,15 @@ Eigen::Matrix4d MatrixOf(const msg::HandEyeCalibration& c) {
 }
 
 nlohmann::json ToJson(const msg::SampleHeader& s) {
-  return {{"source_time_ns", s.source_time_ns()}, {"run_id", s.run_id()}, {"move_id", s.move_id()},
+  return {{"source_time_ns", s.source_time_ns()},
+          {"run_id", s.run_id()},
+          {"move_id", s.move_id()},
           {"acquisition_id", s.acquisition_id()}};
 }
 nlohmann::json ToJson(const msg::RobotState& s) {
-  nlohmann::json j{{"header", ToJson(s.header())}, {"position_mm", Array(s.position_mm())},
-                   {"has_rotation", s.has_rotation()}, {"settled", s.settled()}, {"move_count", s.move_count()},
-                   {"watch_run", s.watch_run()}};
+  nlohmann::json j{{"header", ToJson(s.header())},     {"position_mm", Array(s.position_mm())},
+                   {"has_rotation", s.has_rotation()}, {"settled", s.settled()},
+                   {"move_count", s.move_count()},     {"watch_run", s.watch_run()}};
   if (s.has_rotation()) j["quaternion_wxyz"] = s.quaternion_wxyz();
   return j;
 }
@@ -209,22 +218,35 @@ nlohmann::json ToJson(const msg::SimRobotMotion& s) {
   return {{"header", ToJson(s.header())}, {"offset_mm", Array(s.offset_mm())}, {"frame_index", s.frame_index()}};
 }
 nlohmann::json ToJson(const msg::OctVolume& s) {
-  return {{"header", ToJson(s.header())}, {"sizes", {s.nx(), s.ny(), s.nz()}},
-          {"spacings_mm", {s.dx_mm(), s.dy_mm(), s.dz_mm()}}, {"voxel_type", static_cast<int>(s.voxel_type())},
-          {"flat_slide", s.flat_slide()}, {"bytes", s.data().size()}};
+  return {{"header", ToJson(s.header())},
+          {"sizes", {s.nx(), s.ny(), s.nz()}},
+          {"spacings_mm", {s.dx_mm(), s.dy_mm(), s.dz_mm()}},
+          {"voxel_type", static_cast<int>(s.voxel_type())},
+          {"flat_slide", s.flat_slide()},
+          {"bytes", s.data().size()}};
 }
 nlohmann::json ToJson(const msg::TipObservation& s) {
-  return {{"header", ToJson(s.header())},        {"status", TipStatusName(s.status())},
+  return {{"header", ToJson(s.header())},
+          {"status", TipStatusName(s.status())},
           {"message", s.message().to_string()},
-          {"corrected", s.corrected()},          {"fitted_with_model", s.fitted_with_model()},
-          {"tip_mm", Array(s.tip_mm())},         {"tip_raw_mm", Array(s.tip_raw_mm())},
-          {"ball", s.ball()},                    {"needle_votes", s.needle_votes()},
-          {"footprint_a_scans", s.footprint_a_scans()}, {"edge_distance_mm", s.edge_distance_mm()},
-          {"detection_time_s", s.detection_time_s()}, {"volume_time_ns", s.volume_time_ns()}};
+          {"corrected", s.corrected()},
+          {"fitted_with_model", s.fitted_with_model()},
+          {"tip_mm", Array(s.tip_mm())},
+          {"tip_raw_mm", Array(s.tip_raw_mm())},
+          {"ball", s.ball()},
+          {"needle_votes", s.needle_votes()},
+          {"footprint_a_scans", s.footprint_a_scans()},
+          {"edge_distance_mm", s.edge_distance_mm()},
+          {"detection_time_s", s.detection_time_s()},
+          {"volume_time_ns", s.volume_time_ns()}};
 }
 nlohmann::json ToJson(const msg::DistortionModel& s) {
-  return {{"header", ToJson(s.header())}, {"x_c", s.x_c()},   {"z_xc", s.z_xc()},
-          {"y_c", s.y_c()},               {"z_yc", s.z_yc()}, {"flatness_rms_mm", s.flatness_rms_mm()}};
+  return {{"header", ToJson(s.header())},
+          {"x_c", s.x_c()},
+          {"z_xc", s.z_xc()},
+          {"y_c", s.y_c()},
+          {"z_yc", s.z_yc()},
+          {"flatness_rms_mm", s.flatness_rms_mm()}};
 }
 nlohmann::json ToJson(const msg::CalibrationControl& s) {
   return {{"header", ToJson(s.header())},
@@ -260,8 +282,11 @@ nlohmann::json ToJson(const msg::HandEyeCalibration& s) {
   return j;
 }
 nlohmann::json ToJson(const msg::CalibrationProgress& s) {
-  return {{"header", ToJson(s.header())}, {"pairs", s.pairs()}, {"observations", s.observations()},
-          {"pairs_expected", s.pairs_expected()}, {"mean_residual_mm", s.mean_residual_mm()},
+  return {{"header", ToJson(s.header())},
+          {"pairs", s.pairs()},
+          {"observations", s.observations()},
+          {"pairs_expected", s.pairs_expected()},
+          {"mean_residual_mm", s.mean_residual_mm()},
           {"message", s.message().to_string()}};
 }
 nlohmann::json ToJson(const msg::CalibrationHealth& s) {
@@ -272,8 +297,8 @@ nlohmann::json ToJson(const msg::CalibrationHealth& s) {
           {"threshold_mm", s.threshold_mm()},
           {"alarm", s.alarm()},
           {"tracking", NameOrValue(kTrackingStatusNames, s.tracking())},
-          {"prequential_error_mm", s.prequential_error_mm() < 0 ? nlohmann::json(nullptr)
-                                                                 : nlohmann::json(s.prequential_error_mm())},
+          {"prequential_error_mm",
+           s.prequential_error_mm() < 0 ? nlohmann::json(nullptr) : nlohmann::json(s.prequential_error_mm())},
           {"predicted_error_mm", s.predicted_error_mm()},
           {"drift_rate_mm_per_h", Array(s.drift_rate_mm_per_h())},
           {"drift_rate_sigma_mm_per_h", s.drift_rate_sigma_mm_per_h()},

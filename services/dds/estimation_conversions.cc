@@ -9,7 +9,9 @@ namespace octcal::dds {
 
 namespace {
 
-bool Finite(const std::array<double, 3>& a) { return std::isfinite(a[0]) && std::isfinite(a[1]) && std::isfinite(a[2]); }
+bool Finite(const std::array<double, 3>& a) {
+  return std::isfinite(a[0]) && std::isfinite(a[1]) && std::isfinite(a[2]);
+}
 
 template <typename T>
 std::optional<T> Refuse(std::string* why, const std::string& reason) {
@@ -54,7 +56,8 @@ std::optional<TipReport> FromMsg(const msg::TipObservation& t, std::string* why)
   if (t.header().run_id() == 0) return Refuse<TipReport>(why, "tip without a run id");
   const std::optional<DetectionStatus> status = FromMsg(t.status());
   if (!status) {
-    return Refuse<TipReport>(why, "tip with an unknown status " + std::to_string(static_cast<std::uint32_t>(t.status())));
+    return Refuse<TipReport>(why,
+                             "tip with an unknown status " + std::to_string(static_cast<std::uint32_t>(t.status())));
   }
   if (*status == DetectionStatus::kOk && !Finite(t.tip_mm())) {
     return Refuse<TipReport>(why, "tip reported found at a position that is not finite");
@@ -71,7 +74,8 @@ std::optional<RunCommand> FromMsg(const msg::CalibrationControl& c, std::string*
   if (why) why->clear();
   if (c.command() == msg::CONTROL_STOP) return std::nullopt;
   if (c.command() != msg::CONTROL_START && c.command() != msg::CONTROL_WATCH) {
-    return Refuse<RunCommand>(why, "control with an unknown command " + std::to_string(static_cast<std::uint32_t>(c.command())));
+    return Refuse<RunCommand>(
+        why, "control with an unknown command " + std::to_string(static_cast<std::uint32_t>(c.command())));
   }
   if (c.header().run_id() == 0) return Refuse<RunCommand>(why, "control without a run id");
   RunCommand command;
@@ -90,9 +94,12 @@ std::optional<RunCommand> FromMsg(const msg::CalibrationControl& c, std::string*
 
 msg::TrackingStatus ToMsg(DriftTrackerStatus status) {
   switch (status) {
-    case DriftTrackerStatus::kCollecting: return msg::TRACKING_COLLECTING;
-    case DriftTrackerStatus::kTracking: return msg::TRACKING_OK;
-    case DriftTrackerStatus::kAlarm: return msg::TRACKING_ALARM;
+    case DriftTrackerStatus::kCollecting:
+      return msg::TRACKING_COLLECTING;
+    case DriftTrackerStatus::kTracking:
+      return msg::TRACKING_OK;
+    case DriftTrackerStatus::kAlarm:
+      return msg::TRACKING_ALARM;
   }
   throw std::logic_error("drift tracker status " + std::to_string(static_cast<int>(status)) + " has no message value");
 }

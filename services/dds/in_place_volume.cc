@@ -33,8 +33,8 @@ InPlaceFields ParseInPlace(const std::uint8_t* cdr) {
     throw std::invalid_argument(std::string("OctVolume: its fields do not parse (") + e.what() + ")");
   }
   if (voxel_bytes > kMaxVolumeBytes) {
-    throw std::invalid_argument("OctVolume.data has " + std::to_string(voxel_bytes) + " bytes, more than its bound of " +
-                                std::to_string(kMaxVolumeBytes));
+    throw std::invalid_argument("OctVolume.data has " + std::to_string(voxel_bytes) +
+                                " bytes, more than its bound of " + std::to_string(kMaxVolumeBytes));
   }
   if (in.endianness() != eprosima::fastcdr::Cdr::DEFAULT_ENDIAN && out.fields.voxel_type() != msg::VOXEL_UINT8) {
     throw std::invalid_argument("OctVolume: multi-byte voxels in the other byte order cannot be read in place");
@@ -48,7 +48,11 @@ LoanedVolume::LoanedVolume(eprosima::fastdds::dds::DataReader* reader, SharedPag
                            std::unique_ptr<Sequence> samples,
                            std::unique_ptr<eprosima::fastdds::dds::SampleInfoSeq> infos,
                            std::shared_ptr<const SharedMappingCopy> pool, bool gone)
-    : reader_(reader), releaser_(releaser), pool_(std::move(pool)), samples_(std::move(samples)), infos_(std::move(infos)) {
+    : reader_(reader),
+      releaser_(releaser),
+      pool_(std::move(pool)),
+      samples_(std::move(samples)),
+      infos_(std::move(infos)) {
   if (gone) {
     problem_ = "OctVolume: its writer left before it was read (the writer's pool is unmapped)";
     return;

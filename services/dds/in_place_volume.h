@@ -102,7 +102,7 @@ class LoanedVolume {
   std::unique_ptr<eprosima::fastdds::dds::SampleInfoSeq> infos_;
   InPlaceFields parsed_;
   mutable bool viewed_ = false;  ///< View() handed out the voxels.
-  std::string problem_;  ///< Why the bytes do not parse; empty when they do.
+  std::string problem_;          ///< Why the bytes do not parse; empty when they do.
 };
 
 /// Takes volumes from one topic in place (pull mode, like Reader::TakeNext: with a KEEP_ALL

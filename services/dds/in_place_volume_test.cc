@@ -80,7 +80,8 @@ TEST(InPlaceVolumeTest, RefusesBytesThatDoNotDescribeAVolume) {
   msg::OctVolume sent = Sample(1);
   std::string bytes = Padded(sent);
   const dds::InPlaceFields parsed = dds::ParseInPlace(reinterpret_cast<const std::uint8_t*>(bytes.data()));
-  const std::size_t count_at = static_cast<std::size_t>(parsed.voxels - reinterpret_cast<const std::uint8_t*>(bytes.data())) - 4;
+  const std::size_t count_at =
+      static_cast<std::size_t>(parsed.voxels - reinterpret_cast<const std::uint8_t*>(bytes.data())) - 4;
   const std::uint32_t huge = 0xFFFFFFF0u;
   std::memcpy(&bytes[count_at], &huge, 4);
   try {
@@ -189,7 +190,7 @@ TEST_F(InPlaceVolumeDdsTest, AVolumeReadInPlaceIsNotOverwrittenByTheStream) {
 // (PageRelease::kNever), every slot it has read stays in its resident set.
 TEST_F(InPlaceVolumeDdsTest, GivesBackAVolumesSharedPagesWhenItsLoanEnds) {
   constexpr std::size_t kVolumeBytes = 128 * 64 * 1024;  // 8 MiB
-  constexpr std::size_t kPoolSlots = 4;                   // deploy/fastdds_profiles.xml's volume writer
+  constexpr std::size_t kPoolSlots = 4;                  // deploy/fastdds_profiles.xml's volume writer
   for (PageRelease policy : {PageRelease::kNever, PageRelease::kAlways}) {
     SCOPED_TRACE("page release " + ToString(policy));
     dds::Node writer_node(Options(93, true)), reader_node(Options(93, false));

@@ -5,13 +5,13 @@
 #include <filesystem>
 #include <mutex>
 
+#include <fastrtps/xmlparser/XMLProfileManager.h>
+#include <spdlog/sinks/stdout_sinks.h>
+#include <spdlog/spdlog.h>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
 #include <fastdds/dds/log/Log.hpp>
 #include <fastdds/dds/log/StdoutErrConsumer.hpp>
-#include <fastrtps/xmlparser/XMLProfileManager.h>
-#include <spdlog/sinks/stdout_sinks.h>
-#include <spdlog/spdlog.h>
 
 namespace octcal::dds {
 namespace {
@@ -165,11 +165,13 @@ Node::Node(const NodeOptions& options, eprosima::fastdds::dds::DomainParticipant
   const std::string security_dir = SecurityDirInUse(options);
   if (secure) {
     AddSecurityProperties(security_dir, options.security_role, &qos.properties());
-    Log().info("DDS Security on: {} as {} with the credentials in {}", options.name, options.security_role, security_dir);
+    Log().info("DDS Security on: {} as {} with the credentials in {}", options.name, options.security_role,
+               security_dir);
   } else {
-    Log().warn("DDS Security OFF ({}): {} neither proves who it is nor checks who it talks to, and anything on "
-               "the network can read and write every octcal topic of domain {}",
-               why_off, options.name, options.domain_id);
+    Log().warn(
+        "DDS Security OFF ({}): {} neither proves who it is nor checks who it talks to, and anything on "
+        "the network can read and write every octcal topic of domain {}",
+        why_off, options.name, options.domain_id);
   }
   participant_ = factory->create_participant(options.domain_id, qos, listener);
   if (!participant_) {
@@ -198,7 +200,8 @@ eprosima::fastdds::dds::Topic* Node::TopicFor(const TopicSpec& spec, eprosima::f
   const std::string name(spec.name);
   if (auto it = topics_.find(name); it != topics_.end()) return it->second;
   if (support.get_type_name() != spec.type) {
-    throw std::runtime_error(name + ": type " + support.get_type_name() + " is not the topic's " + std::string(spec.type));
+    throw std::runtime_error(name + ": type " + support.get_type_name() + " is not the topic's " +
+                             std::string(spec.type));
   }
   if (support.register_type(participant_) != ReturnCode_t::RETCODE_OK) {
     throw std::runtime_error(name + ": cannot register type " + support.get_type_name());

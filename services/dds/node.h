@@ -40,7 +40,7 @@ namespace octcal::dds {
 
 struct NodeOptions {
   int domain_id = 0;
-  std::string profiles_file;  ///< Fast DDS XML; empty = environment or the project's default.
+  std::string profiles_file;    ///< Fast DDS XML; empty = environment or the project's default.
   std::string name = "octcal";  ///< Participant name (shown by `octcal topics`).
   /// Participant profile "octcal_volume_participant" (a shared-memory segment that holds
   /// volumes in flight) instead of "octcal_participant" (a small one): only a participant that
@@ -116,7 +116,8 @@ inline bool WaitForUnread(eprosima::fastdds::dds::DataReader* reader, std::chron
   const auto left = deadline - std::chrono::steady_clock::now();
   if (left <= std::chrono::steady_clock::duration::zero()) return false;
   reader->wait_for_unread_message(eprosima::fastrtps::Duration_t(
-      std::chrono::duration<double>(std::min<std::chrono::steady_clock::duration>(left, std::chrono::milliseconds(100))).count()));
+      std::chrono::duration<double>(std::min<std::chrono::steady_clock::duration>(left, std::chrono::milliseconds(100)))
+          .count()));
   return true;
 }
 
@@ -145,8 +146,8 @@ class Writer {
   /// KEEP_ALL history (the readers are behind: this paces the writer), and Fast DDS 2.9 at times
   /// also after 4–200 ms (RETCODE_TIMEOUT), long before the profile's max_blocking_time, while
   /// the previous sample's acknowledgement is on its way.
-  bool WriteWithin(Sample& sample, std::chrono::steady_clock::duration timeout, std::chrono::steady_clock::duration retry,
-                   const std::atomic<bool>* stop = nullptr) {
+  bool WriteWithin(Sample& sample, std::chrono::steady_clock::duration timeout,
+                   std::chrono::steady_clock::duration retry, const std::atomic<bool>* stop = nullptr) {
     const auto deadline = std::chrono::steady_clock::now() + timeout;
     while (!TryWrite(sample)) {
       if (std::chrono::steady_clock::now() > deadline || (stop && *stop)) return false;
@@ -170,9 +171,8 @@ class Writer {
   }
   /// Waits until every matched reliable reader acknowledged what was written.
   bool WaitForAcknowledgments(std::chrono::milliseconds timeout) {
-    return writer_->wait_for_acknowledgments(
-               eprosima::fastrtps::Duration_t(static_cast<double>(timeout.count()) / 1000.0)) ==
-           eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK;
+    return writer_->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(
+               static_cast<double>(timeout.count()) / 1000.0)) == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK;
   }
 
  private:

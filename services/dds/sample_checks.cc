@@ -36,9 +36,11 @@ bool IsValidSample(const msg::TipObservation& t, std::string* why) {
     return Refuse(why, "tip with an unknown status " + std::to_string(static_cast<std::uint32_t>(t.status())));
   }
   if (t.status() != msg::TIP_OK) return true;  // no tip: its coordinates are not used
-  if (!Finite(t.tip_mm()) || !Finite(t.tip_raw_mm())) return Refuse(why, "tip reported found at a position that is not finite");
+  if (!Finite(t.tip_mm()) || !Finite(t.tip_raw_mm()))
+    return Refuse(why, "tip reported found at a position that is not finite");
   if (!Within(t.tip_mm(), kMaxCoordinateMm) || !Within(t.tip_raw_mm(), kMaxCoordinateMm)) {
-    return Refuse(why, "tip reported found farther than " + std::to_string(kMaxCoordinateMm) + " mm from the OCT's origin");
+    return Refuse(why,
+                  "tip reported found farther than " + std::to_string(kMaxCoordinateMm) + " mm from the OCT's origin");
   }
   return true;
 }
@@ -61,7 +63,8 @@ bool IsValidSample(const msg::HandEyeCalibration& c, std::string* why) {
       return Refuse(why, "calibration with a scale of " + std::to_string(s) + " (|scale| must be in [0.001, 1000])");
     }
   }
-  if (!Within(c.translation_mm(), kMaxCoordinateMm) || !Within(std::array<double, 3>{m[3], m[7], m[11]}, kMaxCoordinateMm)) {
+  if (!Within(c.translation_mm(), kMaxCoordinateMm) ||
+      !Within(std::array<double, 3>{m[3], m[7], m[11]}, kMaxCoordinateMm)) {
     return Refuse(why, "calibration with a translation farther than " + std::to_string(kMaxCoordinateMm) + " mm");
   }
   return true;

@@ -85,8 +85,14 @@ TEST(SampleChecksTest, GoodCalibrationsPassAndEachBadKindIsRefused) {
       {[](msg::HandEyeCalibration& c) { c.scale()[1] = kNan; }, "not finite"},
       {[](msg::HandEyeCalibration& c) { c.matrix()[14] = 0.5; }, "last row"},
       {[](msg::HandEyeCalibration& c) { c.matrix()[15] = 2.0; }, "last row"},
-      {[](msg::HandEyeCalibration& c) { c.quaternion_wxyz() = {1, 1, 0, 0}; }, "unit quaternion"},
-      {[](msg::HandEyeCalibration& c) { c.quaternion_wxyz() = {0, 0, 0, 0}; }, "unit quaternion"},
+      {[](msg::HandEyeCalibration& c) {
+         c.quaternion_wxyz() = {1, 1, 0, 0};
+       },
+       "unit quaternion"},
+      {[](msg::HandEyeCalibration& c) {
+         c.quaternion_wxyz() = {0, 0, 0, 0};
+       },
+       "unit quaternion"},
       {[](msg::HandEyeCalibration& c) { c.scale()[0] = 0.0; }, "scale"},
       {[](msg::HandEyeCalibration& c) { c.scale()[2] = 5e3; }, "scale"},
       {[](msg::HandEyeCalibration& c) { c.translation_mm()[0] = 3e4; }, "translation"},

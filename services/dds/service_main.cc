@@ -98,8 +98,9 @@ void AddNodeOptions(CLI::App& app, NodeOptions* options) {
   app.add_option("--security-dir", options->security_dir,
                  "DDS Security credentials (deploy/security/make-credentials.sh; default: $OCTCAL_SECURITY_DIR or "
                  "the build tree's security/)");
-  app.add_flag("--no-security", [options](std::int64_t) { options->security = false; },
-               "Run without DDS Security (logged): for development on a closed host only");
+  app.add_flag(
+      "--no-security", [options](std::int64_t) { options->security = false; },
+      "Run without DDS Security (logged): for development on a closed host only");
 }
 
 void WorkQueue::Post(std::function<void()> work) {

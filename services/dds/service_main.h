@@ -93,8 +93,7 @@ class WorkQueue {
  public:
   void Post(std::function<void()> work);
   /// Executes posted work until Stop(); calls `tick` (if set) at least every `period`.
-  void Run(std::chrono::milliseconds period = std::chrono::milliseconds(100),
-           const std::function<void()>& tick = {});
+  void Run(std::chrono::milliseconds period = std::chrono::milliseconds(100), const std::function<void()>& tick = {});
   void Stop();
   bool stopped() const { return stopped_; }
   const std::atomic<bool>* stop_flag() const { return &stopped_; }

@@ -169,8 +169,8 @@ std::size_t SharedPageReleaser::Release(const void* data, std::size_t bytes) {
           const std::uintptr_t page = PageBytes();
           const double ns = RemapNsPerPage((p + page - 1) / page * page, (p + bytes) / page * page);
           j.give_back = ns <= remap_budget_ns_per_page_;
-          cost = fmt::format(", {:.0f} ns a page to map again against a budget of {:.0f}", ns,
-                             remap_budget_ns_per_page_);
+          cost =
+              fmt::format(", {:.0f} ns a page to map again against a budget of {:.0f}", ns, remap_budget_ns_per_page_);
         }
         it = judgements_.emplace(key, j).first;
         spdlog::info("{} ({} MiB, {} pages{}): its volumes' pages are {} after each read (page release {})",

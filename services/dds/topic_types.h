@@ -40,20 +40,34 @@ struct TypeTag {
 template <typename F>
 bool VisitTopic(const std::string& name, F&& f) {
   using namespace octcal::msg;
-  if (name == kRobotState.name) f(TypeTag<RobotStatePubSubType>{}, kRobotState);
-  else if (name == kAcquisitionRequest.name) f(TypeTag<AcquisitionRequestPubSubType>{}, kAcquisitionRequest);
-  else if (name == kAcquisitionStatus.name) f(TypeTag<AcquisitionStatusPubSubType>{}, kAcquisitionStatus);
-  else if (name == kSimRobotMotion.name) f(TypeTag<SimRobotMotionPubSubType>{}, kSimRobotMotion);
-  else if (name == kVolume.name) f(TypeTag<OctVolumeTypeSupport>{}, kVolume);
-  else if (name == kSlide.name) f(TypeTag<OctVolumeTypeSupport>{}, kSlide);
-  else if (name == kDistortion.name) f(TypeTag<DistortionModelPubSubType>{}, kDistortion);
-  else if (name == kTipRaw.name) f(TypeTag<TipObservationPubSubType>{}, kTipRaw);
-  else if (name == kTipCorrected.name) f(TypeTag<TipObservationPubSubType>{}, kTipCorrected);
-  else if (name == kControl.name) f(TypeTag<CalibrationControlPubSubType>{}, kControl);
-  else if (name == kCalibration.name) f(TypeTag<HandEyeCalibrationPubSubType>{}, kCalibration);
-  else if (name == kProgress.name) f(TypeTag<CalibrationProgressPubSubType>{}, kProgress);
-  else if (name == kHealth.name) f(TypeTag<CalibrationHealthPubSubType>{}, kHealth);
-  else return false;
+  if (name == kRobotState.name)
+    f(TypeTag<RobotStatePubSubType>{}, kRobotState);
+  else if (name == kAcquisitionRequest.name)
+    f(TypeTag<AcquisitionRequestPubSubType>{}, kAcquisitionRequest);
+  else if (name == kAcquisitionStatus.name)
+    f(TypeTag<AcquisitionStatusPubSubType>{}, kAcquisitionStatus);
+  else if (name == kSimRobotMotion.name)
+    f(TypeTag<SimRobotMotionPubSubType>{}, kSimRobotMotion);
+  else if (name == kVolume.name)
+    f(TypeTag<OctVolumeTypeSupport>{}, kVolume);
+  else if (name == kSlide.name)
+    f(TypeTag<OctVolumeTypeSupport>{}, kSlide);
+  else if (name == kDistortion.name)
+    f(TypeTag<DistortionModelPubSubType>{}, kDistortion);
+  else if (name == kTipRaw.name)
+    f(TypeTag<TipObservationPubSubType>{}, kTipRaw);
+  else if (name == kTipCorrected.name)
+    f(TypeTag<TipObservationPubSubType>{}, kTipCorrected);
+  else if (name == kControl.name)
+    f(TypeTag<CalibrationControlPubSubType>{}, kControl);
+  else if (name == kCalibration.name)
+    f(TypeTag<HandEyeCalibrationPubSubType>{}, kCalibration);
+  else if (name == kProgress.name)
+    f(TypeTag<CalibrationProgressPubSubType>{}, kProgress);
+  else if (name == kHealth.name)
+    f(TypeTag<CalibrationHealthPubSubType>{}, kHealth);
+  else
+    return false;
   return true;
 }
 
@@ -76,7 +90,8 @@ typename PubSub::type Deserialize(const std::string& bytes) {
   std::memcpy(payload.data, bytes.data(), bytes.size());
   payload.length = static_cast<std::uint32_t>(bytes.size());
   typename PubSub::type sample;
-  if (!type.deserialize(&payload, &sample)) throw std::runtime_error(std::string(type.getName()) + ": cannot deserialize");
+  if (!type.deserialize(&payload, &sample))
+    throw std::runtime_error(std::string(type.getName()) + ": cannot deserialize");
   return sample;
 }
 

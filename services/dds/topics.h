@@ -20,8 +20,7 @@ inline constexpr TopicSpec kAcquisitionRequest{"octcal/acquisition/request", "oc
                                                "octcal_events"};
 inline constexpr TopicSpec kAcquisitionStatus{"octcal/acquisition/status", "octcal::msg::AcquisitionStatus",
                                               "octcal_events"};
-inline constexpr TopicSpec kSimRobotMotion{"octcal/sim/robot_motion", "octcal::msg::SimRobotMotion",
-                                           "octcal_stream"};
+inline constexpr TopicSpec kSimRobotMotion{"octcal/sim/robot_motion", "octcal::msg::SimRobotMotion", "octcal_stream"};
 /// Volumes of the trajectory (the tip detection's) and flat-slide volumes (the distortion
 /// service's) travel on two topics, so that each volume writer has exactly one reader that reads
 /// it in place by data sharing (InPlaceVolumeReader, profile "octcal_volumes_in_place"; every
@@ -35,20 +34,16 @@ inline constexpr std::string_view kInPlaceVolumeReaderProfile = "octcal_volumes_
 inline constexpr TopicSpec kDistortion{"octcal/oct/distortion", "octcal::msg::DistortionModel", "octcal_durable"};
 inline constexpr TopicSpec kTipRaw{"octcal/tip/raw", "octcal::msg::TipObservation", "octcal_stream"};
 inline constexpr TopicSpec kTipCorrected{"octcal/tip/corrected", "octcal::msg::TipObservation", "octcal_stream"};
-inline constexpr TopicSpec kControl{"octcal/calibration/control", "octcal::msg::CalibrationControl",
-                                    "octcal_durable"};
+inline constexpr TopicSpec kControl{"octcal/calibration/control", "octcal::msg::CalibrationControl", "octcal_durable"};
 inline constexpr TopicSpec kCalibration{"octcal/calibration/result", "octcal::msg::HandEyeCalibration",
                                         "octcal_durable"};
 inline constexpr TopicSpec kProgress{"octcal/calibration/progress", "octcal::msg::CalibrationProgress",
                                      "octcal_stream"};
-inline constexpr TopicSpec kHealth{"octcal/calibration/health", "octcal::msg::CalibrationHealth",
-                                   "octcal_durable"};
+inline constexpr TopicSpec kHealth{"octcal/calibration/health", "octcal::msg::CalibrationHealth", "octcal_durable"};
 
-inline constexpr std::array<TopicSpec, 13> kAllTopics{kRobotState,  kAcquisitionRequest, kAcquisitionStatus,
-                                                      kSimRobotMotion, kVolume,        kSlide,
-                                                      kDistortion,  kTipRaw,            kTipCorrected,
-                                                      kControl,     kCalibration,       kProgress,
-                                                      kHealth};
+inline constexpr std::array<TopicSpec, 13> kAllTopics{
+    kRobotState, kAcquisitionRequest, kAcquisitionStatus, kSimRobotMotion, kVolume,   kSlide, kDistortion,
+    kTipRaw,     kTipCorrected,       kControl,           kCalibration,    kProgress, kHealth};
 
 /// Whether `name` is a topic of volumes (large samples).
 inline constexpr bool IsVolumeTopic(std::string_view name) { return name == kVolume.name || name == kSlide.name; }

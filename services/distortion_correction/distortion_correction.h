@@ -43,7 +43,7 @@ struct DistortionCorrectionOptions {
   bool identity = false;          ///< No model: pass observations through uncorrected.
   int calibrate_slides = 0;       ///< Calibration mode: estimate the model from this many slides.
   SlideCalibrationOptions slide;
-  std::string model_out;          ///< Calibration mode: also write the model JSON here.
+  std::string model_out;  ///< Calibration mode: also write the model JSON here.
 
   bool IsValid(std::string* error) const;
 };

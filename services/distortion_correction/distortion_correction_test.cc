@@ -36,7 +36,8 @@ Volume Slide(const VolumeGeometry& geometry, int index) {
 TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipThatWaited) {
   dds::DeliverBetweenParticipantsAsBetweenProcesses();
 
-  const fs::path model_file = fs::temp_directory_path() / ("octcal_distortion_test_" + std::to_string(::getpid()) + ".json");
+  const fs::path model_file =
+      fs::temp_directory_path() / ("octcal_distortion_test_" + std::to_string(::getpid()) + ".json");
   DistortionCorrectionOptions options;
   options.node.domain_id = 66;
   options.calibrate_slides = 2;
@@ -78,7 +79,8 @@ TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipT
   // The tips' endpoints too, on participants of their own (secured: each pair matches once its
   // participants have authenticated each other).
   ASSERT_TRUE(raw_tips.WaitForReaders(1, std::chrono::seconds(10)));
-  for (int i = 0; i < 1000 && corrected_tips.matched_writers() < 1; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  for (int i = 0; i < 1000 && corrected_tips.matched_writers() < 1; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   ASSERT_GE(corrected_tips.matched_writers(), 1);
   // The service's reader may match this writer a little after this writer matched it, and a
   // volatile volume written in between never reaches it (eProsima/Fast-DDS#2641).
@@ -109,7 +111,7 @@ TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipT
     ASSERT_TRUE(seen) << "the tip detection missed volume " << move;
     EXPECT_EQ(seen->fields().header().move_id(), move);
   };
-  write_slide(slides[0], false, 40);                                    // not flagged a slide: not used
+  write_slide(slides[0], false, 40);  // not flagged a slide: not used
   write_volume(slides[0], 40);
   write_slide(slides[0], true, 41);
   write_slide(Slide(PaperGeometry(VolumeSize::kSmall), 9), true, 42);  // another geometry: refused

@@ -6,9 +6,10 @@
 int main(int argc, char** argv) {
   octcal::DistortionCorrectionOptions o;
   std::string model_file;
-  CLI::App app("Distortion correction: corrects raw tip observations with the fan model, which it publishes "
-               "(durable); in calibration mode it estimates the model from flat-slide volumes first.",
-               "octcal-distortion");
+  CLI::App app(
+      "Distortion correction: corrects raw tip observations with the fan model, which it publishes "
+      "(durable); in calibration mode it estimates the model from flat-slide volumes first.",
+      "octcal-distortion");
   octcal::dds::AddNodeOptions(app, &o.node);
   app.add_option("--model", model_file, "Fan model FILE (distortion-calibrate output or a dataset.json)")
       ->check(CLI::ExistingFile);

@@ -15,8 +15,8 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Core>
 #include <igtlServerSocket.h>
+#include <Eigen/Core>
 
 #include "octcalPubSubTypes.h"
 #include "services/dds/node.h"
@@ -29,7 +29,7 @@ struct NavigationBridgeOptions {
   /// The IPv4 address the OpenIGTLink server listens on: loopback unless the navigation software
   /// runs on another host (then this host's address on the navigation link; 0.0.0.0 for all).
   std::string bind_address = "127.0.0.1";
-  int port = 18944;  ///< OpenIGTLink's registered port.
+  int port = 18944;                       ///< OpenIGTLink's registered port.
   bool include_online_estimates = false;  ///< Also send calibrations that are not complete.
 
   bool IsValid(std::string* error) const;

@@ -5,9 +5,10 @@
 int main(int argc, char** argv) {
   octcal::RecorderOptions o;
   bool no_volumes = false;
-  CLI::App app("Recorder: writes every sample of octcal's topics to a session file (Protobuf container of CDR "
-               "samples with topic, type and times).",
-               "octcal-recorder");
+  CLI::App app(
+      "Recorder: writes every sample of octcal's topics to a session file (Protobuf container of CDR "
+      "samples with topic, type and times).",
+      "octcal-recorder");
   octcal::dds::AddNodeOptions(app, &o.node);
   app.add_option("--out", o.out, "Session file to write")->required();
   app.add_option("--topics", o.topics, "Record only these topics (default: all)")->delimiter(',');

@@ -44,7 +44,8 @@ Recorder::Recorder(const RecorderOptions& options)
       node_(dds::NamedNode(options.node, "octcal recorder", "recorder")) {
   for (const dds::TopicSpec& spec : dds::kAllTopics) {
     const std::string name(spec.name);
-    if (!options_.topics.empty() && std::find(options_.topics.begin(), options_.topics.end(), name) == options_.topics.end()) {
+    if (!options_.topics.empty() &&
+        std::find(options_.topics.begin(), options_.topics.end(), name) == options_.topics.end()) {
       continue;
     }
     if (!options_.volumes && dds::IsVolumeTopic(spec.name)) continue;
@@ -53,8 +54,8 @@ Recorder::Recorder(const RecorderOptions& options)
       readers_.push_back(std::make_shared<dds::Reader<PubSub>>(
           node_, s, [this, s](std::shared_ptr<const typename PubSub::type> sample) {
             try {
-              writer_.Append(std::string(s.name), std::string(s.type), dds::NowNs(),
-                             sample->header().source_time_ns(), dds::Serialize<PubSub>(*sample));
+              writer_.Append(std::string(s.name), std::string(s.type), dds::NowNs(), sample->header().source_time_ns(),
+                             dds::Serialize<PubSub>(*sample));
             } catch (const std::exception& e) {
               spdlog::error("{}", e.what());
               queue_.Stop();  // a recording with holes is worse than a stopped one

@@ -4,9 +4,10 @@
 
 int main(int argc, char** argv) {
   octcal::RobotControllerOptions o;
-  CLI::App app("Robot controller: runs a trajectory when a calibration control asks for one and, after each "
-               "settled move, asks for an OCT acquisition and waits for it.",
-               "octcal-robot");
+  CLI::App app(
+      "Robot controller: runs a trajectory when a calibration control asks for one and, after each "
+      "settled move, asks for an OCT acquisition and waits for it.",
+      "octcal-robot");
   octcal::dds::AddNodeOptions(app, &o.node);
   app.add_option("--dataset", o.dataset, "Replay this dataset's robot positions (default: the simulated robot)")
       ->check(CLI::ExistingDirectory);
@@ -27,7 +28,8 @@ int main(int argc, char** argv) {
   app.add_option("--retries", o.retries, "Requests re-sent after a timeout before a run is aborted")
       ->capture_default_str();
   app.add_option("--settle", o.settle_s, "Seconds to wait after each move before acquiring")->capture_default_str();
-  app.add_option("--autostart", o.autostart, "Run this trajectory (1, 2, random, custom, dataset) once without a control");
+  app.add_option("--autostart", o.autostart,
+                 "Run this trajectory (1, 2, random, custom, dataset) once without a control");
   app.add_option("--truth-out", o.truth_out, "Simulated robot: write the hidden truth of each run here (for demos)");
   return octcal::dds::ServiceMain<octcal::RobotController>(
       app, argc, argv, [&] { return std::make_unique<octcal::RobotController>(o); });

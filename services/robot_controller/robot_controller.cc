@@ -58,9 +58,8 @@ RobotController::RobotController(const RobotControllerOptions& options)
       motion_writer_(node_, dds::kSimRobotMotion),
       status_reader_(node_, dds::kAcquisitionStatus,
                      [this](std::shared_ptr<const msg::AcquisitionStatus> s) { OnStatus(*s); }),
-      control_reader_(node_, dds::kControl, [this](std::shared_ptr<const msg::CalibrationControl> c) {
-        OnControl(*c);
-      }) {
+      control_reader_(node_, dds::kControl,
+                      [this](std::shared_ptr<const msg::CalibrationControl> c) { OnControl(*c); }) {
   if (!options_.dataset.empty()) {
     dataset_ = ReadDataset(options_.dataset);
   } else {
@@ -71,7 +70,8 @@ RobotController::RobotController(const RobotControllerOptions& options)
     try {
       for (const auto& p : j) custom_.emplace_back(p.at(0).get<double>(), p.at(1).get<double>(), p.at(2).get<double>());
     } catch (const nlohmann::json::exception&) {
-      throw std::invalid_argument(options_.custom_trajectory_file + ": expected a JSON array of [x, y, z] offsets (mm)");
+      throw std::invalid_argument(options_.custom_trajectory_file +
+                                  ": expected a JSON array of [x, y, z] offsets (mm)");
     }
     if (custom_.empty()) throw std::invalid_argument(options_.custom_trajectory_file + ": no offsets");
   }
@@ -113,12 +113,18 @@ std::vector<RobotController::Move> RobotController::Trajectory(const std::string
   }
   if (dataset_) throw std::invalid_argument("trajectory \"" + name + "\": a dataset robot can only replay it");
   std::vector<Eigen::Vector3d> offsets;
-  if (name == "1") offsets = PaperTrajectory1(options_.step_mm);
-  else if (name == "2") offsets = PaperTrajectory2(options_.step_mm);
-  else if (name == "random") offsets = world_->RandomTrajectory(options_.random_moves, options_.cube_mm);
-  else if (name == "custom" && !custom_.empty()) offsets = custom_;
-  else if (name == "custom") throw std::invalid_argument("trajectory \"custom\": this robot has no trajectory file");
-  else throw std::invalid_argument("trajectory \"" + name + "\" is not 1, 2, random, custom or dataset");
+  if (name == "1")
+    offsets = PaperTrajectory1(options_.step_mm);
+  else if (name == "2")
+    offsets = PaperTrajectory2(options_.step_mm);
+  else if (name == "random")
+    offsets = world_->RandomTrajectory(options_.random_moves, options_.cube_mm);
+  else if (name == "custom" && !custom_.empty())
+    offsets = custom_;
+  else if (name == "custom")
+    throw std::invalid_argument("trajectory \"custom\": this robot has no trajectory file");
+  else
+    throw std::invalid_argument("trajectory \"" + name + "\" is not 1, 2, random, custom or dataset");
   for (std::size_t k = 0; k < offsets.size(); ++k) moves.push_back({offsets[k], k});
   return moves;
 }
@@ -141,7 +147,8 @@ bool RobotController::Acquire(std::uint32_t run_id, std::uint32_t move_id, bool 
     request.flat_slide(flat_slide);
     using Clock = std::chrono::steady_clock;
     const Clock::time_point deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(timeout);
-    const auto resend = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.request_resend_s));
+    const auto resend =
+        std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.request_resend_s));
     bool answered = false;
     while (!answered && Clock::now() < deadline) {
       lock.unlock();
@@ -161,8 +168,8 @@ bool RobotController::Acquire(std::uint32_t run_id, std::uint32_t move_id, bool 
     }
     if (!last_status_) return false;  // stopped
     if (last_status_->outcome() == msg::ACQUISITION_OK) return true;
-    spdlog::warn("run {} move {}: acquisition failed: {} (try {} of {})", run_id, move_id, last_status_->message().to_string(),
-                 attempt + 1, options_.retries + 1);
+    spdlog::warn("run {} move {}: acquisition failed: {} (try {} of {})", run_id, move_id,
+                 last_status_->message().to_string(), attempt + 1, options_.retries + 1);
   }
   return false;
 }
@@ -208,8 +215,8 @@ bool RobotController::RunTrajectory(std::uint32_t run_id, const std::string& nam
       state.position_mm(dds::ToArray(f.reported_position_mm));
       if (f.reported_rotation) {
         state.has_rotation(true);
-        state.quaternion_wxyz({f.reported_rotation->w(), f.reported_rotation->x(), f.reported_rotation->y(),
-                               f.reported_rotation->z()});
+        state.quaternion_wxyz(
+            {f.reported_rotation->w(), f.reported_rotation->x(), f.reported_rotation->y(), f.reported_rotation->z()});
       }
       motion.emplace();
       motion->header(state.header());

@@ -39,16 +39,16 @@ struct RobotControllerOptions {
   dds::NodeOptions node;
   std::string dataset;  ///< Replay this dataset's robot positions; empty = the simulated robot.
   cli::WorldArgs world;
-  double step_mm = 0.02;       ///< Paper trajectories' step.
-  int random_moves = 31;       ///< Trajectory "random": moves in a cube …
-  double cube_mm = 1.0;        ///< … of this side around the start.
+  double step_mm = 0.02;  ///< Paper trajectories' step.
+  int random_moves = 31;  ///< Trajectory "random": moves in a cube …
+  double cube_mm = 1.0;   ///< … of this side around the start.
   /// Trajectory "custom": offsets from the start (robot frame, mm), a JSON array of [x, y, z].
   std::string custom_trajectory_file;
-  int slides = 0;              ///< Flat-slide acquisitions before a calibration run (simulated OCT).
+  int slides = 0;  ///< Flat-slide acquisitions before a calibration run (simulated OCT).
   double acquisition_timeout_s = 60.0;
   double request_resend_s = 1.0;  ///< An unanswered request is sent again this often.
-  int retries = 2;             ///< Requests re-sent after a timeout before the run is aborted.
-  double settle_s = 0.0;       ///< Wait after each move before acquiring.
+  int retries = 2;                ///< Requests re-sent after a timeout before the run is aborted.
+  double settle_s = 0.0;          ///< Wait after each move before acquiring.
   /// Run this trajectory ("1", "2", "random", "custom", "dataset") once at start, without a control.
   std::string autostart;
   /// Simulated robot only: write the hidden truth of each run here (demos compare against it;
@@ -70,7 +70,7 @@ class RobotController {
  private:
   struct Move {
     Eigen::Vector3d offset_mm = Eigen::Vector3d::Zero();  ///< Simulated robot: from the start.
-    std::size_t frame = 0;                                 ///< Dataset: frame number.
+    std::size_t frame = 0;                                ///< Dataset: frame number.
   };
   std::vector<Move> Trajectory(const std::string& name) const;
   bool RunTrajectory(std::uint32_t run_id, const std::string& trajectory, bool watch);

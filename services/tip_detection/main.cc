@@ -9,9 +9,10 @@
 int main(int argc, char** argv) {
   octcal::TipDetectionOptions o;
   std::string method = "axis", direction;
-  CLI::App app("Tip detection: finds the needle tip (or the reference ball) in every OCT volume and publishes it "
-               "raw, with its status and quality.",
-               "octcal-tip-detection");
+  CLI::App app(
+      "Tip detection: finds the needle tip (or the reference ball) in every OCT volume and publishes it "
+      "raw, with its status and quality.",
+      "octcal-tip-detection");
   octcal::dds::AddNodeOptions(app, &o.node);
   octcal::cli::AddDetectorOptions(&app, "--detector", &o.detector, &method, &direction);
   app.add_flag("--ball", o.detector.ball, "Locate the reference ball's centre instead of the needle tip");

@@ -77,7 +77,7 @@ void TipDetection::Detect(const dds::LoanedVolume& loan) {
     detection.message = "the acquisition reused its shared slot while the volume was read";
   }
   msg::TipObservation tip = dds::ToMsg(detection, options_.detector.ball, model.has_value(), h.source_time_ns(),
-                                      dds::MakeHeader(h.run_id(), h.move_id(), h.acquisition_id()));
+                                       dds::MakeHeader(h.run_id(), h.move_id(), h.acquisition_id()));
   tip_writer_.Write(tip);
   // From the volume's source time (its acquisition's end) to its tip's: transport + detection.
   const double latency_s = dds::SecondsBetween(h.source_time_ns(), tip.header().source_time_ns());

@@ -5,9 +5,10 @@
 
 int main(int argc, char** argv) {
   octcal::TransformEstimationOptions o;
-  CLI::App app("Transform estimation: pairs corrected tips with robot states, re-estimates robot←OCT after every "
-               "pair, publishes the calibration (durable) and, after it, the calibration's health.",
-               "octcal-estimation");
+  CLI::App app(
+      "Transform estimation: pairs corrected tips with robot states, re-estimates robot←OCT after every "
+      "pair, publishes the calibration (durable) and, after it, the calibration's health.",
+      "octcal-estimation");
   octcal::dds::AddNodeOptions(app, &o.node);
   octcal::cli::AddEnumOption(&app, "--method", &o.runs.registration.method, octcal::kRegistrationMethodNames,
                              "Default registration: svdt, qt, qkt or robust");

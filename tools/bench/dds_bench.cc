@@ -23,7 +23,6 @@
 #include <string>
 #include <thread>
 
-
 #include "octcalPubSubTypes.h"
 #include "services/dds/in_place_volume.h"
 #include "services/dds/node.h"
@@ -54,7 +53,8 @@ double RssMiB() {
 class Link {
  public:
   Link(bool in_place, int domain_id)
-      : writer_node_(Options("bench writer", true, domain_id)), reader_node_(Options("bench reader", false, domain_id)),
+      : writer_node_(Options("bench writer", true, domain_id)),
+        reader_node_(Options("bench reader", false, domain_id)),
         writer_(writer_node_, dds::kVolume) {
     if (in_place) {
       in_place_ = std::make_unique<dds::InPlaceVolumeReader>(reader_node_, dds::kVolume);
@@ -247,17 +247,20 @@ BENCHMARK(BM_DdsVolumeStream)->Unit(benchmark::kMillisecond)->Iterations(3)->Use
 
 void PrintRatios(const RatioReporter& r) {
   const auto get = [&](const char* n) { return r.seconds(n); };
-    if (get("BM_Memcpy64MiB") > 0 && get("BM_DdsVolumeLatencyInPlace") > 0) {
-      std::printf("  64 MiB volume latency ÷ 64 MiB memcpy = %6.1f  (≤ 2; read in place)\n",
-                  get("BM_DdsVolumeLatencyInPlace") / get("BM_Memcpy64MiB"));
-    }
-    if (get("BM_Memcpy64MiB") > 0 && get("BM_DdsVolumeLatencyCopying") > 0) {
-      std::printf("  same, deserialised into the reader's sample = %6.1f\n", get("BM_DdsVolumeLatencyCopying") / get("BM_Memcpy64MiB"));
-    }
-    if (r.has_counter("BM_DdsVolumeStream", "volumes_per_s")) {
-      std::printf("  sustained volumes per second          = %6.1f  (≥ 10, no loss)\n", r.counter("BM_DdsVolumeStream", "volumes_per_s"));
-      std::printf("  RSS growth over 3 × 40 volumes        = %6.1f MiB (flat)\n", r.counter("BM_DdsVolumeStream", "rss_growth_MiB"));
-    }
+  if (get("BM_Memcpy64MiB") > 0 && get("BM_DdsVolumeLatencyInPlace") > 0) {
+    std::printf("  64 MiB volume latency ÷ 64 MiB memcpy = %6.1f  (≤ 2; read in place)\n",
+                get("BM_DdsVolumeLatencyInPlace") / get("BM_Memcpy64MiB"));
+  }
+  if (get("BM_Memcpy64MiB") > 0 && get("BM_DdsVolumeLatencyCopying") > 0) {
+    std::printf("  same, deserialised into the reader's sample = %6.1f\n",
+                get("BM_DdsVolumeLatencyCopying") / get("BM_Memcpy64MiB"));
+  }
+  if (r.has_counter("BM_DdsVolumeStream", "volumes_per_s")) {
+    std::printf("  sustained volumes per second          = %6.1f  (≥ 10, no loss)\n",
+                r.counter("BM_DdsVolumeStream", "volumes_per_s"));
+    std::printf("  RSS growth over 3 × 40 volumes        = %6.1f MiB (flat)\n",
+                r.counter("BM_DdsVolumeStream", "rss_growth_MiB"));
+  }
 }
 
 }  // namespace

@@ -102,7 +102,8 @@ void TcpSend(const Args& a) {
   sockaddr_in address{};
   address.sin_family = AF_INET;
   address.sin_port = htons(static_cast<std::uint16_t>(a.port));
-  if (inet_pton(AF_INET, a.peer.c_str(), &address.sin_addr) != 1) throw std::runtime_error("--peer " + a.peer + ": not an IPv4 address");
+  if (inet_pton(AF_INET, a.peer.c_str(), &address.sin_addr) != 1)
+    throw std::runtime_error("--peer " + a.peer + ": not an IPv4 address");
   const int s = Check(socket(AF_INET, SOCK_STREAM, 0), "socket");
   const auto deadline = Clock::now() + std::chrono::duration<double>(a.timeout_s);
   while (connect(s, reinterpret_cast<sockaddr*>(&address), sizeof address) != 0) {
@@ -112,7 +113,9 @@ void TcpSend(const Args& a) {
   const std::vector<char> volume(kVolumeBytes, 7);
   for (int v = 0; v < a.volumes; ++v) {
     std::size_t sent = 0;
-    while (sent < kVolumeBytes) sent += static_cast<std::size_t>(Check(static_cast<int>(send(s, volume.data() + sent, kVolumeBytes - sent, 0)), "send"));
+    while (sent < kVolumeBytes)
+      sent += static_cast<std::size_t>(
+          Check(static_cast<int>(send(s, volume.data() + sent, kVolumeBytes - sent, 0)), "send"));
   }
   close(s);
 }
@@ -123,7 +126,8 @@ void DdsReceive(const Args& a) {
   dds::InPlaceVolumeReader reader(node, dds::kVolume);
   int received = 0;
   Clock::time_point first, last;
-  const auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(a.timeout_s));
+  const auto deadline =
+      Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(a.timeout_s));
   while (received < a.volumes && Clock::now() < deadline) {
     const auto v = reader.TakeNext(std::chrono::milliseconds(100));
     if (!v || v->View().byte_size() != kVolumeBytes) continue;
@@ -142,8 +146,10 @@ void DdsSend(const Args& a) {
   msg::OctVolume sample = FullSizeVolumeSample();
   for (int v = 0; v < a.volumes; ++v) {
     sample.header().move_id(static_cast<std::uint32_t>(v));
-    if (!writer.WriteWithin(sample, std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(a.timeout_s)),
-                            std::chrono::milliseconds(1))) {
+    if (!writer.WriteWithin(
+            sample,
+            std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(a.timeout_s)),
+            std::chrono::milliseconds(1))) {
       throw std::runtime_error("the reader took no volume for " + std::to_string(a.timeout_s) + " s");
     }
   }
@@ -158,7 +164,9 @@ int main(int argc, char** argv) {
   CLI::App app("Volume transport between two hosts: raw TCP and DDS, sender and receiver", "octcal_net_bench");
   app.require_subcommand(1);
   auto common = [&](CLI::App* c) {
-    c->add_option("--volumes", a.volumes, "Volumes to send (64 MiB each)")->check(CLI::Range(2, 100000))->capture_default_str();
+    c->add_option("--volumes", a.volumes, "Volumes to send (64 MiB each)")
+        ->check(CLI::Range(2, 100000))
+        ->capture_default_str();
     c->add_option("--timeout", a.timeout_s, "Seconds to wait for the peer and the volumes")->capture_default_str();
   };
   CLI::App* tcp_receive = app.add_subcommand("tcp-receive", "Receive volumes over one TCP connection; print the rate");
@@ -172,7 +180,8 @@ int main(int argc, char** argv) {
     c->add_option("--profile", a.node.profiles_file, "Fast DDS XML profiles")->check(CLI::ExistingFile);
     c->add_option("--domain", a.node.domain_id, "DDS domain")->check(CLI::Range(0, 232))->capture_default_str();
     c->add_option("--security-dir", a.node.security_dir, "DDS Security credentials (default: $OCTCAL_SECURITY_DIR)");
-    c->add_flag("--no-security", [&a](std::int64_t) { a.node.security = false; }, "Without DDS Security");
+    c->add_flag(
+        "--no-security", [&a](std::int64_t) { a.node.security = false; }, "Without DDS Security");
   }
   // The identities of the OCT host's acquisition and of the segmentation workstation's detection.
   dds_send->final_callback([&a] { a.node.security_role = "acquisition"; });

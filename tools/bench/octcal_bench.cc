@@ -15,8 +15,8 @@
 #include <tuple>
 #include <vector>
 
-#include <opencv2/core/utility.hpp>
 #include <zstd.h>
+#include <opencv2/core/utility.hpp>
 
 #include "common/detection/needle_detector.h"
 #include "common/registration/registration.h"
@@ -38,7 +38,9 @@ const SimulatedFrame& FullSizeFrame(bool ball) {
 }
 
 // The floor: one streaming pass over the volume's bytes.
-std::uint64_t SumOfBytes(const Volume& v) { return std::accumulate(v.bytes(), v.bytes() + v.byte_size(), std::uint64_t{0}); }
+std::uint64_t SumOfBytes(const Volume& v) {
+  return std::accumulate(v.bytes(), v.bytes() + v.byte_size(), std::uint64_t{0});
+}
 void BM_StreamingPass(benchmark::State& state) {
   const Volume& v = FullSizeFrame(false).volume;
   for (auto _ : state) benchmark::DoNotOptimize(SumOfBytes(v));
@@ -140,7 +142,8 @@ void Compress(benchmark::State& state, int level) {
     size = ZSTD_compress(packed.data(), packed.size(), v.bytes(), v.byte_size(), level);
     if (ZSTD_isError(size)) state.SkipWithError(ZSTD_getErrorName(size));
   }
-  state.counters["zstd" + std::to_string(level) + "_ratio"] = static_cast<double>(v.byte_size()) / static_cast<double>(size);
+  state.counters["zstd" + std::to_string(level) + "_ratio"] =
+      static_cast<double>(v.byte_size()) / static_cast<double>(size);
 }
 void Decompress(benchmark::State& state, int level) {
   const Volume& v = FullSizeFrame(false).volume;
@@ -150,7 +153,8 @@ void Decompress(benchmark::State& state, int level) {
     const std::size_t n = ZSTD_decompress(unpacked.data(), unpacked.size(), packed.data(), packed.size());
     if (ZSTD_isError(n) || n != v.byte_size()) state.SkipWithError("zstd round trip failed");
   }
-  if (std::memcmp(unpacked.data(), v.bytes(), v.byte_size()) != 0) state.SkipWithError("zstd round trip changed the volume");
+  if (std::memcmp(unpacked.data(), v.bytes(), v.byte_size()) != 0)
+    state.SkipWithError("zstd round trip changed the volume");
 }
 void BM_Zstd1Compress(benchmark::State& s) { Compress(s, 1); }
 void BM_Zstd3Compress(benchmark::State& s) { Compress(s, 3); }
@@ -163,34 +167,39 @@ BENCHMARK(BM_Zstd3Decompress)->Unit(benchmark::kMillisecond)->Iterations(5);
 
 void PrintRatios(const RatioReporter& r) {
   const auto get = [&](const char* n) { return r.seconds(n); };
-    const double pass = get("BM_StreamingPass");
-    for (const char* n : {"BM_DetectTipFast", "BM_DetectTipFast2Threads", "BM_DetectTipAxisLattice", "BM_DetectTipAxisPcl", "BM_DetectTipPaperPipeline", "BM_DetectBallFast",
-                          "BM_DetectBallPcl", "BM_RenderFullSize"}) {
-      if (get(n) <= 0.0) continue;
-      if (r.has_counter(n, "pass_s") && r.counter(n, "pass_s") > 0.0) {
-        std::printf("  %-28s ÷ streaming pass = %8.1f  (÷ the median pass beside its detections; %.1f ÷ BM_StreamingPass)\n", n,
-                    get(n) / r.counter(n, "pass_s"), pass > 0.0 ? get(n) / pass : 0.0);
-      } else if (pass > 0.0) {
-        std::printf("  %-28s ÷ streaming pass = %8.1f\n", n, get(n) / pass);
-      }
+  const double pass = get("BM_StreamingPass");
+  for (const char* n :
+       {"BM_DetectTipFast", "BM_DetectTipFast2Threads", "BM_DetectTipAxisLattice", "BM_DetectTipAxisPcl",
+        "BM_DetectTipPaperPipeline", "BM_DetectBallFast", "BM_DetectBallPcl", "BM_RenderFullSize"}) {
+    if (get(n) <= 0.0) continue;
+    if (r.has_counter(n, "pass_s") && r.counter(n, "pass_s") > 0.0) {
+      std::printf(
+          "  %-28s ÷ streaming pass = %8.1f  (÷ the median pass beside its detections; %.1f ÷ BM_StreamingPass)\n", n,
+          get(n) / r.counter(n, "pass_s"), pass > 0.0 ? get(n) / pass : 0.0);
+    } else if (pass > 0.0) {
+      std::printf("  %-28s ÷ streaming pass = %8.1f\n", n, get(n) / pass);
     }
-    std::printf("  (tip and ball detection ÷ streaming pass: target ≤ 3)\n");
-    const auto ratio = [&](const char* label, const char* slow, const char* fast) {
-      if (get(slow) > 0.0 && get(fast) > 0.0) std::printf("  %-40s = %8.2f  (target ≥ 30)\n", label, get(slow) / get(fast));
-    };
-    ratio("paper pipeline ÷ fast pipeline (tip)", "BM_DetectTipPaperPipeline", "BM_DetectTipFast");
-    ratio("paper's PCL clusters ÷ fast pipeline (ball)", "BM_DetectBallPcl", "BM_DetectBallFast");
-    // A 64 MiB volume over 1 GbE (~112 MiB/s of TCP payload, measured by tools/bench/netns-bench.sh):
-    // raw 0.57 s; compressed: its share of the bytes plus the time to pack and unpack it.
-    for (const int level : {1, 3}) {
-      const std::string n = std::to_string(level), ratio_key = "zstd" + n + "_ratio";
-      const std::string compress = "BM_Zstd" + n + "Compress", decompress = "BM_Zstd" + n + "Decompress";
-      const double pack = r.seconds(compress), unpack = r.seconds(decompress);
-      if (!r.has_counter(compress, ratio_key) || pack <= 0.0 || unpack <= 0.0) continue;
-      const double wire_s = 64.0 / 112.0;
-      std::printf("  zstd -%d: volume ÷ compressed = %.2f; pack %.0f ms, unpack %.0f ms; over 1 GbE %.2f s instead of %.2f s\n",
-                  level, r.counter(compress, ratio_key), 1e3 * pack, 1e3 * unpack, wire_s / r.counter(compress, ratio_key) + pack + unpack, wire_s);
-    }
+  }
+  std::printf("  (tip and ball detection ÷ streaming pass: target ≤ 3)\n");
+  const auto ratio = [&](const char* label, const char* slow, const char* fast) {
+    if (get(slow) > 0.0 && get(fast) > 0.0)
+      std::printf("  %-40s = %8.2f  (target ≥ 30)\n", label, get(slow) / get(fast));
+  };
+  ratio("paper pipeline ÷ fast pipeline (tip)", "BM_DetectTipPaperPipeline", "BM_DetectTipFast");
+  ratio("paper's PCL clusters ÷ fast pipeline (ball)", "BM_DetectBallPcl", "BM_DetectBallFast");
+  // A 64 MiB volume over 1 GbE (~112 MiB/s of TCP payload, measured by tools/bench/netns-bench.sh):
+  // raw 0.57 s; compressed: its share of the bytes plus the time to pack and unpack it.
+  for (const int level : {1, 3}) {
+    const std::string n = std::to_string(level), ratio_key = "zstd" + n + "_ratio";
+    const std::string compress = "BM_Zstd" + n + "Compress", decompress = "BM_Zstd" + n + "Decompress";
+    const double pack = r.seconds(compress), unpack = r.seconds(decompress);
+    if (!r.has_counter(compress, ratio_key) || pack <= 0.0 || unpack <= 0.0) continue;
+    const double wire_s = 64.0 / 112.0;
+    std::printf(
+        "  zstd -%d: volume ÷ compressed = %.2f; pack %.0f ms, unpack %.0f ms; over 1 GbE %.2f s instead of %.2f s\n",
+        level, r.counter(compress, ratio_key), 1e3 * pack, 1e3 * unpack,
+        wire_s / r.counter(compress, ratio_key) + pack + unpack, wire_s);
+  }
 }
 
 }  // namespace

@@ -45,7 +45,8 @@ class RatioReporter : public benchmark::ConsoleReporter {
 
 /// A benchmark binary's main: runs what the command line selects, then `print_ratios`. The
 /// process keeps its freed memory, as the services and the command line do.
-inline int RunBenchmarksWithRatios(int argc, char** argv, const std::function<void(const RatioReporter&)>& print_ratios) {
+inline int RunBenchmarksWithRatios(int argc, char** argv,
+                                   const std::function<void(const RatioReporter&)>& print_ratios) {
   KeepFreedMemoryMapped();
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;

@@ -188,7 +188,8 @@ void BM_VolumeLatency(benchmark::State& state) {
       state.SkipWithError("a volume was lost");
       return;
     }
-    all_ok = all_ok && volume->fields().header().move_id() == move && volume->View().byte_size() == sample.data().size();
+    all_ok =
+        all_ok && volume->fields().header().move_id() == move && volume->View().byte_size() == sample.data().size();
     state.SetIterationTime(seconds);
     times.push_back(seconds);
   }
@@ -196,10 +197,18 @@ void BM_VolumeLatency(benchmark::State& state) {
   ReportPercentiles(state, times);
 }
 // nx, ny, nz, and a domain offset per size.
-BENCHMARK(BM_VolumeLatency)->Name("BM_VolumeLatency/tiny")->Args({128, 32, 256, 0})
-    ->Unit(benchmark::kMillisecond)->Iterations(30)->UseManualTime();
-BENCHMARK(BM_VolumeLatency)->Name("BM_VolumeLatency/small")->Args({256, 64, 512, 1})
-    ->Unit(benchmark::kMillisecond)->Iterations(30)->UseManualTime();
+BENCHMARK(BM_VolumeLatency)
+    ->Name("BM_VolumeLatency/tiny")
+    ->Args({128, 32, 256, 0})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(30)
+    ->UseManualTime();
+BENCHMARK(BM_VolumeLatency)
+    ->Name("BM_VolumeLatency/small")
+    ->Args({256, 64, 512, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(30)
+    ->UseManualTime();
 
 }  // namespace
 }  // namespace octcal

@@ -35,7 +35,6 @@ nlohmann::json MatrixJson(const Eigen::MatrixXd& m) {
   return rows;
 }
 
-
 // ITK/3D Slicer transform file: an AffineTransform whose matrix maps OCT mm to robot mm.
 void WriteTfm(const Eigen::Matrix4d& M, const std::string& file) {
   std::ofstream out(file);
@@ -67,7 +66,9 @@ void AddDetectionArgs(CLI::App* cmd, DetectionArgs* a) {
       ->check(CLI::ExistingFile);
   cmd->add_flag("--ball", a->options.ball, "Use the reference ball's centre instead of the needle tip");
   cmd->add_option("--frames", a->frames, "Frames A:B (inclusive; default all)");
-  cmd->add_option("--threads", a->threads, "Frames detected in parallel")->check(CLI::Range(1, 256))->capture_default_str();
+  cmd->add_option("--threads", a->threads, "Frames detected in parallel")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
   cli::AddDetectorOptions(cmd, "--detector", &a->options, &a->method, &a->insertion_direction);
   a->diameter = cmd->get_option("--needle-diameter");
   a->detector_flag = cmd->get_option("--detector");
@@ -147,22 +148,24 @@ int RunLive(const CalibrateArgs& a) {
       });
   std::optional<msg::CalibrationHealth> health;
   std::size_t health_samples = 0;
-  dds::Reader<msg::CalibrationHealthPubSubType> health_reader(
-      node, dds::kHealth, [&](std::shared_ptr<const msg::CalibrationHealth> h) {
-        if (h->header().run_id() != run_id) return;
-        std::lock_guard<std::mutex> lock(mutex);
-        health = *h;
-        ++health_samples;
-        cv.notify_all();
-      });
+  dds::Reader<msg::CalibrationHealthPubSubType> health_reader(node, dds::kHealth,
+                                                              [&](std::shared_ptr<const msg::CalibrationHealth> h) {
+                                                                if (h->header().run_id() != run_id) return;
+                                                                std::lock_guard<std::mutex> lock(mutex);
+                                                                health = *h;
+                                                                ++health_samples;
+                                                                cv.notify_all();
+                                                              });
   auto watch_done = [&] {
-    return a.watch && progress && progress->pairs_expected() > 0 && progress->observations() >= progress->pairs_expected();
+    return a.watch && progress && progress->pairs_expected() > 0 &&
+           progress->observations() >= progress->pairs_expected();
   };
   dds::Writer<msg::CalibrationControlPubSubType> control_writer(node, dds::kControl);
   // The robot controller and the transform estimation read the control.
   if (!control_writer.WaitForReaders(2, std::chrono::milliseconds(static_cast<long>(1000 * a.discovery_timeout_s)))) {
     return Fail("no robot controller and transform estimation on DDS domain " + std::to_string(a.node.domain_id) +
-                    " within " + std::to_string(static_cast<int>(a.discovery_timeout_s)) + " s (are the services running?)",
+                    " within " + std::to_string(static_cast<int>(a.discovery_timeout_s)) +
+                    " s (are the services running?)",
                 a.json);
   }
   msg::CalibrationControl control;
@@ -183,7 +186,9 @@ int RunLive(const CalibrateArgs& a) {
           if (std::chrono::steady_clock::now() > deadline) return kExitFailure;
           cv.wait_for(lock, std::chrono::milliseconds(100));
           if (progress && progress->pairs_expected() > 0) {
-            if (!bar) bar.emplace("calibrating (run " + std::to_string(run_id) + ")", static_cast<int>(progress->pairs_expected()));
+            if (!bar)
+              bar.emplace("calibrating (run " + std::to_string(run_id) + ")",
+                          static_cast<int>(progress->pairs_expected()));
             bar->Update(static_cast<int>(progress->observations()));
           }
         }
@@ -195,7 +200,10 @@ int RunLive(const CalibrateArgs& a) {
         cv.notify_all();
       });
   if (a.watch && watch_done()) {
-    if (!health) return Fail("watch run " + std::to_string(run_id) + ": no pair could be checked (" + progress->message().to_string() + ")", a.json);
+    if (!health)
+      return Fail("watch run " + std::to_string(run_id) + ": no pair could be checked (" +
+                      progress->message().to_string() + ")",
+                  a.json);
     nlohmann::json j = dds::ToJson(*health);
     j["status"] = "ok";
     j["run_id"] = run_id;
@@ -206,11 +214,11 @@ int RunLive(const CalibrateArgs& a) {
     if (health->tracking() != msg::TRACKING_COLLECTING) {
       const auto& rate = health->drift_rate_mm_per_h();
       h << "; tracked calibration: predicted error " << 1000 * health->predicted_error_mm() << " µm, drift "
-        << 1000 * Eigen::Vector3d(rate[0], rate[1], rate[2]).norm() << " ± " << 1000 * health->drift_rate_sigma_mm_per_h()
-        << " µm/h";
+        << 1000 * Eigen::Vector3d(rate[0], rate[1], rate[2]).norm() << " ± "
+        << 1000 * health->drift_rate_sigma_mm_per_h() << " µm/h";
     }
-    h << " (threshold " << 1000 * health->threshold_mm() << " µm)"
-      << (health->alarm() ? " — ALARM: " : " — ok: ") << health->message().to_string() << "\n";
+    h << " (threshold " << 1000 * health->threshold_mm() << " µm)" << (health->alarm() ? " — ALARM: " : " — ok: ")
+      << health->message().to_string() << "\n";
     Emit(j, h.str(), a.json);
     return kExitOk;
   }
@@ -220,11 +228,13 @@ int RunLive(const CalibrateArgs& a) {
     control.command(msg::CONTROL_STOP);
     control_writer.Write(control);
     control_writer.WaitForAcknowledgments(std::chrono::milliseconds(1000));
-    const std::string why = stopped ? "interrupted"
-                                    : std::string(a.watch ? "the watch run did not finish" : "no complete calibration") +
-                                          " within " + std::to_string(static_cast<int>(a.timeout_s)) + " s";
+    const std::string why = stopped
+                                ? "interrupted"
+                                : std::string(a.watch ? "the watch run did not finish" : "no complete calibration") +
+                                      " within " + std::to_string(static_cast<int>(a.timeout_s)) + " s";
     return Fail(why + (progress ? " (" + std::to_string(progress->observations()) + " of " +
-                                     std::to_string(progress->pairs_expected()) + " moves observed: " + progress->message().to_string() + ")"
+                                      std::to_string(progress->pairs_expected()) +
+                                      " moves observed: " + progress->message().to_string() + ")"
                                 : std::string(" (no progress from the transform estimation)")),
                 a.json);
   }
@@ -235,8 +245,9 @@ int RunLive(const CalibrateArgs& a) {
   if (!a.out.empty()) WriteJsonFile(j, a.out);
   if (!a.tfm.empty()) WriteTfm(M, a.tfm);
   std::ostringstream h;
-  h << std::fixed << std::setprecision(6) << "hand-eye calibration (" << result->method().to_string() << ", live run " << run_id
-    << ") from " << result->frames_used() << " pairs\n  matrix (OCT mm → robot mm) =\n" << M << "\n"
+  h << std::fixed << std::setprecision(6) << "hand-eye calibration (" << result->method().to_string() << ", live run "
+    << run_id << ") from " << result->frames_used() << " pairs\n  matrix (OCT mm → robot mm) =\n"
+    << M << "\n"
     << std::setprecision(2) << "  e_i mean " << 1000 * result->mean_residual_mm() << " µm, leave-one-out mean "
     << 1000 * result->leave_one_out_mean_mm() << " µm, predicted TRE " << 1000 * result->predicted_tre_mm()
     << " µm; rotation ±" << std::setprecision(3) << result->rotation_bound90_deg() << "° (90 %)\n";
@@ -310,8 +321,9 @@ int RunCalibrate(CalibrateArgs& a) {
   std::ostringstream h;
   h << std::fixed << std::setprecision(6) << "hand-eye calibration (" << ToString(s.method) << ", "
     << ToString(s.scale_model) << ") from " << used_frames.size() << " of " << d.frames.size() << " frames\n"
-    << "  R =\n" << s.R << "\n  T = " << s.T.transpose() << " mm\n  q (w x y z) = " << q.w() << ' ' << q.x()
-    << ' ' << q.y() << ' ' << q.z() << "\n";
+    << "  R =\n"
+    << s.R << "\n  T = " << s.T.transpose() << " mm\n  q (w x y z) = " << q.w() << ' ' << q.x() << ' ' << q.y() << ' '
+    << q.z() << "\n";
   if (s.scale_model != ScaleModel::kRigid) h << "  scale = " << s.scale.transpose() << "\n";
   if (s.tool_offset_mm) h << "  tool offset = " << s.tool_offset_mm->transpose() << " mm\n";
   h << std::setprecision(2) << "  e_i: mean " << 1000 * e.mean << " µm, median " << 1000 * e.median << " µm, max "
@@ -319,7 +331,8 @@ int RunCalibrate(CalibrateArgs& a) {
     << " µm\n  predicted TRE " << 1000 * s.predicted_tre_mm << " µm at " << a.registration_options.tre_distance_mm
     << " mm from the points; rotation ±" << std::setprecision(3) << s.rotation_bound90_deg << "° (90 %)\n";
   h << "  frames rejected: " << j["rejected_frames"].size();
-  for (const auto& r : j["rejected_frames"]) h << "\n    frame " << r["frame"] << ": " << r["reason"].get<std::string>();
+  for (const auto& r : j["rejected_frames"])
+    h << "\n    frame " << r["frame"] << ": " << r["reason"].get<std::string>();
   h << "\n";
   if (!a.out.empty()) h << "  written to " << a.out << "\n";
   Emit(j, h.str(), a.json);
@@ -365,20 +378,21 @@ int RunEvaluate(EvaluateArgs& a) {
       failed.push_back({{"frame", f.frame}, {"reason", ToString(f.detection.status)}});
       continue;
     }
-    const Eigen::Vector3d tip_R = f.pair.R_flange ? Eigen::Vector3d(*f.pair.R_flange * *offset + f.pair.p_R) : f.pair.p_R;
+    const Eigen::Vector3d tip_R =
+        f.pair.R_flange ? Eigen::Vector3d(*f.pair.R_flange * *offset + f.pair.p_R) : f.pair.p_R;
     const Eigen::Vector3d predicted = M.topLeftCorner<3, 3>() * f.pair.p_O + M.topRightCorner<3, 1>();
     errors.push_back((tip_R - predicted).norm());
     frames.push_back(f.frame);
   }
   if (errors.empty()) return Fail("no frame of " + a.dataset + " gave a tip", a.json, {{"failed_frames", failed}});
   const Stats s = Summarise(errors);
-  nlohmann::json j{{"status", "ok"},         {"calibration", a.calibration}, {"dataset", a.dataset},
-                   {"errors_mm", errors},    {"frames", frames},             {"failed_frames", failed},
-                   {"error_stats_mm", StatsJson(s)}};
+  nlohmann::json j{
+      {"status", "ok"},   {"calibration", a.calibration}, {"dataset", a.dataset},          {"errors_mm", errors},
+      {"frames", frames}, {"failed_frames", failed},      {"error_stats_mm", StatsJson(s)}};
   std::ostringstream h;
   h << std::fixed << std::setprecision(2) << "held-out error of " << a.calibration << " on " << errors.size()
-    << " frames (" << failed.size() << " without a tip): mean " << 1000 * s.mean << " µm, median "
-    << 1000 * s.median << " µm, max " << 1000 * s.max << " µm\n";
+    << " frames (" << failed.size() << " without a tip): mean " << 1000 * s.mean << " µm, median " << 1000 * s.median
+    << " µm, max " << 1000 * s.max << " µm\n";
   Emit(j, h.str(), a.json);
   return kExitOk;
 }
@@ -387,25 +401,32 @@ int RunEvaluate(EvaluateArgs& a) {
 
 void AddCalibrateCommand(CLI::App& app, int* exit_code) {
   auto args = std::make_shared<CalibrateArgs>();
-  CLI::App* cmd = app.add_subcommand(
-      "calibrate", "Detect the tip in every frame of a dataset, pair it with the robot's position and estimate "
-                   "the robot←OCT transform with its uncertainty.");
+  CLI::App* cmd =
+      app.add_subcommand("calibrate",
+                         "Detect the tip in every frame of a dataset, pair it with the robot's position and estimate "
+                         "the robot←OCT transform with its uncertainty.");
   cmd->add_option("DATASET_DIR", args->dataset, "Dataset folder (docs/design.md §3)")->check(CLI::ExistingDirectory);
   cmd->add_option("--method", args->registration, "svdt, qt, qkt (the paper's) or robust (RANSAC + IRLS)")
-      ->check(CLI::IsMember(octcal::Names(octcal::kRegistrationMethodNames)))->capture_default_str();
+      ->check(CLI::IsMember(octcal::Names(octcal::kRegistrationMethodNames)))
+      ->capture_default_str();
   cmd->add_option("--scale", args->scale, "rigid, similarity or per-axis (OCT spacings not exactly known)")
-      ->check(CLI::IsMember(octcal::Names(octcal::kScaleModelNames)))->capture_default_str();
+      ->check(CLI::IsMember(octcal::Names(octcal::kScaleModelNames)))
+      ->capture_default_str();
   AddDetectionArgs(cmd, args.get());
   cmd->add_option("--tre-distance", args->registration_options.tre_distance_mm,
-                  "Distance from the points' centroid at which TRE is predicted (mm)")->capture_default_str();
+                  "Distance from the points' centroid at which TRE is predicted (mm)")
+      ->capture_default_str();
   cmd->add_option("--out", args->out, "Write the result JSON here");
   cmd->add_option("--tfm", args->tfm, "Write an ITK/3D Slicer transform file (OCT mm → robot mm)");
-  cmd->add_flag("--live", args->live, "Calibrate the running services over DDS (start a run, show progress, print the result)");
+  cmd->add_flag("--live", args->live,
+                "Calibrate the running services over DDS (start a run, show progress, print the result)");
   AddDdsOptions(cmd, &args->node);
   cmd->add_option("--trajectory", args->trajectory, "--live: the robot's trajectory (1, 2, random, custom, dataset)")
-      ->check(CLI::IsMember({"1", "2", "random", "custom", "dataset"}))->capture_default_str();
+      ->check(CLI::IsMember({"1", "2", "random", "custom", "dataset"}))
+      ->capture_default_str();
   cmd->add_flag("--watch", args->watch, "--live: move again and check the calibration (prints its health)");
-  cmd->add_option("--timeout", args->timeout_s, "--live: seconds to wait for the complete calibration")->capture_default_str();
+  cmd->add_option("--timeout", args->timeout_s, "--live: seconds to wait for the complete calibration")
+      ->capture_default_str();
   cmd->add_option("--discovery-timeout", args->discovery_timeout_s, "--live: seconds to wait for the services")
       ->capture_default_str();
   OnRun(cmd, &args->json, exit_code, [args] { return RunCalibrate(*args); });

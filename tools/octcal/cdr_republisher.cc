@@ -118,8 +118,8 @@ bool CdrRepublisher::WaitForReaders(std::chrono::milliseconds timeout) const {
 }
 
 bool CdrRepublisher::WaitForAcknowledgments(std::chrono::steady_clock::duration timeout) {
-  return writer_->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(std::chrono::duration<double>(timeout).count())) ==
-         eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK;
+  return writer_->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(
+             std::chrono::duration<double>(timeout).count())) == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK;
 }
 
 }  // namespace octcal::cli

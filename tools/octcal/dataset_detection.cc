@@ -4,8 +4,8 @@
 #include <mutex>
 
 #include "common/io/input_error.h"
-#include "common/parallel/parallel_for.h"
 #include "common/io/nrrd.h"
+#include "common/parallel/parallel_for.h"
 
 namespace octcal::cli {
 

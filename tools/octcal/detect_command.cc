@@ -4,15 +4,15 @@
 #include <memory>
 #include <sstream>
 
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 #include <pcl/io/ply_io.h>
 #include <pcl/point_types.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "common/detection/needle_detector.h"
 #include "common/io/dataset.h"
-#include "common/io/nrrd.h"
 #include "common/io/input_error.h"
+#include "common/io/nrrd.h"
 #include "services/options/detector_options.h"
 #include "tools/octcal/cli_common.h"
 
@@ -40,9 +40,10 @@ void WriteOverlay(const Volume& volume, const NeedleDetection& d, const std::str
   const double sx = 1.0 / g.dx_mm, sz = 1.0 / g.dz_mm;  // mm → pixels
   for (const NeedleDetection::Ellipse& e : d.needle_ellipse_list) {
     if (e.j != j) continue;
-    const cv::RotatedRect rect(cv::Point2f(static_cast<float>(e.centre_x_mm * sx), static_cast<float>(e.centre_z_mm * sz)),
-                               cv::Size2f(static_cast<float>(e.width_mm * sx), static_cast<float>(e.height_mm * sz)),
-                               static_cast<float>(e.angle_deg));
+    const cv::RotatedRect rect(
+        cv::Point2f(static_cast<float>(e.centre_x_mm * sx), static_cast<float>(e.centre_z_mm * sz)),
+        cv::Size2f(static_cast<float>(e.width_mm * sx), static_cast<float>(e.height_mm * sz)),
+        static_cast<float>(e.angle_deg));
     cv::ellipse(image, rect, cv::Scalar(0, 200, 0), 1);
   }
   if (d.ok()) {
@@ -77,9 +78,8 @@ void WritePly(const NeedleDetection& d, const std::string& file) {
 }  // namespace
 
 nlohmann::json DetectionJson(const NeedleDetection& d, const NeedleDetectorOptions& o) {
-  nlohmann::json j{{"status", ToString(d.status)},
-                   {"method", ToString(o.method)},
-                   {"target", o.ball ? "ball" : "needle tip"}};
+  nlohmann::json j{
+      {"status", ToString(d.status)}, {"method", ToString(o.method)}, {"target", o.ball ? "ball" : "needle tip"}};
   if (!d.message.empty()) j["message"] = d.message;
   if (d.ok()) {
     j["tip_mm"] = ToJson(d.tip_mm);
@@ -132,11 +132,10 @@ int Run(DetectArgs& a) {
   j["distortion_applied"] = fan.has_value();
   if (!d.ok()) return Fail(ToString(d.status) + (d.message.empty() ? "" : ": " + d.message), a.json, j);
   std::ostringstream human;
-  human << (a.options.ball ? "ball centre" : "needle tip") << " (" << ToString(a.options.method) << "): "
-        << d.tip_mm.transpose() << " mm" << (fan ? " (corrected)" : " (no distortion model)") << "\n"
-        << "  raw: " << d.tip_raw_mm.transpose() << " mm; " << d.needle_votes << " votes, "
-        << d.footprint_a_scans << " footprint A-scans, " << d.edge_distance_mm << " mm from the edge; "
-        << d.timings.total_s << " s\n";
+  human << (a.options.ball ? "ball centre" : "needle tip") << " (" << ToString(a.options.method)
+        << "): " << d.tip_mm.transpose() << " mm" << (fan ? " (corrected)" : " (no distortion model)") << "\n"
+        << "  raw: " << d.tip_raw_mm.transpose() << " mm; " << d.needle_votes << " votes, " << d.footprint_a_scans
+        << " footprint A-scans, " << d.edge_distance_mm << " mm from the edge; " << d.timings.total_s << " s\n";
   Emit(j, human.str(), a.json);
   return kExitOk;
 }

@@ -52,17 +52,16 @@ int Run(DistortionArgs& a) {
   if (!a.out.empty()) WriteJsonFile(result, a.out);
 
   std::ostringstream human;
-  human << "fan model from " << a.volumes.size() << " slide volume(s), " << s.points_used
-        << " surface points (" << s.points_rejected << " rejected)\n"
+  human << "fan model from " << a.volumes.size() << " slide volume(s), " << s.points_used << " surface points ("
+        << s.points_rejected << " rejected)\n"
         << "  x_c  = " << s.model.x_c << " mm (gauge)\n"
         << "  z_xc = " << s.model.z_xc << " ± " << s.z_xc_stderr_mm << " mm\n"
         << "  y_c  = " << s.model.y_c << " mm (gauge)\n"
         << "  z_yc = " << s.model.z_yc << " ± " << s.z_yc_stderr_mm << " mm\n"
-        << "  flatness RMS: " << 1000.0 * s.flatness_rms_before_mm << " µm raw → "
-        << 1000.0 * s.flatness_rms_after_mm << " µm corrected\n"
-        << "  paper's recipe (circle per B-scan): x_c = " << s.paper_recipe.x_c
-        << ", z_xc = " << s.paper_recipe.z_xc << ", y_c = " << s.paper_recipe.y_c
-        << ", z_yc = " << s.paper_recipe.z_yc << " mm\n";
+        << "  flatness RMS: " << 1000.0 * s.flatness_rms_before_mm << " µm raw → " << 1000.0 * s.flatness_rms_after_mm
+        << " µm corrected\n"
+        << "  paper's recipe (circle per B-scan): x_c = " << s.paper_recipe.x_c << ", z_xc = " << s.paper_recipe.z_xc
+        << ", y_c = " << s.paper_recipe.y_c << ", z_yc = " << s.paper_recipe.z_yc << " mm\n";
   if (!a.out.empty()) human << "  written to " << a.out << "\n";
   Emit(result, human.str(), a.json);
   return kExitOk;
@@ -72,19 +71,21 @@ int Run(DistortionArgs& a) {
 
 void AddDistortionCalibrateCommand(CLI::App& app, int* exit_code) {
   auto args = std::make_shared<DistortionArgs>();
-  CLI::App* cmd = app.add_subcommand(
-      "distortion-calibrate",
-      "Estimate the fan-distortion model (x_c, z_xc, y_c, z_yc) from volumes of a flat glass "
-      "slide, by a joint least-squares fit over all A-scans (and the paper's circle recipe).");
+  CLI::App* cmd =
+      app.add_subcommand("distortion-calibrate",
+                         "Estimate the fan-distortion model (x_c, z_xc, y_c, z_yc) from volumes of a flat glass "
+                         "slide, by a joint least-squares fit over all A-scans (and the paper's circle recipe).");
   cmd->add_option("VOLUME", args->volumes, "Slide volumes (NRRD), ideally at several tilts")
-      ->required()->check(CLI::ExistingFile);
+      ->required()
+      ->check(CLI::ExistingFile);
   cmd->add_option("--out", args->out, "Write the result (a distortion FILE) here");
-  cmd->add_option("--threshold", args->options.threshold_grey,
-                  "Surface threshold, grey levels (0 = automatic)")->capture_default_str();
+  cmd->add_option("--threshold", args->options.threshold_grey, "Surface threshold, grey levels (0 = automatic)")
+      ->capture_default_str();
   cmd->add_option("--x-c", args->x_c, "Gauge value of x_c, mm (default: field centre)");
   cmd->add_option("--y-c", args->y_c, "Gauge value of y_c, mm (default: field centre)");
   cmd->add_option("--skip-top", args->options.skip_top_samples,
-                  "Depth samples to ignore at the top of each A-scan (artefacts)")->capture_default_str();
+                  "Depth samples to ignore at the top of each A-scan (artefacts)")
+      ->capture_default_str();
   OnRun(cmd, &args->json, exit_code, [args] { return Run(*args); });
 }
 

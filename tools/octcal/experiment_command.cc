@@ -49,8 +49,8 @@ struct DetectedRun {
   std::vector<Eigen::Vector3d> truth_O;  // the detected target's true position, per pair
   int failed = 0;
   std::map<std::string, int> refusals;  // status → frames
-  double detect_s = 0.0;   // total detection time
-  Eigen::Matrix4d M_true;  // the calibration a perfect method would find (OCT → reported robot)
+  double detect_s = 0.0;                // total detection time
+  Eigen::Matrix4d M_true;               // the calibration a perfect method would find (OCT → reported robot)
 };
 
 DetectedRun Detect(const SimulatedWorldOptions& world_options, const std::vector<Eigen::Vector3d>& trajectory,
@@ -71,7 +71,8 @@ DetectedRun Detect(const SimulatedWorldOptions& world_options, const std::vector
   ParallelForWithWorker(static_cast<int>(frames.size()), threads, [&](int index, int worker) {
     const auto f = static_cast<std::size_t>(index);
     const SimulatedFrame s = world.Acquire(trajectory[f], index);
-    const NeedleDetection d = detectors[static_cast<std::size_t>(worker)].Detect(s.volume, world_options.distortion);  // a calibrated OCT
+    const NeedleDetection d =
+        detectors[static_cast<std::size_t>(worker)].Detect(s.volume, world_options.distortion);  // a calibrated OCT
     frames[f].status = d.status;
     frames[f].seconds = d.timings.total_s;
     frames[f].pair = {d.tip_mm, s.reported_position_mm, std::nullopt};
@@ -149,13 +150,15 @@ int RunExperiment(const ExperimentArgs& a) {
   report << std::fixed << std::setprecision(2);
   report << "# octcal experiment — the paper's §IV–V on the simulated world\n\n"
          << "Volumes: " << a.size << " (" << base.geometry.nx << " × " << base.geometry.ny << " × " << base.geometry.nz
-         << "), seed " << a.seed << ". Every number below was measured by this run; the paper's are in the last column.\n\n"
+         << "), seed " << a.seed
+         << ". Every number below was measured by this run; the paper's are in the last column.\n\n"
          << "## e_i per point (paper Fig. 10)\n\n"
-         << "| trajectory | target | method | mean e_i µm | median | max | rotation error ° (90 % bound) | error vs truth µm | paper mean e_i |\n"
+         << "| trajectory | target | method | mean e_i µm | median | max | rotation error ° (90 % bound) | error vs "
+            "truth µm | paper mean e_i |\n"
          << "|---|---|---|---|---|---|---|---|---|\n";
   std::ostringstream timing;
-  Progress progress("experiment", 5 + 2 * static_cast<int>(std::floor(a.noise_max / a.noise_step + 1e-9) + 1) +
-                                      a.uncertainty_seeds);
+  Progress progress("experiment",
+                    5 + 2 * static_cast<int>(std::floor(a.noise_max / a.noise_step + 1e-9) + 1) + a.uncertainty_seeds);
   int step = 0;
   RegistrationSummary needle_1;  // the default method's calibration on trajectory #1, for held-out
   for (const std::string traj : {"1", "2"}) {
@@ -183,8 +186,8 @@ int RunExperiment(const ExperimentArgs& a) {
         report << "| #" << traj << " | " << target << " | " << ToString(m) << " | ";
         if (s.summary.ok()) {
           report << s.mean_um << " | " << s.median_um << " | " << s.max_um << " | " << std::setprecision(3)
-                 << s.rotation_error_deg << " (" << s.summary.rotation_bound90_deg << ")" << std::setprecision(2) << " | "
-                 << s.truth_error_um << " | " << (ball ? "7.0" : "9.2") << " |\n";
+                 << s.rotation_error_deg << " (" << s.summary.rotation_bound90_deg << ")" << std::setprecision(2)
+                 << " | " << s.truth_error_um << " | " << (ball ? "7.0" : "9.2") << " |\n";
         } else {
           report << s.summary.message << " | | | | | |\n";
         }
@@ -202,7 +205,8 @@ int RunExperiment(const ExperimentArgs& a) {
   // the 0.2 mm the calibration saw (its rotation error grows with the distance).
   {
     const SimulatedWorld world(base);
-    const DetectedRun held = Detect(base, world.RandomTrajectory(a.held_out_frames, a.held_out_cube_mm), false, a.threads);
+    const DetectedRun held =
+        Detect(base, world.RandomTrajectory(a.held_out_frames, a.held_out_cube_mm), false, a.threads);
     progress.Update(++step);
     std::vector<double> errors_mm;
     if (needle_1.ok()) {
@@ -210,23 +214,26 @@ int RunExperiment(const ExperimentArgs& a) {
     }
     const Stats e = Summarise(errors_mm);
     j["held_out"] = {{"frames", a.held_out_frames}, {"cube_mm", a.held_out_cube_mm}, {"failed", held.failed},
-                     {"refusals", held.refusals}, {"errors_mm", errors_mm}, {"median_um", 1000 * e.median}};
+                     {"refusals", held.refusals},   {"errors_mm", errors_mm},        {"median_um", 1000 * e.median}};
     std::string refusals;
-    for (const auto& [status, count] : held.refusals) refusals += (refusals.empty() ? "" : ", ") + std::to_string(count) + " " + status;
-    report << "\n## Held out: trajectory #1's calibration (needle, " << ToString(RegistrationOptions{}.method) << ") on "
-           << a.held_out_frames << " random positions in a " << a.held_out_cube_mm << " mm cube\n\n";
+    for (const auto& [status, count] : held.refusals)
+      refusals += (refusals.empty() ? "" : ", ") + std::to_string(count) + " " + status;
+    report << "\n## Held out: trajectory #1's calibration (needle, " << ToString(RegistrationOptions{}.method)
+           << ") on " << a.held_out_frames << " random positions in a " << a.held_out_cube_mm << " mm cube\n\n";
     if (errors_mm.empty()) {
       report << "No error: " << (needle_1.ok() ? "no tip was found" : "trajectory #1 did not calibrate") << ".\n";
     } else {
       report << "Error |p_robot − X p_oct| over " << errors_mm.size() << " positions ("
-             << (refusals.empty() ? std::string("none refused") : "refused: " + refusals) << "): median " << 1000 * e.median << " µm, mean " << 1000 * e.mean << ", max " << 1000 * e.max
+             << (refusals.empty() ? std::string("none refused") : "refused: " + refusals) << "): median "
+             << 1000 * e.median << " µm, mean " << 1000 * e.mean << ", max " << 1000 * e.max
              << " (target median ≤ 8 µm).\n";
     }
   }
 
   // Noise test (paper Fig. 11): zero-mean Gaussian noise on every B-scan, QKT on trajectory #1.
   report << "\n## Noise test: QKT on trajectory #1 (paper Fig. 11)\n\n"
-         << "| σ (grey levels) | needle mean e_i µm | ball mean e_i µm | needle refused | ball refused |\n|---|---|---|---|---|\n";
+         << "| σ (grey levels) | needle mean e_i µm | ball mean e_i µm | needle refused | ball refused "
+            "|\n|---|---|---|---|---|\n";
   j["noise"] = nlohmann::json::array();
   double needle_at_0 = 0.0, needle_at_max = 0.0;
   for (double sigma = 0.0; sigma <= a.noise_max + 1e-9; sigma += a.noise_step) {
@@ -257,7 +264,8 @@ int RunExperiment(const ExperimentArgs& a) {
   // Uncertainty: does the predicted 90 % rotation bound hold 90 % of the time?
   if (a.uncertainty_seeds > 0) {
     report << "\n## Is the predicted uncertainty honest? Trajectory #1, needle, robust, " << a.uncertainty_seeds
-           << " seeds\n\n| seed | rotation error ° | predicted 90 % bound ° | inside | error vs truth µm | predicted TRE µm |\n"
+           << " seeds\n\n| seed | rotation error ° | predicted 90 % bound ° | inside | error vs truth µm | predicted "
+              "TRE µm |\n"
            << "|---|---|---|---|---|---|\n";
     int inside = 0, solved = 0;
     j["uncertainty"] = nlohmann::json::array();
@@ -270,9 +278,12 @@ int RunExperiment(const ExperimentArgs& a) {
       ++solved;
       const bool in = s.rotation_error_deg <= s.summary.rotation_bound90_deg;
       inside += in ? 1 : 0;
-      j["uncertainty"].push_back({{"seed", w.seed}, {"rotation_error_deg", s.rotation_error_deg},
-                                  {"rotation_bound90_deg", s.summary.rotation_bound90_deg}, {"inside", in},
-                                  {"truth_error_um", s.truth_error_um}, {"predicted_tre_um", 1000 * s.summary.predicted_tre_mm}});
+      j["uncertainty"].push_back({{"seed", w.seed},
+                                  {"rotation_error_deg", s.rotation_error_deg},
+                                  {"rotation_bound90_deg", s.summary.rotation_bound90_deg},
+                                  {"inside", in},
+                                  {"truth_error_um", s.truth_error_um},
+                                  {"predicted_tre_um", 1000 * s.summary.predicted_tre_mm}});
       report << "| " << w.seed << " | " << std::setprecision(3) << s.rotation_error_deg << " | "
              << s.summary.rotation_bound90_deg << std::setprecision(2) << " | " << (in ? "yes" : "no") << " | "
              << s.truth_error_um << " | " << 1000 * s.summary.predicted_tre_mm << " |\n";
@@ -290,7 +301,9 @@ int RunExperiment(const ExperimentArgs& a) {
   std::ostringstream h;
   h << "experiment written to " << a.out << "/experiment.json and " << a.out
     << "/report.md (figures: /usr/bin/python3 tools/plot_experiment.py " << a.out << ")\n";
-  Emit({{"status", "ok"}, {"out", a.out}, {"noise_ratio_needle", j["noise_ratio_needle"]},
+  Emit({{"status", "ok"},
+        {"out", a.out},
+        {"noise_ratio_needle", j["noise_ratio_needle"]},
         {"held_out_median_um", j["held_out"]["median_um"]},
         {"uncertainty_coverage", j.value("uncertainty_coverage", 0.0)}},
        h.str(), a.json);
@@ -301,28 +314,39 @@ int RunExperiment(const ExperimentArgs& a) {
 
 void AddExperimentCommand(CLI::App& app, int* exit_code) {
   auto args = std::make_shared<ExperimentArgs>();
-  CLI::App* cmd = app.add_subcommand(
-      "experiment", "Reproduce the paper's experiments (§IV–V) on the simulated world: e_i per method and "
-                    "trajectory, needle and ball, the noise test, detection time, uncertainty over seeds.");
+  CLI::App* cmd =
+      app.add_subcommand("experiment",
+                         "Reproduce the paper's experiments (§IV–V) on the simulated world: e_i per method and "
+                         "trajectory, needle and ball, the noise test, detection time, uncertainty over seeds.");
   cmd->add_option("--out", args->out, "Output folder (experiment.json, report.md)")->capture_default_str();
   cmd->add_option("--size", args->size, "Volumes: full, small or tiny")
-      ->check(CLI::IsMember(Names(kVolumeSizeNames)))->capture_default_str();
+      ->check(CLI::IsMember(Names(kVolumeSizeNames)))
+      ->capture_default_str();
   cmd->add_option("--seed", args->seed, "Seed of the simulated world")->capture_default_str();
   cmd->add_option("--threads", args->threads, "Volumes simulated and detected in parallel")
-      ->check(CLI::Range(1, 256))->capture_default_str();
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
   cmd->add_option("--noise-step", args->noise_step, "Noise test: σ step (grey levels)")
-      ->check(CLI::Range(0.5, 255.0))->capture_default_str();
-  cmd->add_option("--noise-max", args->noise_max, "Noise test: largest σ")->check(CLI::Range(0.0, 255.0))->capture_default_str();
-  cmd->add_option("--held-out-frames", args->held_out_frames, "Random positions the trajectory-#1 calibration is tested on")
-      ->check(CLI::Range(1, 1000))->capture_default_str();
+      ->check(CLI::Range(0.5, 255.0))
+      ->capture_default_str();
+  cmd->add_option("--noise-max", args->noise_max, "Noise test: largest σ")
+      ->check(CLI::Range(0.0, 255.0))
+      ->capture_default_str();
+  cmd->add_option("--held-out-frames", args->held_out_frames,
+                  "Random positions the trajectory-#1 calibration is tested on")
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
   cmd->add_option("--held-out-cube", args->held_out_cube_mm, "Side of their cube (mm)")
-      ->check(CLI::Range(0.01, 3.0))->capture_default_str();
+      ->check(CLI::Range(0.01, 3.0))
+      ->capture_default_str();
   cmd->add_option("--uncertainty-seeds", args->uncertainty_seeds, "Seeds for the uncertainty table (0: skip)")
-      ->check(CLI::Range(0, 1000))->capture_default_str();
+      ->check(CLI::Range(0, 1000))
+      ->capture_default_str();
   cmd->add_option("--part", args->part,
                   "paper: the paper's experiments (above); sweep: the variety sweep (bevel roll × bevel "
                   "angle × seed × σ × detector, resumable, OUT/sweep/sweep.md; --sweep-* options)")
-      ->check(CLI::IsMember({"paper", "sweep"}))->capture_default_str();
+      ->check(CLI::IsMember({"paper", "sweep"}))
+      ->capture_default_str();
   AddSweepOptions(cmd, &args->sweep);
   OnRun(cmd, &args->json, exit_code, [args] {
     return args->part == "sweep" ? RunSweep(args->sweep, args->out, args->threads, args->json) : RunExperiment(*args);

@@ -115,7 +115,8 @@ void AddSweepOptions(CLI::App* cmd, SweepArgs* a) {
   cmd->add_option("--sweep-methods", a->methods, "Sweep: detectors (axis, end, paper)")->capture_default_str();
   cmd->add_option("--sweep-budget-min", a->budget_min,
                   "Sweep: start no new scene after this many minutes (the rest on the next run)")
-      ->check(CLI::Range(0.0, 1e6))->capture_default_str();
+      ->check(CLI::Range(0.0, 1e6))
+      ->capture_default_str();
 }
 
 int RunSweep(const SweepArgs& a, const std::string& out, int threads, bool json) {
@@ -234,7 +235,8 @@ int RunSweep(const SweepArgs& a, const std::string& out, int threads, bool json)
   md << "# Variety sweep\n\n"
      << "Trajectory #1, 30G needle with its lumen, Zeiss profile with retina; per cell the mean over its seeds of the "
         "per-seed figures. Scatter: median |e − ē| per axis (µm), e = detected − true tip; along / across / vertical: "
-        "the same in the needle's frame. e_i: mean QKT residual (µm). Target: x, z ≤ 1, y ≤ 2, e_i ≤ 2.5, no refusal.\n\n"
+        "the same in the needle's frame. e_i: mean QKT residual (µm). Target: x, z ≤ 1, y ≤ 2, e_i ≤ 2.5, no "
+        "refusal.\n\n"
      << "| size | roll ° | bevel ° | σ | method | seeds | scatter x / y / z | along / across / vertical | mean e_i | "
         "refused | target | small ÷ full e_i | σ40 ÷ σ0 e_i |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   nlohmann::json jcells = nlohmann::json::array();
@@ -243,7 +245,8 @@ int RunSweep(const SweepArgs& a, const std::string& out, int threads, bool json)
     const auto& [size, roll, bevel, sigma, method] = key;
     const Eigen::Vector3d s = c.Scatter(), nd = c.Needle();
     std::string refused;
-    for (const auto& [status, count] : c.refusals) refused += (refused.empty() ? "" : ", ") + std::to_string(count) + " " + status;
+    for (const auto& [status, count] : c.refusals)
+      refused += (refused.empty() ? "" : ", ") + std::to_string(count) + " " + status;
     std::optional<double> size_ratio, scatter_ratio, noise_ratio;
     if (size == "small" && c.Ei()) {
       const auto full = cells.find({"full", roll, bevel, sigma, method});
@@ -260,26 +263,37 @@ int RunSweep(const SweepArgs& a, const std::string& out, int threads, bool json)
     const bool judged = size == "full";
     passing += judged && c.Passes() ? 1 : 0;
     judged_cells += judged ? 1 : 0;
-    md << "| " << size << " | " << roll << " | " << bevel << " | " << sigma << " | " << method << " | " << c.seeds << " | "
-       << Fixed(s.x(), 2) << " / " << Fixed(s.y(), 2) << " / " << Fixed(s.z(), 2) << " | " << Fixed(nd.x(), 2) << " / "
-       << Fixed(nd.y(), 2) << " / " << Fixed(nd.z(), 2) << " | " << (c.Ei() ? Fixed(*c.Ei(), 2) : "—") << " | "
+    md << "| " << size << " | " << roll << " | " << bevel << " | " << sigma << " | " << method << " | " << c.seeds
+       << " | " << Fixed(s.x(), 2) << " / " << Fixed(s.y(), 2) << " / " << Fixed(s.z(), 2) << " | " << Fixed(nd.x(), 2)
+       << " / " << Fixed(nd.y(), 2) << " / " << Fixed(nd.z(), 2) << " | " << (c.Ei() ? Fixed(*c.Ei(), 2) : "—") << " | "
        << (refused.empty() ? "0" : std::to_string(c.frames - c.detected) + " (" + refused + ")") << " | "
-       << (!judged ? "—" : c.Passes() ? "met" : "**missed**") << " | "
-       << (size_ratio ? Fixed(*size_ratio, 2) + " (scatter ≤ " + Fixed(*scatter_ratio, 2) + ")" : "") << " | "
+       << (!judged      ? "—"
+           : c.Passes() ? "met"
+                        : "**missed**")
+       << " | " << (size_ratio ? Fixed(*size_ratio, 2) + " (scatter ≤ " + Fixed(*scatter_ratio, 2) + ")" : "") << " | "
        << (noise_ratio ? Fixed(*noise_ratio, 2) : "") << " |\n";
-    jcells.push_back({{"size", size}, {"bevel_roll_deg", roll}, {"bevel_angle_deg", bevel}, {"sigma", sigma},
-                      {"method", method}, {"seeds", c.seeds}, {"frames", c.frames}, {"detected", c.detected},
-                      {"refusals", c.refusals}, {"scatter_median_um", {s.x(), s.y(), s.z()}},
-                      {"scatter_worst_seed_um", {c.scatter_worst.x(), c.scatter_worst.y(), c.scatter_worst.z()}},
-                      {"scatter_needle_um", {nd.x(), nd.y(), nd.z()}},
-                      {"mean_ei_um", c.Ei() ? nlohmann::json(*c.Ei()) : nlohmann::json(nullptr)},
-                      {"mean_ei_worst_seed_um", c.ei_count > 0 ? nlohmann::json(c.ei_worst) : nlohmann::json(nullptr)},
-                      {"meets_target", judged ? nlohmann::json(c.Passes()) : nlohmann::json(nullptr)},
-                      {"small_over_full_scatter_max", scatter_ratio ? nlohmann::json(*scatter_ratio) : nlohmann::json(nullptr)},
-                      {"small_over_full_ei", size_ratio ? nlohmann::json(*size_ratio) : nlohmann::json(nullptr)},
-                      {"sigma40_over_sigma0_ei", noise_ratio ? nlohmann::json(*noise_ratio) : nlohmann::json(nullptr)}});
+    jcells.push_back(
+        {{"size", size},
+         {"bevel_roll_deg", roll},
+         {"bevel_angle_deg", bevel},
+         {"sigma", sigma},
+         {"method", method},
+         {"seeds", c.seeds},
+         {"frames", c.frames},
+         {"detected", c.detected},
+         {"refusals", c.refusals},
+         {"scatter_median_um", {s.x(), s.y(), s.z()}},
+         {"scatter_worst_seed_um", {c.scatter_worst.x(), c.scatter_worst.y(), c.scatter_worst.z()}},
+         {"scatter_needle_um", {nd.x(), nd.y(), nd.z()}},
+         {"mean_ei_um", c.Ei() ? nlohmann::json(*c.Ei()) : nlohmann::json(nullptr)},
+         {"mean_ei_worst_seed_um", c.ei_count > 0 ? nlohmann::json(c.ei_worst) : nlohmann::json(nullptr)},
+         {"meets_target", judged ? nlohmann::json(c.Passes()) : nlohmann::json(nullptr)},
+         {"small_over_full_scatter_max", scatter_ratio ? nlohmann::json(*scatter_ratio) : nlohmann::json(nullptr)},
+         {"small_over_full_ei", size_ratio ? nlohmann::json(*size_ratio) : nlohmann::json(nullptr)},
+         {"sigma40_over_sigma0_ei", noise_ratio ? nlohmann::json(*noise_ratio) : nlohmann::json(nullptr)}});
   }
-  md << "\n" << passing << " of " << judged_cells << " full-size cells meet the target (small ÷ full: target ≤ 2.5; "
+  md << "\n"
+     << passing << " of " << judged_cells << " full-size cells meet the target (small ÷ full: target ≤ 2.5; "
      << "σ40 ÷ σ0: target ≤ 1.5).\n";
   WriteJsonFile({{"status", "ok"}, {"cells", jcells}}, folder / "sweep.json");
   {
@@ -292,8 +306,14 @@ int RunSweep(const SweepArgs& a, const std::string& out, int threads, bool json)
   human << "sweep: " << ran << " scenes run, " << skipped << " already done, " << left << " left"
         << (complete ? "" : " (budget reached: run again to continue)") << "; " << passing << " of " << judged_cells
         << " full-size cells meet the target; table in " << (folder / "sweep.md").string() << "\n";
-  Emit({{"status", "ok"}, {"scenes_run", ran}, {"scenes_done_before", skipped}, {"scenes_left", left},
-        {"complete", complete}, {"cells", cells.size()}, {"full_size_cells", judged_cells}, {"cells_meeting_target", passing},
+  Emit({{"status", "ok"},
+        {"scenes_run", ran},
+        {"scenes_done_before", skipped},
+        {"scenes_left", left},
+        {"complete", complete},
+        {"cells", cells.size()},
+        {"full_size_cells", judged_cells},
+        {"cells_meeting_target", passing},
         {"table", (folder / "sweep.md").string()}},
        human.str(), json);
   return kExitOk;

@@ -55,8 +55,10 @@ class DiscoveryListener : public eprosima::fastdds::dds::DomainParticipantListen
     Endpoints& e = topics_[topic];
     e.type = type;
     auto& set = writer ? e.writers : e.readers;
-    if (removed) set.erase(guid);
-    else set.insert(guid);
+    if (removed)
+      set.erase(guid);
+    else
+      set.insert(guid);
   }
   std::mutex mutex_;
   std::map<std::string, Endpoints> topics_;
@@ -84,7 +86,8 @@ int RunTopics(const TopicsArgs& a) {
     const auto it = seen.find(name);
     const std::size_t writers = it == seen.end() ? 0 : it->second.writers.size();
     const std::size_t readers = it == seen.end() ? 0 : it->second.readers.size();
-    topics.push_back({{"name", name}, {"type", type}, {"profile", profile}, {"writers", writers}, {"readers", readers}});
+    topics.push_back(
+        {{"name", name}, {"type", type}, {"profile", profile}, {"writers", writers}, {"readers", readers}});
     h << "  " << name << "  [" << type << "]  " << writers << " / " << readers << "\n";
     if (it != seen.end()) seen.erase(it);
   };
@@ -143,9 +146,8 @@ int Echo(const EchoArgs& a, const dds::TopicSpec& spec) {
 
 int RunEcho(const EchoArgs& a) {
   int code = kExitOk;
-  const bool known = dds::VisitTopic(a.topic, [&](auto tag, const dds::TopicSpec& spec) {
-    code = Echo<typename decltype(tag)::type>(a, spec);
-  });
+  const bool known = dds::VisitTopic(
+      a.topic, [&](auto tag, const dds::TopicSpec& spec) { code = Echo<typename decltype(tag)::type>(a, spec); });
   if (!known) return Fail("topic \"" + a.topic + "\" is not one of octcal's: " + dds::TopicNames(), a.json);
   return code;
 }
@@ -154,9 +156,12 @@ int RunEcho(const EchoArgs& a) {
 
 void AddTopicsCommand(CLI::App& app, int* exit_code) {
   auto args = std::make_shared<TopicsArgs>();
-  CLI::App* cmd = app.add_subcommand("topics", "List octcal's topics with the writers and readers running on a domain.");
+  CLI::App* cmd =
+      app.add_subcommand("topics", "List octcal's topics with the writers and readers running on a domain.");
   AddDdsOptions(cmd, &args->node);
-  cmd->add_option("--wait", args->wait_s, "Seconds to listen for discovery")->check(CLI::Range(0.1, 60.0))->capture_default_str();
+  cmd->add_option("--wait", args->wait_s, "Seconds to listen for discovery")
+      ->check(CLI::Range(0.1, 60.0))
+      ->capture_default_str();
   OnRun(cmd, &args->json, exit_code, [args] { return RunTopics(*args); });
 }
 
@@ -165,8 +170,10 @@ void AddEchoCommand(CLI::App& app, int* exit_code) {
   CLI::App* cmd = app.add_subcommand("echo", "Print a topic's samples as JSON lines (volumes: header and geometry).");
   cmd->add_option("TOPIC", args->topic, "Topic name, e.g. octcal/calibration/result")->required();
   AddDdsOptions(cmd, &args->node);
-  cmd->add_option("--count", args->count, "Stop after this many samples (0: until interrupted)")->check(CLI::NonNegativeNumber);
-  cmd->add_option("--timeout", args->timeout_s, "Stop after this many seconds (exit 1 if nothing came)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--count", args->count, "Stop after this many samples (0: until interrupted)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--timeout", args->timeout_s, "Stop after this many seconds (exit 1 if nothing came)")
+      ->check(CLI::NonNegativeNumber);
   OnRun(cmd, &args->json, exit_code, [args] { return RunEcho(*args); });
 }
 

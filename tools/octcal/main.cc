@@ -12,9 +12,8 @@ int main(int argc, char** argv) {
       "microscope-integrated OCT (Zhou, Hamad et al., RA-L 2018). Units: mm and s."};
   app.require_subcommand(1);
   app.set_version_flag("--version", "octcal 0.1.0");
-  app.failure_message([](const CLI::App*, const CLI::Error& e) {
-    return std::string("octcal: ") + e.what() + " (see --help)\n";
-  });
+  app.failure_message(
+      [](const CLI::App*, const CLI::Error& e) { return std::string("octcal: ") + e.what() + " (see --help)\n"; });
   int exit_code = octcal::cli::kExitOk;
   octcal::cli::AddSimulateCommand(app, &exit_code);
   octcal::cli::AddDistortionCalibrateCommand(app, &exit_code);

@@ -77,8 +77,8 @@ int RunReplay(const ReplayArgs& a) {
     }
     if (a.rate > 0.0 && s.receive_time_ns() > first_ns) {
       const double at_s = static_cast<double>(s.receive_time_ns() - first_ns) * 1e-9 / a.rate;
-      std::this_thread::sleep_until(t0 + waited + std::chrono::duration_cast<Clock::duration>(
-                                                      std::chrono::duration<double>(at_s)));
+      std::this_thread::sleep_until(t0 + waited +
+                                    std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(at_s)));
     }
     try {
       writer->second->Write(s.mutable_cdr(), a.restamp, stall);
@@ -91,8 +91,8 @@ int RunReplay(const ReplayArgs& a) {
   if (replayed == 0) return Fail(a.session + ": no samples to replay", a.json);
   for (auto& [topic, w] : writers) w->WaitForAcknowledgments(std::chrono::seconds(10));
   const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-  nlohmann::json j{{"status", "ok"}, {"session", a.session}, {"samples", replayed},
-                   {"topics", counts}, {"seconds", seconds}, {"topics_without_subscribers", unmatched}};
+  nlohmann::json j{{"status", "ok"},   {"session", a.session}, {"samples", replayed},
+                   {"topics", counts}, {"seconds", seconds},   {"topics_without_subscribers", unmatched}};
   std::ostringstream h;
   h << "replayed " << replayed << " samples of " << counts.size() << " topics in " << seconds << " s\n";
   for (const auto& [topic, n] : counts) h << "  " << topic << ": " << n << "\n";
@@ -115,12 +115,15 @@ void AddReplayCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--rate", args->rate,
                   "Pace: 1 = as recorded, 2 = twice as fast, 0 = as fast as the readers take them (a slower "
                   "reader always paces the replay: nothing is dropped)")
-      ->check(CLI::NonNegativeNumber)->capture_default_str();
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->add_option("--topics", args->topics, "Replay only these topics (comma-separated)")->delimiter(',');
   cmd->add_option("--wait", args->wait_s, "Seconds to wait for each topic's first subscriber")
-      ->check(CLI::NonNegativeNumber)->capture_default_str();
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->add_option("--stall", args->stall_s, "Fail when the readers of a topic take nothing for this many seconds")
-      ->check(CLI::PositiveNumber)->capture_default_str();
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   cmd->add_flag("--restamp", args->restamp,
                 "Set each sample's source time to when it is republished (latency measurements)");
   OnRun(cmd, &args->json, exit_code, [args] { return RunReplay(*args); });

@@ -122,17 +122,17 @@ int RunSlides(const SimulateArgs& a, const SimulatedWorldOptions& o) {
     WriteNrrd(v, std::filesystem::path(a.out_dir) / name);
     if (f == 0 && a.preview) WritePreview(v, (std::filesystem::path(a.out_dir) / "preview").string());
     files.push_back((std::filesystem::path(a.out_dir) / name).string());
-    truth["slides"].push_back({{"volume", name}, {"tilt_about_y_deg", placement.tilt_about_y_deg},
-                               {"tilt_about_x_deg", placement.tilt_about_x_deg}, {"depth_mm", placement.depth_mm}});
+    truth["slides"].push_back({{"volume", name},
+                               {"tilt_about_y_deg", placement.tilt_about_y_deg},
+                               {"tilt_about_x_deg", placement.tilt_about_x_deg},
+                               {"depth_mm", placement.depth_mm}});
     progress.Update(f + 1);
   }
   const std::filesystem::path truth_file = TruthFileFor(a.out_dir);
   WriteJsonFile(truth, truth_file);
-  nlohmann::json result{{"status", "ok"}, {"scene", "slide"}, {"volumes", files},
-                        {"truth_file", truth_file.string()}};
+  nlohmann::json result{{"status", "ok"}, {"scene", "slide"}, {"volumes", files}, {"truth_file", truth_file.string()}};
   std::ostringstream human;
-  human << "wrote " << a.frames << " slide volumes to " << a.out_dir << " (truth: " << truth_file.string()
-        << ")\n";
+  human << "wrote " << a.frames << " slide volumes to " << a.out_dir << " (truth: " << truth_file.string() << ")\n";
   Emit(result, human.str(), a.json);
   return kExitOk;
 }
@@ -143,9 +143,12 @@ int Run(const SimulateArgs& a) {
 
   const SimulatedWorld world(o);
   std::vector<Eigen::Vector3d> trajectory;
-  if (a.trajectory == "1") trajectory = PaperTrajectory1(a.step_mm);
-  else if (a.trajectory == "2") trajectory = PaperTrajectory2(a.step_mm);
-  else trajectory = world.RandomTrajectory(a.frames, a.cube_mm);
+  if (a.trajectory == "1")
+    trajectory = PaperTrajectory1(a.step_mm);
+  else if (a.trajectory == "2")
+    trajectory = PaperTrajectory2(a.step_mm);
+  else
+    trajectory = world.RandomTrajectory(a.frames, a.cube_mm);
 
   // What the dataset says about the scanner's distortion: the scanner's own model (a
   // perfectly calibrated OCT), none, or a model from a file (e.g. distortion-calibrate). No
@@ -153,9 +156,8 @@ int Run(const SimulateArgs& a) {
   const bool write_scanner_model = a.dataset_distortion == "scanner" && a.scanner == "zeiss";
   const std::string preview = a.preview ? (std::filesystem::path(a.out_dir) / "preview").string() : "";
   Progress progress("simulating", static_cast<int>(trajectory.size()));
-  const SimulateDatasetSummary s = SimulateDataset(
-      world, trajectory, a.out_dir, write_scanner_model, preview,
-      [&](int done, int) { progress.Update(done); });
+  const SimulateDatasetSummary s = SimulateDataset(world, trajectory, a.out_dir, write_scanner_model, preview,
+                                                   [&](int done, int) { progress.Update(done); });
   if (a.dataset_distortion != "scanner" && a.dataset_distortion != "none") {
     Dataset d = ReadDataset(a.out_dir);
     d.oct.distortion = ReadFanModel(a.dataset_distortion);
@@ -175,8 +177,8 @@ int Run(const SimulateArgs& a) {
   std::ostringstream human;
   const nlohmann::json scene = SceneJson(o, a);
   human << "wrote " << s.frames << " frames to " << s.dataset_folder.string() << " ("
-        << s.render_seconds / std::max(1, s.frames) << " s per volume); ground truth in "
-        << s.truth_file.string() << "\nscene: " << scene.dump() << "\n";
+        << s.render_seconds / std::max(1, s.frames) << " s per volume); ground truth in " << s.truth_file.string()
+        << "\nscene: " << scene.dump() << "\n";
   Emit(result, human.str(), a.json);
   return kExitOk;
 }
@@ -185,33 +187,37 @@ int Run(const SimulateArgs& a) {
 
 void AddSimulateCommand(CLI::App& app, int* exit_code) {
   auto args = std::make_shared<SimulateArgs>();
-  CLI::App* cmd = app.add_subcommand(
-      "simulate",
-      "Write a simulated calibration run (dataset folder, docs/design.md §3) and, beside it in "
-      "OUT_DIR.truth.json, the hidden ground truth; or, with --scene slide, flat-slide volumes "
-      "for distortion-calibrate.");
+  CLI::App* cmd =
+      app.add_subcommand("simulate",
+                         "Write a simulated calibration run (dataset folder, docs/design.md §3) and, beside it in "
+                         "OUT_DIR.truth.json, the hidden ground truth; or, with --scene slide, flat-slide volumes "
+                         "for distortion-calibrate.");
   cmd->add_option("OUT_DIR", args->out_dir, "Dataset folder to write")->required();
   cmd->add_option("--scene", args->scene, "needle: a calibration run; slide: glass-slide volumes")
-      ->check(CLI::IsMember({"needle", "slide"}))->capture_default_str();
-  cmd->add_option("--trajectory", args->trajectory,
-                  "1, 2 (the paper's trajectories #1 and #2) or random")
-      ->check(CLI::IsMember({"1", "2", "random"}))->capture_default_str();
+      ->check(CLI::IsMember({"needle", "slide"}))
+      ->capture_default_str();
+  cmd->add_option("--trajectory", args->trajectory, "1, 2 (the paper's trajectories #1 and #2) or random")
+      ->check(CLI::IsMember({"1", "2", "random"}))
+      ->capture_default_str();
   cmd->add_option("--size", args->size, "full (512×128×1024), small (256×64×512) or tiny (128×32×256)")
-      ->check(CLI::IsMember(Names(kVolumeSizeNames)))->capture_default_str();
-  cmd->add_option("--noise-sigma", args->noise_sigma,
-                  "Gaussian noise added to every B-scan, grey levels (paper: 0…40)")
-      ->check(CLI::Range(0.0, 255.0))->capture_default_str();
+      ->check(CLI::IsMember(Names(kVolumeSizeNames)))
+      ->capture_default_str();
+  cmd->add_option("--noise-sigma", args->noise_sigma, "Gaussian noise added to every B-scan, grey levels (paper: 0…40)")
+      ->check(CLI::Range(0.0, 255.0))
+      ->capture_default_str();
   cmd->add_flag("--ball", args->ball, "Glue the 0.5 mm steel reference ball on the needle");
   cmd->add_option("--seed", args->seed, "Seed of the hidden mount and all noise")->capture_default_str();
   cmd->add_flag("--preview", args->preview, "Write PNGs of B-scans and an en-face view of the first volume");
-  cmd->add_flag("--poses", args->poses,
-                "Report full flange poses with random tool rotations (tool offset unknown)");
+  cmd->add_flag("--poses", args->poses, "Report full flange poses with random tool rotations (tool offset unknown)");
   cmd->add_option("--frames", args->frames, "Positions for --trajectory random, or slide volumes")
-      ->check(CLI::Range(1, 100000))->capture_default_str();
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
   cmd->add_option("--cube-mm", args->cube_mm, "Side of the cube of random positions (mm)")
-      ->check(CLI::Range(0.0, 3.0))->capture_default_str();
+      ->check(CLI::Range(0.0, 3.0))
+      ->capture_default_str();
   cmd->add_option("--step-mm", args->step_mm, "Step of the paper trajectories (mm)")
-      ->check(CLI::Range(0.0, 0.2))->capture_default_str();
+      ->check(CLI::Range(0.0, 0.2))
+      ->capture_default_str();
   cmd->add_option("--scanner-distortion", args->scanner_distortion,
                   "Fan model FILE of the simulated scanner (default: the paper's Table I)")
       ->check(CLI::ExistingFile);
@@ -220,10 +226,12 @@ void AddSimulateCommand(CLI::App& app, int* exit_code) {
       ->capture_default_str();
   cmd->add_flag("--no-retina", args->no_retina, "Needle in air, no eye phantom");
   cmd->add_option("--tilt-deg", args->tilt_deg, "Largest slide tilt about each lateral axis (degrees)")
-      ->check(CLI::Range(0.0, 10.0))->capture_default_str();
+      ->check(CLI::Range(0.0, 10.0))
+      ->capture_default_str();
   cmd->add_option("--threads", args->threads, "Rendering threads")->check(CLI::Range(1, 64))->capture_default_str();
   cmd->add_option("--frame-period-s", args->frame_period_s, "Seconds between frames (each frame's time_s)")
-      ->check(CLI::PositiveNumber)->capture_default_str();
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   cmd->add_option("--drift-mm-per-h", args->drift_mm_per_h, "The mount drifts: DX DY DZ mm per hour (robot frame)")
       ->expected(3);
   cmd->add_option("--drift-deg-per-h", args->drift_deg_per_h,
@@ -239,22 +247,26 @@ void AddSimulateCommand(CLI::App& app, int* exit_code) {
                   "Scanner profile: zeiss (the paper's RESCAN 700, 512×128×1024 at full size) or thorlabs (the real "
                   "recording's OCS1300SS: 64×64×512 whatever --size, approximate header spacings, mirrored frame, "
                   "background zeroed, needle in air with its second band; its datasets carry no fan model)")
-      ->check(CLI::IsMember(Names(kScannerProfileNames)))->capture_default_str();
+      ->check(CLI::IsMember(Names(kScannerProfileNames)))
+      ->capture_default_str();
   cmd->add_option("--needle", args->needle,
                   "default: the scanner's needle (zeiss: 30G solid, bevel up, pitch 15°, yaw 0); random: drawn from "
                   "--seed — bevel roll 0–360°, bevel angle 12–30°, gauge 25G–33G with its lumen, pitch 3–25°, "
                   "yaw ±15°. The flags below fix single fields of either")
-      ->check(CLI::IsMember({"default", "random"}))->capture_default_str();
+      ->check(CLI::IsMember({"default", "random"}))
+      ->capture_default_str();
   cmd->add_option("--bevel-roll-deg", args->fixed.bevel_roll_deg, "Bevel roll about the axis (0 = facing up)");
   cmd->add_option("--bevel-angle-deg", args->fixed.bevel_angle_deg, "Angle between bevel and axis")
       ->check(CLI::Range(5.0, 90.0));
   cmd->add_option("--gauge", args->fixed.gauge, "Needle gauge, with its lumen")->check(CLI::Range(25, 33));
-  cmd->add_option("--pitch-deg", args->fixed.pitch_deg, "Needle pitch below the horizontal")->check(CLI::Range(0.0, 60.0));
+  cmd->add_option("--pitch-deg", args->fixed.pitch_deg, "Needle pitch below the horizontal")
+      ->check(CLI::Range(0.0, 60.0));
   cmd->add_option("--yaw-deg", args->fixed.yaw_deg, "Needle yaw from +y towards +x")->check(CLI::Range(-60.0, 60.0));
   cmd->add_option("--distractors", args->distractors,
                   "none, or random: 1–3 retinal vessels with their shadows, 1–4 vitreous floaters clear of the "
                   "needle, vitreous haze (drawn from --seed)")
-      ->check(CLI::IsMember({"none", "random"}))->capture_default_str();
+      ->check(CLI::IsMember({"none", "random"}))
+      ->capture_default_str();
   cmd->add_flag("--blooming", args->blooming,
                 "Detector saturation: A-scans whose specular echo exceeds the display's range get a streak "
                 "(on by default for thorlabs)");

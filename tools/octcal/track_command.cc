@@ -53,9 +53,12 @@ double Percentile(std::vector<double> v, double p) {
 }
 
 nlohmann::json NoiseJson(const DriftNoise& n) {
-  return {{"tip_sigma_O_mm", ToJson(n.tip_sigma_O_mm)},      {"robot_sigma_mm", n.robot_sigma_mm},
-          {"translation_mm2_per_s", n.translation_mm2_per_s}, {"rate_mm2_per_s3", n.rate_mm2_per_s3},
-          {"rotation_rad2_per_s", n.rotation_rad2_per_s},     {"log_scale_per_s", n.log_scale_per_s},
+  return {{"tip_sigma_O_mm", ToJson(n.tip_sigma_O_mm)},
+          {"robot_sigma_mm", n.robot_sigma_mm},
+          {"translation_mm2_per_s", n.translation_mm2_per_s},
+          {"rate_mm2_per_s3", n.rate_mm2_per_s3},
+          {"rotation_rad2_per_s", n.rotation_rad2_per_s},
+          {"log_scale_per_s", n.log_scale_per_s},
           {"offset_mm2_per_s", n.offset_mm2_per_s}};
 }
 
@@ -163,7 +166,9 @@ int Run(TrackArgs& a) {
       }
       if (update->step_mm) {
         jf["step_mm"] = ToJson(*update->step_mm);
-        steps.push_back({{"frame", k}, {"time_s", f.time_s}, {"step_mm", ToJson(*update->step_mm)},
+        steps.push_back({{"frame", k},
+                         {"time_s", f.time_s},
+                         {"step_mm", ToJson(*update->step_mm)},
                          {"onset_pair", *update->step_onset_pair}});
       }
     } else {
@@ -237,8 +242,8 @@ int Run(TrackArgs& a) {
 
   std::ostringstream h;
   h << std::fixed << std::setprecision(1) << "tracked " << frames.size() << " frames of " << a.datasets.size()
-    << " folder(s) over " << std::setprecision(2) << (end_time - frames.front().time_s) / 3600.0 << " h: "
-    << errors.size() << " scored, prequential error median " << std::setprecision(1) << 1000 * e.median
+    << " folder(s) over " << std::setprecision(2) << (end_time - frames.front().time_s) / 3600.0
+    << " h: " << errors.size() << " scored, prequential error median " << std::setprecision(1) << 1000 * e.median
     << " µm, p95 " << 1000 * p95 << " µm, max " << 1000 * e.max << " µm; " << s.outliers << " outliers, "
     << steps.size() << " steps taken in, " << alarms << " frames in alarm\n  now: " << s.message << "\n  drift "
     << 1000 * s.drift_since_start_mm.norm() << " µm since the start; noise learned at " << s.noise_learned_at
@@ -254,24 +259,33 @@ int Run(TrackArgs& a) {
 void AddTrackCommand(CLI::App& app, int* exit_code) {
   auto args = std::make_shared<TrackArgs>();
   CLI::App* cmd = app.add_subcommand(
-      "track", "Online calibration over a recording in time order: each frame's error by the calibration known "
-               "before it (prequential), then the update; drift, steps and the alarm of the predicted error.");
+      "track",
+      "Online calibration over a recording in time order: each frame's error by the calibration known "
+      "before it (prequential), then the update; drift, steps and the alarm of the predicted error.");
   cmd->add_option("DATASET_DIR", args->datasets, "Dataset folders of one recording (merged by time_s)")
-      ->required()->check(CLI::ExistingDirectory);
+      ->required()
+      ->check(CLI::ExistingDirectory);
   cmd->add_option("--scale", args->scale, "rigid or per-axis (with signs: a mirrored scanner)")
-      ->check(CLI::IsMember({"rigid", "per-axis"}))->capture_default_str();
+      ->check(CLI::IsMember({"rigid", "per-axis"}))
+      ->capture_default_str();
   cmd->add_option("--distortion", args->distortion, "Fan model FILE (default: each dataset's oct.distortion)")
       ->check(CLI::ExistingFile);
-  cmd->add_option("--threads", args->threads, "Frames detected in parallel")->check(CLI::Range(1, 256))->capture_default_str();
+  cmd->add_option("--threads", args->threads, "Frames detected in parallel")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
   AddDetectorOptions(cmd, "--detector", &args->detector, &args->method, &args->insertion_direction);
   args->diameter = cmd->get_option("--needle-diameter");
   cmd->add_option("--alarm-threshold-mm", args->tracker.alarm_threshold_mm,
                   "Alarm when the predicted error at the working point exceeds this (mm)")
-      ->check(CLI::Range(1e-6, 0.999))->capture_default_str();
-  cmd->add_option("--working-point", args->working_point, "X Y Z: where the error is predicted (OCT mm; default "
-                  "the first pairs' centroid)")->expected(3);
+      ->check(CLI::Range(1e-6, 0.999))
+      ->capture_default_str();
+  cmd->add_option("--working-point", args->working_point,
+                  "X Y Z: where the error is predicted (OCT mm; default "
+                  "the first pairs' centroid)")
+      ->expected(3);
   cmd->add_option("--start-pairs", args->tracker.start_pairs, "Pairs of the first (batch) calibration")
-      ->check(CLI::Range(6, 1000))->capture_default_str();
+      ->check(CLI::Range(6, 1000))
+      ->capture_default_str();
   cmd->add_option("--noise", args->noise_file, "Start from this noise model (a track result's \"noise\")")
       ->check(CLI::ExistingFile);
   cmd->add_flag("--no-learning", args->no_learning, "Keep the noise model fixed (no maximum likelihood on the past)");

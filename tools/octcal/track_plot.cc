@@ -82,11 +82,13 @@ void WriteTrackPlot(const std::vector<TrackPlotPoint>& points, double threshold_
     const double x_end = k + 1 < points.size() ? points[k + 1].time_h : points[k].time_h;
     for (const Panel* p : {&top, &bottom}) {
       cv::rectangle(image, cv::Point(p->At(points[k].time_h, p->y1).x, p->area.y),
-                    cv::Point(p->At(x_end, p->y1).x, p->area.y + p->area.height), cv::Scalar(215, 225, 255), cv::FILLED);
+                    cv::Point(p->At(x_end, p->y1).x, p->area.y + p->area.height), cv::Scalar(215, 225, 255),
+                    cv::FILLED);
     }
   }
-  DrawAxes(image, top, "prequential error (um): dots; predicted error of the current calibration: blue; "
-                       "threshold: red; alarm shaded; steps: green lines");
+  DrawAxes(image, top,
+           "prequential error (um): dots; predicted error of the current calibration: blue; "
+           "threshold: red; alarm shaded; steps: green lines");
   DrawAxes(image, bottom, "drift of the calibration at the working point since the start (um): x red, y green, z blue");
   Text(image, "time (h)", {width / 2, height - 12}, 0.5);
   const cv::Point th_a = top.At(t0, 1000 * threshold_mm), th_b = top.At(t1, 1000 * threshold_mm);

@@ -18,7 +18,7 @@ struct TrackPlotPoint {
   double error_mm = 0.0;  ///< NaN: not scored.
   bool outlier = false;
   bool step = false;
-  bool started = false;   ///< A calibration existed (predicted error and drift are set).
+  bool started = false;  ///< A calibration existed (predicted error and drift are set).
   double predicted_error_mm = 0.0;
   Eigen::Vector3d drift_mm = Eigen::Vector3d::Zero();
   bool alarm = false;
