@@ -34,8 +34,8 @@ set_target_properties(OpenIGTLink::OpenIGTLink PROPERTIES IMPORTED_LOCATION "${O
 octcal_service(navigation_bridge octcal-bridge SOURCES navigation_bridge/navigation_bridge.cc
                DEPS OpenIGTLink::OpenIGTLink)
 
-octcal_test(navigation_bridge_test SOURCES navigation_bridge/navigation_bridge_test.cc
+octcal_test(navigation_bridge_test SECURE SOURCES navigation_bridge/navigation_bridge_test.cc
             DEPS octcal::navigation_bridge octcal::dds_registration)
-octcal_test(acquisition_test SOURCES acquisition/acquisition_test.cc DEPS octcal::acquisition)
-octcal_test(distortion_correction_test SOURCES distortion_correction/distortion_correction_test.cc
+octcal_test(acquisition_test SECURE SOURCES acquisition/acquisition_test.cc DEPS octcal::acquisition)
+octcal_test(distortion_correction_test SECURE SOURCES distortion_correction/distortion_correction_test.cc
             DEPS octcal::distortion_correction octcal::simulation)

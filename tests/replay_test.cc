@@ -134,7 +134,8 @@ TEST_P(ReplayTest, ReplayedVolumesGiveTheLiveTips) {
   ASSERT_EQ(expected.size(), static_cast<std::size_t>(kFrames));
   EXPECT_NE(recorder.Stderr().find("recorded "), std::string::npos) << recorder.Stderr();
 
-  // Replay: only the volumes, as fast as a fresh tip detection takes them.
+  // Replay: only the volumes, as fast as a fresh tip detection takes them, with the identity of
+  // the acquisition (DDS Security: the one role that may write volumes).
   Start("octcal-distortion", {"--model", run + "/dataset.json"}, replay_domain);
   Start("octcal-tip-detection", {}, replay_domain);
   Process& replay_tips =
@@ -142,7 +143,9 @@ TEST_P(ReplayTest, ReplayedVolumesGiveTheLiveTips) {
   ASSERT_NO_FATAL_FAILURE(WaitForReaders(replay_domain, "octcal/tip/raw", 2));  // the distortion and the echo
   nlohmann::json replay;
   ASSERT_EQ(
-      Octcal({"replay", session, "--rate", "0", "--topics", "octcal/oct/volume"}, replay_domain, &replay, "replay"), 0)
+      Octcal({"replay", session, "--rate", "0", "--topics", "octcal/oct/volume", "--security-role", "acquisition"},
+             replay_domain, &replay, "replay"),
+      0)
       << replay.dump();
   EXPECT_EQ(replay.at("topics").at("octcal/oct/volume"), kFrames);
   ASSERT_EQ(replay_tips.WaitFor(120s).value_or(-1), 0) << replay_tips.Stderr();

@@ -32,6 +32,7 @@ int main(int argc, char** argv) {
     options.domain_id = std::atoi(argv[1]);
     options.writes_volumes = true;
     options.name = "volume writer helper";
+    options.security_role = "acquisition";  // DDS Security: the one role that writes volumes
     octcal::dds::Node node(options);
     octcal::dds::Writer<octcal::dds::OctVolumeTypeSupport> writer(node, octcal::dds::kVolume);
     if (!writer.WaitForReaders(1, std::chrono::seconds(20))) throw std::runtime_error("no reader within 20 s");

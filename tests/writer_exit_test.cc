@@ -70,6 +70,7 @@ TEST_P(WriterLeavesTest, TheReaderSurvivesAndTakesTheNextWriter) {
   const std::string log = ::testing::TempDir() + "writer_exit_" + Name(leave) + Name(when);
   dds::NodeOptions options;
   options.domain_id = domain;
+  options.security_role = "tip-detection";  // DDS Security: a reader of volumes, as the helper is their writer
   dds::Node node(options);
   dds::InPlaceVolumeReader reader(node, dds::kVolume);
   const std::string domain_arg = std::to_string(domain);

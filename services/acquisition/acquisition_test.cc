@@ -34,12 +34,18 @@ TEST(AcquisitionTest, AnswersARepeatedRequestWithItsStatusAndNoSecondVolume) {
   Acquisition acquisition(options);
   std::thread run([&] { acquisition.Run(); });
 
+  // The robot's side and the distortion service's, each with its own identity (DDS Security: only
+  // the robot may ask for volumes, only the distortion service reads the flat slides).
   dds::NodeOptions robot_options;
   robot_options.domain_id = 67;
+  robot_options.security_role = "robot";
   dds::Node robot(robot_options);
+  dds::NodeOptions distortion_options = robot_options;
+  distortion_options.security_role = "distortion";
+  dds::Node distortion(distortion_options);
   dds::Writer<msg::AcquisitionRequestPubSubType> requests(robot, dds::kAcquisitionRequest);
   dds::Reader<msg::AcquisitionStatusPubSubType> statuses(robot, dds::kAcquisitionStatus);
-  dds::Reader<dds::OctVolumeTypeSupport> volumes(robot, dds::kSlide);  // flat slides have a topic of their own
+  dds::Reader<dds::OctVolumeTypeSupport> volumes(distortion, dds::kSlide);  // flat slides have a topic of their own
   ASSERT_TRUE(requests.WaitForReaders(1, std::chrono::seconds(10)));
   // The acquisition's reader may match this writer a little after this writer matched it, and a
   // request written in between is lost (eProsima/Fast-DDS#2641): what the repeats are for.

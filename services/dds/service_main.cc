@@ -4,6 +4,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <thread>
@@ -94,6 +95,12 @@ void AddNodeOptions(CLI::App& app, NodeOptions* options) {
                  "Fast DDS XML profiles (default: $FASTRTPS_DEFAULT_PROFILES_FILE, else the installed "
                  "share/octcal/deploy/fastdds_profiles.xml beside the program, else the source tree's)")
       ->check(CLI::ExistingFile);
+  app.add_option("--security-dir", options->security_dir,
+                 "DDS Security credentials (deploy/security/make-credentials.sh; default: $OCTCAL_SECURITY_DIR or "
+                 "the build tree's security/)");
+  app.add_flag(
+      "--no-security", [options](std::int64_t) { options->security = false; },
+      "Run without DDS Security (logged): for development on a closed host only");
 }
 
 void WorkQueue::Post(std::function<void()> work) {

@@ -41,7 +41,7 @@ bool RecorderOptions::IsValid(std::string* error) const {
 Recorder::Recorder(const RecorderOptions& options)
     : options_(dds::Validated(options, "recorder")),
       writer_(options.out, WriterOptions(options_)),
-      node_(dds::NamedNode(options.node, "octcal recorder")) {
+      node_(dds::NamedNode(options.node, "octcal recorder", "recorder")) {
   for (const dds::TopicSpec& spec : dds::kAllTopics) {
     const std::string name(spec.name);
     if (!options_.topics.empty() &&

@@ -19,10 +19,13 @@ using namespace std::chrono_literals;
 class CdrRepublisherTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() { dds::DeliverBetweenParticipantsAsBetweenProcesses(); }
-  static dds::NodeOptions Options(int domain_id, bool writes_volumes) {
+  // A participant with the identity of `role` (DDS Security: only the acquisition writes volumes,
+  // only the robot robot states, the tip detection reads volumes).
+  static dds::NodeOptions Options(int domain_id, const std::string& role) {
     dds::NodeOptions o;
     o.domain_id = domain_id;
-    o.writes_volumes = writes_volumes;
+    o.writes_volumes = role == "acquisition";
+    o.security_role = role;
     return o;
   }
   static msg::OctVolume Volume(std::uint32_t move) {
@@ -56,7 +59,7 @@ TEST_F(CdrRepublisherTest, SetSourceTimeWritesTheHeadersFirstField) {
 }
 
 TEST_F(CdrRepublisherTest, VolumesArriveAsRecordedAndRestamped) {
-  dds::Node writer_node(Options(93, true)), reader_node(Options(93, false));
+  dds::Node writer_node(Options(93, "acquisition")), reader_node(Options(93, "tip-detection"));
   CdrRepublisher writer(writer_node, std::string(dds::kVolume.name));
   dds::InPlaceVolumeReader reader(reader_node, dds::kVolume);
   ASSERT_TRUE(writer.WaitForReaders(10s));
@@ -81,12 +84,12 @@ TEST_F(CdrRepublisherTest, VolumesArriveAsRecordedAndRestamped) {
 }
 
 TEST_F(CdrRepublisherTest, RefusesBytesThatAreNotASampleOfTheTopic) {
-  dds::Node node(Options(94, true));
+  dds::Node node(Options(94, "acquisition")), robot(Options(94, "robot"));
   CdrRepublisher volumes(node, std::string(dds::kVolume.name));
   std::string cdr = dds::Serialize<dds::OctVolumeTypeSupport>(Volume(1));
   cdr.resize(cdr.size() - 100);  // fewer voxels than announced
   EXPECT_THROW(volumes.Write(&cdr, false, 1s), std::invalid_argument);
-  CdrRepublisher states(node, std::string(dds::kRobotState.name));
+  CdrRepublisher states(robot, std::string(dds::kRobotState.name));
   std::string garbage("\x00\x01\x00\x00\x01", 5);  // an encapsulation, then one byte of a header
   EXPECT_THROW(states.Write(&garbage, false, 1s), std::invalid_argument);
   EXPECT_THROW(CdrRepublisher(node, "octcal/no/such/topic"), std::runtime_error);
