@@ -32,7 +32,7 @@ bool AcquisitionOptions::IsValid(std::string* error) const {
 Acquisition::Acquisition(const AcquisitionOptions& options)
     : options_(dds::Validated(options, "acquisition")),
       node_([&] {
-        dds::NodeOptions node = dds::NamedNode(options.node, "octcal volume acquisition");
+        dds::NodeOptions node = dds::NamedNode(options.node, "octcal volume acquisition", "acquisition");
         node.writes_volumes = true;
         return node;
       }()),

@@ -7,6 +7,11 @@
 /// Profiles: NodeOptions::profiles_file if set; else the file in FASTRTPS_DEFAULT_PROFILES_FILE
 /// (Fast DDS loads it itself); else the installed share/octcal/deploy/fastdds_profiles.xml beside
 /// the program (bin/../share/octcal/); else the source tree's deploy/fastdds_profiles.xml.
+///
+/// DDS Security (docs/security.md) is on unless explicitly turned off: the participant loads Fast
+/// DDS's builtin plugins (PKI-DH, Access-Permissions, AES-GCM-GMAC) with the files of its role in
+/// a credentials folder made by deploy/security/make-credentials.sh; the policies (governance,
+/// permissions) are in those files, not here.
 
 #include <algorithm>
 #include <atomic>
@@ -42,9 +47,25 @@ struct NodeOptions {
   /// volumes in flight) instead of "octcal_participant" (a small one): only a participant that
   /// writes volumes needs the large segment, and every participant's own segment is resident.
   bool writes_volumes = false;
+  /// DDS Security on (the default) or off: off only when asked for here (the command lines'
+  /// --no-security) or by OCTCAL_SECURITY=off, and the node then logs a warning saying so.
+  bool security = true;
+  /// The credentials folder; empty = $OCTCAL_SECURITY_DIR, else the build tree's security/.
+  std::string security_dir;
+  /// This participant's identity in it: DIR/ROLE/{cert.pem,key.pem,permissions.smime}, one of
+  /// deploy/security/roles.txt (robot, acquisition, tip-detection, distortion, estimation,
+  /// bridge, recorder, operator, navigation). Services set their own.
+  std::string security_role;
 
   bool IsValid(std::string* error) const;
 };
+
+/// Whether `options` give a secured participant (false: `options.security` or
+/// OCTCAL_SECURITY=off, *why says which). Throws std::invalid_argument on an OCTCAL_SECURITY
+/// that is neither on nor off.
+bool SecurityInUse(const NodeOptions& options, std::string* why = nullptr);
+/// The credentials folder a secured node will use.
+std::string SecurityDirInUse(const NodeOptions& options);
 
 /// The profiles file a node will use (for messages and logs).
 std::string ProfilesFileInUse(const NodeOptions& options);
