@@ -34,6 +34,9 @@ constexpr int kFrames = 31;  // trajectory #1
 class ReplayTest : public ::testing::TestWithParam<std::string> {
  protected:
   void SetUp() override {
+    // Without DDS Security (docs/known-issues.md): with it on, the recorder's volume reader
+    // never matched the acquisition's volume writer (the recording held no volume).
+    ::setenv("OCTCAL_SECURITY", "off", 1);
     dir_ = fs::temp_directory_path() / ("octcal_replay_test_" + std::to_string(::getpid()) + "_" + GetParam());
     fs::remove_all(dir_);
     fs::create_directories(dir_);

@@ -167,7 +167,8 @@ class SecurityTest : public ::testing::Test {
     }
     argv.insert(argv.end(), credentials.begin(), credentials.end());
     std::string out;
-    EXPECT_EQ(testing::RunToEnd(argv, (dir_ / log).string(), &out, 60s), 0) << log;
+    EXPECT_EQ(testing::RunToEnd(argv, (dir_ / log).string(), &out, 60s), 0)
+        << log << ": " << out << std::ifstream((dir_ / (log + ".err")).string()).rdbuf();
     return FirstJson(out);
   }
   // The intruder's files for identity NAME of `identity_dir` with the permissions files of

@@ -18,4 +18,4 @@ octcal_test(in_place_volume_test SECURE SOURCES in_place_volume_test.cc DEPS oct
 octcal_test(estimation_conversions_test SOURCES estimation_conversions_test.cc DEPS octcal::dds_estimation)
 octcal_test(sample_checks_test SOURCES sample_checks_test.cc DEPS octcal::dds)
 octcal_test(service_main_test SOURCES service_main_test.cc DEPS octcal::dds)
-octcal_test(data_sharing_files_test SOURCES data_sharing_files_test.cc DEPS octcal::dds)
+octcal_test(data_sharing_files_test SECURE SOURCES data_sharing_files_test.cc DEPS octcal::dds)

@@ -72,6 +72,7 @@ TEST_F(DataSharingFilesTest, AVolumeWritersPoolIsMarkedWhileItLives) {
   NodeOptions options;
   options.domain_id = 97;
   options.writes_volumes = true;
+  options.security_role = "acquisition";  // DDS Security: the one role that writes volumes
   Node node(options);
   fs::path pool;
   {
