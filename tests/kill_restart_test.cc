@@ -23,12 +23,14 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
+#include "tests/calibration_json.h"
 #include "tests/process.h"
 
 namespace octcal {
 namespace {
 
 namespace fs = std::filesystem;
+using testing::MatrixOf;
 using testing::Process;
 using namespace std::chrono_literals;
 
@@ -36,13 +38,6 @@ const std::string kServices = OCTCAL_SERVICES_DIR;
 const std::string kOctcal = OCTCAL_BINARY;
 const std::vector<std::string> kPipeline = {"octcal-estimation", "octcal-distortion", "octcal-tip-detection",
                                             "octcal-acquisition", "octcal-robot"};
-
-Eigen::Matrix4d MatrixOf(const nlohmann::json& j) {
-  Eigen::Matrix4d M;
-  for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c) M(r, c) = j.at("matrix").at(r).at(c).get<double>();
-  return M;
-}
 
 // The /dev/shm files a process maps: its transport segments and the data-sharing pools of its
 // writers and of the writers it reads.
@@ -90,13 +85,7 @@ class KillRestartTest : public ::testing::TestWithParam<std::string> {
              {"octcal-robot", {"--dataset", run, "--settle", "0.2", "--tip-wait", "5"}}};
   }
   void TearDown() override {
-    if (HasFailure()) {
-      for (std::size_t k = 0; k < processes_.size(); ++k) {
-        const std::string err = processes_[k]->Stderr();
-        std::cerr << "---- " << names_[k] << " (last lines of stderr)\n"
-                  << err.substr(err.size() > 3000 ? err.size() - 3000 : 0) << "\n";
-      }
-    }
+    if (HasFailure()) testing::PrintStderrTails(processes_, names_);
     processes_.clear();  // kills what still runs
   }
 

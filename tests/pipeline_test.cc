@@ -15,24 +15,19 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
+#include "tests/calibration_json.h"
 #include "tests/process.h"
 
 namespace octcal {
 namespace {
 
 namespace fs = std::filesystem;
+using testing::MatrixOf;
 using testing::Process;
 using namespace std::chrono_literals;
 
 const std::string kServices = OCTCAL_SERVICES_DIR;
 const std::string kOctcal = OCTCAL_BINARY;
-
-Eigen::Matrix4d MatrixOf(const nlohmann::json& j) {
-  Eigen::Matrix4d M;
-  for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c) M(r, c) = j.at("matrix").at(r).at(c).get<double>();
-  return M;
-}
 
 class PipelineTest : public ::testing::Test {
  protected:
@@ -59,12 +54,7 @@ class PipelineTest : public ::testing::Test {
 
   // On failure, what each service said last (their logs go with the temporary folder).
   void TearDown() override {
-    if (!HasFailure()) return;
-    for (std::size_t k = 0; k < processes_.size(); ++k) {
-      const std::string err = processes_[k]->Stderr();
-      const std::size_t from = err.size() > 3000 ? err.size() - 3000 : 0;
-      std::cerr << "---- " << names_[k] << " (last lines of stderr)\n" << err.substr(from) << "\n";
-    }
+    if (HasFailure()) testing::PrintStderrTails(processes_, names_);
   }
 
   // A service on this test's domain.

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <fstream>
+#include <iostream>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -82,6 +83,15 @@ int RunToEnd(const std::vector<std::string>& argv, const std::string& log_stem, 
   const std::optional<int> code = p.WaitFor(timeout);
   if (out) *out = p.Stdout();
   return code.value_or(-1);
+}
+
+void PrintStderrTails(const std::vector<std::unique_ptr<Process>>& processes, const std::vector<std::string>& names,
+                      std::size_t chars) {
+  for (std::size_t k = 0; k < processes.size(); ++k) {
+    const std::string err = processes[k]->Stderr();
+    std::cerr << "---- " << names[k] << " (last lines of stderr)\n"
+              << err.substr(err.size() > chars ? err.size() - chars : 0) << "\n";
+  }
 }
 
 }  // namespace octcal::testing

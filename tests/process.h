@@ -7,6 +7,7 @@
 #include <sys/types.h>
 
 #include <chrono>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -39,5 +40,9 @@ class Process {
 /// Runs to completion (up to `timeout`); returns the exit code, stdout in *out.
 int RunToEnd(const std::vector<std::string>& argv, const std::string& log_stem, std::string* out,
              std::chrono::seconds timeout = std::chrono::seconds(600));
+
+/// For a failed test: the last `chars` characters of each process's stderr, under its name.
+void PrintStderrTails(const std::vector<std::unique_ptr<Process>>& processes, const std::vector<std::string>& names,
+                      std::size_t chars = 3000);
 
 }  // namespace octcal::testing

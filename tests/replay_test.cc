@@ -42,13 +42,7 @@ class ReplayTest : public ::testing::TestWithParam<std::string> {
     fs::create_directories(dir_);
   }
   void TearDown() override {
-    if (HasFailure()) {
-      for (std::size_t k = 0; k < processes_.size(); ++k) {
-        const std::string err = processes_[k]->Stderr();
-        std::cerr << "---- " << names_[k] << " (last lines of stderr)\n"
-                  << err.substr(err.size() > 3000 ? err.size() - 3000 : 0) << "\n";
-      }
-    }
+    if (HasFailure()) testing::PrintStderrTails(processes_, names_);
     processes_.clear();  // kills what still runs
     fs::remove_all(dir_);
   }

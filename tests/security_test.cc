@@ -106,12 +106,7 @@ class SecurityTest : public ::testing::Test {
     fs::create_directories(dir_);
   }
   void TearDown() override {
-    if (!HasFailure()) return;
-    for (std::size_t k = 0; k < processes_.size(); ++k) {
-      const std::string err = processes_[k]->Stderr();
-      std::cerr << "---- " << names_[k] << " (last lines of stderr)\n"
-                << err.substr(err.size() > 3000 ? err.size() - 3000 : 0) << "\n";
-    }
+    if (HasFailure()) testing::PrintStderrTails(processes_, names_);
   }
 
   Process& Start(std::vector<std::string> argv, const std::string& name) {
