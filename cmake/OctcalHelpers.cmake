@@ -35,6 +35,9 @@ function(octcal_test name)
   set(properties TIMEOUT 600)
   if(ARG_SECURE)
     list(APPEND properties FIXTURES_REQUIRED octcal_credentials ENVIRONMENT "OCTCAL_SECURITY_DIR=${OCTCAL_TEST_SECURITY_DIR}")
+    # Label "dds": its participants authenticate each other (tools/run-tests.sh gives a failed
+    # one a second run, docs/known-issues.md).
+    list(APPEND ARG_LABELS dds)
   endif()
   if(ARG_LABELS)
     list(APPEND properties LABELS "${ARG_LABELS}")

@@ -9,38 +9,27 @@
   - on one host they are delivered by data sharing (OctVolume is a bounded type): the writer
     serialises a volume once into its pool in shared memory and the reader deserialises it from
     there, nothing crosses a transport. Readers that cannot share (another type support, data
-    sharing off) fall back to the SHM transport: the writing participant's segment holds three
-    full-size volumes in flight (a sample larger than the segment would be dropped), the other
-    participants' segments are small (each participant's own segment is resident);
-  - across hosts through UDPv4, fragmented by Fast DDS, with large socket buffers and an
-    asynchronous writer, unpaced (Fast DDS 2.9's XML cannot declare flow controllers;
-    tools/bench/netns-bench.sh measures what that costs);
+    sharing off, payload encryption) get them by UDP, fragmented by Fast DDS;
+  - across hosts through UDPv4 too, with large socket buffers and an asynchronous writer,
+    unpaced (Fast DDS 2.9's XML cannot declare flow controllers; tools/bench/netns-bench.sh
+    measures what that costs);
   - writer and reader histories hold 1 volume each (KEEP_ALL, bounded), reused from sample to
     sample (PREALLOCATED_WITH_REALLOC), so memory stays flat; a slow detector holds the
     acquisition back instead of losing volumes (see the volume profiles).
+  Every other sample, and discovery, goes by UDP, also between the processes of one host (the
+  loopback interface): no participant uses Fast DDS's shared-memory (SHM) transport. Fast DDS
+  2.9 gives a restarted participant the SHM port of the one killed before it, and a port found
+  dead is deleted and made again while the others still write into the old one
+  (eProsima/Fast-DDS#4728, not in 2.9): pairs of participants on one host then never match
+  (seen as a restarted service that got no sample, and as secured pipelines whose estimator
+  never heard the operator, with the ports of earlier runs left in /dev/shm). A UDP port of a dead process is
+  closed by the kernel, and the next process to bind it starts clean.
   The calibration and the distortion model are reliable and transient-local with depth 1: a
   late joiner gets the latest at once.
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
-      <!-- Every participant's own segment is resident (Fast DDS fills it when it creates it):
-           small for the participants of small samples (1 MiB: its file, ~1.2 MiB with Fast
-           DDS's bookkeeping, stays under one 2 MiB huge page, so on a /dev/shm with huge
-           pages, deploy/tune-host.sh, the participants that map it in hold 4 KiB pages of it),
-           large only where volumes are written. -->
-      <transport_descriptor>
-        <transport_id>octcal_shm</transport_id>
-        <type>SHM</type>
-        <segment_size>1048576</segment_size>
-        <port_queue_capacity>4096</port_queue_capacity>
-      </transport_descriptor>
-      <transport_descriptor>
-        <transport_id>octcal_shm_volumes</transport_id>
-        <type>SHM</type>
-        <segment_size>201326592</segment_size>
-        <port_queue_capacity>4096</port_queue_capacity>
-      </transport_descriptor>
       <transport_descriptor>
         <transport_id>octcal_udp</transport_id>
         <type>UDPv4</type>
@@ -62,35 +51,15 @@
         </builtin>
         <useBuiltinTransports>false</useBuiltinTransports>
         <userTransports>
-          <transport_id>octcal_shm</transport_id>
-          <transport_id>octcal_udp</transport_id>
-        </userTransports>
-      </rtps>
-    </participant>
-    <!-- A participant that writes volumes (the acquisition, replay): a segment for three
-         full-size volumes in flight. -->
-    <participant profile_name="octcal_volume_participant">
-      <rtps>
-        <builtin>
-          <discovery_config>
-            <leaseDuration><sec>5</sec></leaseDuration>
-            <leaseAnnouncement><sec>1</sec></leaseAnnouncement>
-          </discovery_config>
-        </builtin>
-        <useBuiltinTransports>false</useBuiltinTransports>
-        <userTransports>
-          <transport_id>octcal_shm_volumes</transport_id>
           <transport_id>octcal_udp</transport_id>
         </userTransports>
       </rtps>
     </participant>
 
-    <!-- Small samples (every profile but the volumes') go by the SHM transport, not data
-         sharing: a data-sharing writer's pool is a file of its own in /dev/shm that nobody
-         removes when its process is killed (the transport's segments are reclaimed by Fast DDS
-         through their lock files), and Fast DDS 2.9's data-sharing bugs stay confined to the
-         volume topics (one reader each). Security turns data sharing off on protected topics
-         anyway. -->
+    <!-- Small samples (every profile but the volumes') use no data sharing: a data-sharing
+         writer's pool is a file of its own in /dev/shm that nobody removes when its process is
+         killed, and Fast DDS 2.9's data-sharing bugs stay confined to the volume topics (one
+         reader each). Security turns data sharing off on protected topics anyway. -->
     <!-- Calibration result and distortion model: durable, the latest for late joiners. -->
     <data_writer profile_name="octcal_durable">
       <qos>
@@ -152,7 +121,7 @@
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
     </data_writer>
     <!-- Every reader of volumes but a topic's one in-place reader (the recorder, `octcal echo`):
-         no data sharing, the volume comes through the SHM transport (or UDP) and is copied into
+         no data sharing, the volume comes by UDP and is copied into
          the reader's own history. Fast DDS 2.9 couples the data-sharing readers of one writer
          through its pool: with two of them (the tip detection and the distortion service, on
          the one volume topic) the tiny pipeline stalled in 1 of 28 runs, and a data-sharing

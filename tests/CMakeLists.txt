@@ -9,6 +9,7 @@ octcal_test(cli_test SOURCES cli_test.cc DEPS octcal::io)
 target_compile_definitions(cli_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>")
 add_dependencies(cli_test octcal)
 octcal_test(deploy_profiles_test SOURCES deploy_profiles_test.cc DEPS fastrtps LABELS topology)
+target_include_directories(deploy_profiles_test PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(deploy_profiles_test PRIVATE
   OCTCAL_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/fastdds_profiles.xml"
   OCTCAL_OR_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/or/fastdds_profiles.xml")
@@ -50,7 +51,7 @@ set_tests_properties(compose_test PROPERTIES LABELS "security;topology")
 add_test(NAME or_topology_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/or_topology.sh --size tiny --reference --capture)
 set_tests_properties(or_topology_test PROPERTIES LABELS "security;topology" TIMEOUT 900 RUN_SERIAL TRUE
                      ENVIRONMENT "OCTCAL_BUILD_DIR=${PROJECT_BINARY_DIR}")
-octcal_test(replay_test SOURCES replay_test.cc process.cc DEPS nlohmann_json::nlohmann_json)
+octcal_test(replay_test SECURE SOURCES replay_test.cc process.cc DEPS nlohmann_json::nlohmann_json LABELS security)
 target_include_directories(replay_test PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(replay_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>"
   OCTCAL_SERVICES_DIR="$<TARGET_FILE_DIR:octcal-robot>")

@@ -6,7 +6,7 @@
 #include <sstream>
 #include <string>
 
-#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <gtest/gtest.h>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
@@ -15,6 +15,8 @@
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
+
+#include "tests/domains.h"
 
 namespace octcal {
 namespace {
@@ -28,7 +30,7 @@ class DeployProfilesTest : public ::testing::Test {
   void SetUp() override {
     auto* factory = DomainParticipantFactory::get_instance();
     ASSERT_EQ(factory->load_XML_profiles_file(OCTCAL_PROFILES_FILE), ReturnCode_t::RETCODE_OK);
-    participant_ = factory->create_participant_with_profile(93, "octcal_participant");
+    participant_ = factory->create_participant_with_profile(testing::domains::kDeployProfiles, "octcal_participant");
     ASSERT_NE(participant_, nullptr);
     publisher_ = participant_->create_publisher(eprosima::fastdds::dds::PUBLISHER_QOS_DEFAULT);
     subscriber_ = participant_->create_subscriber(eprosima::fastdds::dds::SUBSCRIBER_QOS_DEFAULT);
@@ -57,27 +59,21 @@ TEST_F(DeployProfilesTest, CalibrationIsReliableAndDurableForLateJoiners) {
   EXPECT_EQ(r.durability().kind, eprosima::fastdds::dds::TRANSIENT_LOCAL_DURABILITY_QOS);
 }
 
-// Shared memory: the participant that writes volumes has a segment for three full-size volumes
-// in flight; every other participant a small one (each participant's own segment is resident),
-// whose file stays under a 2 MiB huge page (on a /dev/shm mounted huge=within_size a smaller
-// file gets 4 KiB pages, so every participant that maps it in holds only the pages it reads).
-TEST_F(DeployProfilesTest, OnlyVolumeWritersGetALargeSharedMemorySegment) {
-  auto segment_of = [](const char* profile) -> std::uint32_t {
-    eprosima::fastdds::dds::DomainParticipantQos qos;
-    EXPECT_EQ(DomainParticipantFactory::get_instance()->get_participant_qos_from_profile(profile, qos),
-              ReturnCode_t::RETCODE_OK)
-        << profile;
-    for (const auto& t : qos.transport().user_transports) {
-      if (auto shm = std::dynamic_pointer_cast<eprosima::fastdds::rtps::SharedMemTransportDescriptor>(t))
-        return shm->segment_size();
-    }
-    return 0;
-  };
-  constexpr std::uint32_t kFullVolume = 512u * 128u * 1024u;
-  EXPECT_GE(segment_of("octcal_volume_participant"), 3 * kFullVolume);
-  const std::uint32_t small = segment_of("octcal_participant");
-  EXPECT_GT(small, 0u);
-  EXPECT_LE(small, 1024u * 1024u) << "with Fast DDS's bookkeeping the file would reach a huge page";
+// Transports: UDP alone, also between the processes of one host (volumes go by data sharing
+// there). Fast DDS 2.9's shared-memory transport hands a restarted participant the port of the
+// one killed before it and remakes that port while the others still write into the old one
+// (eProsima/Fast-DDS#4728): whole pairs of participants then never match.
+TEST_F(DeployProfilesTest, ParticipantsUseUdpAloneNeverTheSharedMemoryTransport) {
+  eprosima::fastdds::dds::DomainParticipantQos qos;
+  ASSERT_EQ(DomainParticipantFactory::get_instance()->get_participant_qos_from_profile("octcal_participant", qos),
+            ReturnCode_t::RETCODE_OK);
+  EXPECT_FALSE(qos.transport().use_builtin_transports) << "the builtin transports include shared memory";
+  ASSERT_EQ(qos.transport().user_transports.size(), 1u);
+  const auto udp = std::dynamic_pointer_cast<eprosima::fastdds::rtps::UDPv4TransportDescriptor>(
+      qos.transport().user_transports.front());
+  ASSERT_NE(udp, nullptr) << "the one transport is not UDPv4";
+  // A full-size volume to a reader that copies it (recorder, echo) is 64 MiB of fragments.
+  EXPECT_GE(udp->receiveBufferSize, 8u * 1024u * 1024u);
 }
 
 // Volumes are never dropped (KEEP_ALL, reliable) and never pile up (1 per history): a slow
@@ -121,16 +117,14 @@ TEST_F(DeployProfilesTest, StreamsKeepARunForLateJoiners) {
 
 // A killed service: its participant is dropped within seconds (a dead volume reader would hold
 // the acquisition's writer until then), and it leaves no data-sharing pool of a small-sample
-// writer in /dev/shm (only volume writers have pools; Fast DDS reclaims transport segments).
+// writer in /dev/shm (only volume writers have pools).
 TEST_F(DeployProfilesTest, AKilledServiceIsDroppedSoonAndOnlyVolumesUseDataSharing) {
-  for (const char* profile : {"octcal_participant", "octcal_volume_participant"}) {
-    eprosima::fastdds::dds::DomainParticipantQos p;
-    ASSERT_EQ(DomainParticipantFactory::get_instance()->get_participant_qos_from_profile(profile, p),
-              ReturnCode_t::RETCODE_OK);
-    const auto& discovery = p.wire_protocol().builtin.discovery_config;
-    EXPECT_LE(discovery.leaseDuration.seconds, 5) << profile;
-    EXPECT_LT(discovery.leaseDuration_announcementperiod.seconds, discovery.leaseDuration.seconds) << profile;
-  }
+  eprosima::fastdds::dds::DomainParticipantQos p;
+  ASSERT_EQ(DomainParticipantFactory::get_instance()->get_participant_qos_from_profile("octcal_participant", p),
+            ReturnCode_t::RETCODE_OK);
+  const auto& discovery = p.wire_protocol().builtin.discovery_config;
+  EXPECT_LE(discovery.leaseDuration.seconds, 5);
+  EXPECT_LT(discovery.leaseDuration_announcementperiod.seconds, discovery.leaseDuration.seconds);
   for (const char* profile : {"octcal_durable", "octcal_stream", "octcal_events"}) {
     eprosima::fastdds::dds::DataWriterQos w;
     eprosima::fastdds::dds::DataReaderQos r;
@@ -177,7 +171,7 @@ TEST(DeployOrProfilesTest, SameQosAsTheProjectsAndUnicastDiscoveryOnly) {
       EXPECT_NE(p.find(std::string("<address>") + host + "</address>"), std::string::npos) << host << " missing: " << p;
     }
   }
-  EXPECT_EQ(participants, 2);
+  EXPECT_EQ(participants, 1);
 }
 
 }  // namespace

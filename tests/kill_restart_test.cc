@@ -24,6 +24,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tests/calibration_json.h"
+#include "tests/domains.h"
 #include "tests/process.h"
 
 namespace octcal {
@@ -39,8 +40,8 @@ const std::string kOctcal = OCTCAL_BINARY;
 const std::vector<std::string> kPipeline = {"octcal-estimation", "octcal-distortion", "octcal-tip-detection",
                                             "octcal-acquisition", "octcal-robot"};
 
-// The /dev/shm files a process maps: its transport segments and the data-sharing pools of its
-// writers and of the writers it reads.
+// The /dev/shm files a process maps: the data-sharing pools of its writers and of the writers
+// it reads.
 std::set<std::string> SharedMemoryFilesOf(pid_t pid) {
   std::set<std::string> files;
   std::ifstream maps("/proc/" + std::to_string(pid) + "/maps");
@@ -112,7 +113,8 @@ nlohmann::json KillRestartTest::offline_;
 
 TEST_P(KillRestartTest, TheRunCompletesWithTheUninterruptedCalibration) {
   const std::string victim = GetParam();
-  domain_ = 85 + static_cast<int>(std::find(kPipeline.begin(), kPipeline.end(), victim) - kPipeline.begin());
+  domain_ = testing::domains::kKillRestart +
+            static_cast<int>(std::find(kPipeline.begin(), kPipeline.end(), victim) - kPipeline.begin());
   std::map<std::string, Process*> services;
   for (const std::string& s : kPipeline) services[s] = &Start(s, args_.at(s));
   Process& live = Start("octcal", {"calibrate", "--live", "--trajectory", "dataset", "--timeout", "240", "--json"});
@@ -125,8 +127,12 @@ TEST_P(KillRestartTest, TheRunCompletesWithTheUninterruptedCalibration) {
     std::this_thread::sleep_for(20ms);
   }
   Process& killed = *services.at(victim);
+  // Shared memory is the volumes' data-sharing pools alone (every other sample goes by UDP):
+  // the acquisition's, mapped by the tip detection too.
   const std::set<std::string> shm = SharedMemoryFilesOf(killed.pid());
-  ASSERT_FALSE(shm.empty()) << "the victim maps no shared memory: nothing to check";
+  if (victim == "octcal-acquisition" || victim == "octcal-tip-detection") {
+    ASSERT_FALSE(shm.empty()) << "the victim maps no volume pool: nothing to check";
+  }
   killed.Signal(SIGKILL);
   ASSERT_EQ(killed.WaitFor(5000ms).value_or(-1), 128 + SIGKILL);
   Start(victim, args_.at(victim));
@@ -143,14 +149,9 @@ TEST_P(KillRestartTest, TheRunCompletesWithTheUninterruptedCalibration) {
     p->Signal(SIGINT);
     EXPECT_EQ(p->WaitFor(15000ms).value_or(-1), 0) << p->Stderr();
   }
-  // What the killed process mapped is gone once the others stopped: its transport segments
-  // (Fast DDS reclaims a segment whose lock file no live process holds) and its writers' pools
-  // (small samples use no data sharing; volume pools are the acquisition's). Port files
-  // (fastrtps_port*) are shared by every participant on a port and reopened by the next.
-  for (const std::string& f : shm) {
-    if (f.find("/dev/shm/fastrtps_port") == 0) continue;
-    EXPECT_FALSE(fs::exists(f)) << f << " of the killed " << victim << " is left";
-  }
+  // What the killed process mapped is gone once the others stopped: its writers' pools (small
+  // samples use no data sharing; volume pools are the acquisition's).
+  for (const std::string& f : shm) EXPECT_FALSE(fs::exists(f)) << f << " of the killed " << victim << " is left";
 }
 
 INSTANTIATE_TEST_SUITE_P(EveryService, KillRestartTest, ::testing::ValuesIn(kPipeline),

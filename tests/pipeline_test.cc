@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tests/calibration_json.h"
+#include "tests/domains.h"
 #include "tests/process.h"
 
 namespace octcal {
@@ -102,7 +103,7 @@ fs::path PipelineTest::suite_dir_;
 // A navigation subscriber started afterwards receives it at once, and a restarted estimator
 // restores it from its state file.
 TEST_F(PipelineTest, ReplayedRunGivesTheOfflineCalibrationAndLateJoinersGetIt) {
-  domain_ = 61;
+  domain_ = testing::domains::kPipelineReplayed;
   const std::string run = (suite_dir_ / "run").string();
   nlohmann::json offline;
   ASSERT_EQ(Octcal({"calibrate", run}, &offline, "offline"), 0);
@@ -145,7 +146,7 @@ TEST_F(PipelineTest, ReplayedRunGivesTheOfflineCalibrationAndLateJoinersGetIt) {
   recorder.Signal(SIGINT);
   ASSERT_EQ(recorder.WaitFor(1000ms).value_or(-1), 0) << recorder.Stderr();
   StopAll();
-  domain_ = 65;
+  domain_ = testing::domains::kPipelineReplayedInTheOpen;
   Start("octcal-estimation", {"--no-security"});
   nlohmann::json replay;
   ASSERT_EQ(Octcal({"replay", session, "--no-security", "--rate", "0", "--topics",
@@ -168,7 +169,7 @@ TEST_F(PipelineTest, ReplayedRunGivesTheOfflineCalibrationAndLateJoinersGetIt) {
 // predicted uncertainty, and a watch run raises the health alarm past a threshold it must
 // exceed.
 TEST_F(PipelineTest, SimulatedRunMatchesTheTruthAndWatchReportsHealth) {
-  domain_ = 62;
+  domain_ = testing::domains::kPipelineSimulated;
   const std::string truth_file = (dir_ / "truth.json").string();
   Start("octcal-robot", {"--size", "tiny", "--seed", "7", "--truth-out", truth_file});
   // 0.1 µm: far below any real error, so the watch must raise the alarm.

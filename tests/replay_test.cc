@@ -18,6 +18,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/domains.h"
 #include "tests/process.h"
 
 namespace octcal {
@@ -34,9 +35,6 @@ constexpr int kFrames = 31;  // trajectory #1
 class ReplayTest : public ::testing::TestWithParam<std::string> {
  protected:
   void SetUp() override {
-    // Without DDS Security (docs/known-issues.md): with it on, the recorder's volume reader
-    // never matched the acquisition's volume writer (the recording held no volume).
-    ::setenv("OCTCAL_SECURITY", "off", 1);
     dir_ = fs::temp_directory_path() / ("octcal_replay_test_" + std::to_string(::getpid()) + "_" + GetParam());
     fs::remove_all(dir_);
     fs::create_directories(dir_);
@@ -62,7 +60,7 @@ class ReplayTest : public ::testing::TestWithParam<std::string> {
       args.push_back(a);
     std::string out;
     const int code = testing::RunToEnd(args, (dir_ / log).string(), &out);
-    if (!out.empty()) *result = nlohmann::json::parse(out.substr(0, out.find('\n')));
+    if (!out.empty()) *result = ParseLine(out.substr(0, out.find('\n')), log);
     return code;
   }
   // Waits (up to 30 s) until `topic` has at least `readers` readers on the domain, so that a
@@ -77,12 +75,19 @@ class ReplayTest : public ::testing::TestWithParam<std::string> {
     }
     FAIL() << topic << " never had " << readers << " readers on domain " << domain;
   }
+  // One line of a command's stdout as JSON; a line that is not (a library's log line on
+  // stdout) fails the test naming it.
+  static nlohmann::json ParseLine(const std::string& line, const std::string& who) {
+    nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
+    if (j.is_discarded()) ADD_FAILURE() << who << " printed a line that is not JSON: " << line;
+    return j;
+  }
   // The tips an `octcal echo` process printed, in order.
   static std::vector<nlohmann::json> Tips(const Process& echo) {
     std::vector<nlohmann::json> tips;
     std::istringstream lines(echo.Stdout());
     for (std::string line; std::getline(lines, line);) {
-      if (!line.empty()) tips.push_back(nlohmann::json::parse(line));
+      if (!line.empty()) tips.push_back(ParseLine(line, "echo"));
     }
     return tips;
   }
@@ -100,7 +105,7 @@ class ReplayTest : public ::testing::TestWithParam<std::string> {
 
 TEST_P(ReplayTest, ReplayedVolumesGiveTheLiveTips) {
   const std::string size = GetParam();
-  const int live_domain = size == "tiny" ? 71 : 73, replay_domain = live_domain + 1;
+  const int live_domain = testing::domains::kReplay + (size == "tiny" ? 0 : 3), replay_domain = live_domain + 1;
   const std::string run = (dir_ / "run").string();
   std::string out;
   ASSERT_EQ(testing::RunToEnd({kOctcal, "simulate", run, "--size", size, "--seed", "5", "--json"},
@@ -168,7 +173,10 @@ TEST_P(ReplayTest, ReplayedVolumesGiveTheLiveTips) {
   fs::copy_file(session, cut);
   fs::resize_file(cut, fs::file_size(cut) / 2);
   nlohmann::json failed;
-  EXPECT_NE(Octcal({"replay", cut, "--rate", "0", "--wait", "0"}, replay_domain + 10, &failed, "cut"), 0);
+  EXPECT_NE(Octcal({"replay", cut, "--rate", "0", "--wait", "0", "--topics", "octcal/oct/volume", "--security-role",
+                    "acquisition"},
+                   live_domain + 2, &failed, "cut"),
+            0);
   const std::string status = failed.value("status", "");
   EXPECT_EQ(status.rfind(cut + ": record ", 0), 0) << status;
   EXPECT_NE(status.find("truncated"), std::string::npos) << status;

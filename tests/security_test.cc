@@ -27,6 +27,7 @@
 #include <nlohmann/json.hpp>
 
 #include "services/dds/topics.h"
+#include "tests/domains.h"
 #include "tests/process.h"
 
 namespace octcal {
@@ -210,7 +211,7 @@ fs::path SecurityTest::credentials_, SecurityTest::suite_, SecurityTest::issuer_
 // holding the estimation's identity and permissions is matched and heard. So the intruder can
 // read and write whenever it is let, and what the next test refuses is the security's doing.
 TEST_F(SecurityTest, ControlsTheIntruderReadsAndForgesWhereItIsLet) {
-  domain_ = 70;
+  domain_ = testing::domains::kSecurity;
   Process& listener =
       Start({kIntruder, "--domain", std::to_string(domain_), "--seconds", "8", "--read-only"}, "listener");
   Process& echo = Start({kOctcal, "echo", "octcal/calibration/result", "--no-security", "--domain",
@@ -225,7 +226,7 @@ TEST_F(SecurityTest, ControlsTheIntruderReadsAndForgesWhereItIsLet) {
   EXPECT_GT(listened.at("topics").at("octcal/calibration/result").at("samples"), 0) << listened.dump();
   EXPECT_GT(forger.at("topics").at("octcal/robot/state").at("matched_readers"), 0) << forger.dump();
 
-  domain_ = 71;
+  domain_ = testing::domains::kSecurity + 1;
   Process& navigation = Start({kOctcal, "echo", "octcal/calibration/result", "--security-role", "navigation",
                                "--domain", std::to_string(domain_), "--count", "1", "--timeout", "20"},
                               "secured echo");
@@ -241,7 +242,7 @@ TEST_F(SecurityTest, ControlsTheIntruderReadsAndForgesWhereItIsLet) {
 // the one with a valid read-only identity cannot even create its writers, and a navigation
 // client watching all along receives the true calibration only.
 TEST_F(SecurityTest, SecuredPipelineShutsOutEveryIntruder) {
-  domain_ = 72;
+  domain_ = testing::domains::kSecurity + 2;
   const nlohmann::json live = CalibratedPipeline({});
   ASSERT_EQ(live.value("status", ""), "ok");
   Process& navigation = Start({kOctcal, "echo", "octcal/calibration/result", "--security-role", "navigation",
@@ -295,17 +296,12 @@ TEST_F(SecurityTest, SecuredPipelineShutsOutEveryIntruder) {
   EXPECT_GE(calibrations, 1);
 }
 
-// A UDP-only profile (no shared memory, no data sharing on any endpoint: every sample crosses the loopback
-// interface as a datagram), and tcpdump on that interface: the bytes of the calibration's
-// translation (three little-endian doubles, as CDR puts them) are in the capture of an
-// unsecured run and in no datagram of a secured one.
+// The profiles with data sharing off on every endpoint (their one transport is UDP: every
+// sample then crosses the loopback interface as a datagram), and tcpdump on that interface: the bytes of the
+// calibration's translation (three little-endian doubles, as CDR puts them) are in the capture of an unsecured run and
+// in no datagram of a secured one.
 TEST_F(SecurityTest, CaptureOfASecuredRunHoldsNoPlaintextCalibration) {
   std::string xml = Slurp(kProfiles);
-  for (const std::string shm :
-       {"<transport_id>octcal_shm</transport_id>", "<transport_id>octcal_shm_volumes</transport_id>"}) {
-    for (std::size_t at; (at = xml.find("          " + shm + "\n")) != std::string::npos;)
-      xml.erase(at, shm.size() + 11);
-  }
   // Data sharing off on every endpoint: the profiles leave it at Fast DDS's default (AUTO) on the
   // small topics, and their bounded types then went through /dev/shm between the open run's
   // processes (the open capture held no calibration: the search was blind).
@@ -319,9 +315,6 @@ TEST_F(SecurityTest, CaptureOfASecuredRunHoldsNoPlaintextCalibration) {
     for (std::size_t at = 0; (at = xml.find(tag, at)) != std::string::npos; ++at) ++profiles;
   }
   ASSERT_EQ(endpoints, profiles) << "an endpoint profile whose QoS did not get data sharing off";
-  std::size_t shm_ids = 0;
-  for (std::size_t at = 0; (at = xml.find("<transport_id>octcal_shm", at)) != std::string::npos; ++at) ++shm_ids;
-  ASSERT_EQ(shm_ids, 2u) << "the shared-memory transports must be left only in their descriptors";
   profile_ = (dir_ / "udp_only.xml").string();
   std::ofstream(profile_) << xml;
 
@@ -360,9 +353,10 @@ TEST_F(SecurityTest, CaptureOfASecuredRunHoldsNoPlaintextCalibration) {
     EXPECT_GT(bytes.size(), 100000u) << "hardly anything went over the loopback: the profile is not UDP-only";
     return bytes.find(needle) != std::string::npos;
   };
-  EXPECT_TRUE(captured(74, {"--no-security"}, "open"))
+  EXPECT_TRUE(captured(testing::domains::kSecurity + 4, {"--no-security"}, "open"))
       << "the unsecured calibration must be visible, else the search is blind";
-  EXPECT_FALSE(captured(73, {}, "secured")) << "plaintext calibration in a secured run's datagrams";
+  EXPECT_FALSE(captured(testing::domains::kSecurity + 3, {}, "secured"))
+      << "plaintext calibration in a secured run's datagrams";
 }
 
 }  // namespace

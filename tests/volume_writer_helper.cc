@@ -30,7 +30,6 @@ int main(int argc, char** argv) {
   try {
     octcal::dds::NodeOptions options;
     options.domain_id = std::atoi(argv[1]);
-    options.writes_volumes = true;
     options.name = "volume writer helper";
     options.security_role = "acquisition";  // DDS Security: the one role that writes volumes
     octcal::dds::Node node(options);

@@ -18,6 +18,7 @@
 #include <gtest/gtest.h>
 
 #include "services/dds/in_place_volume.h"
+#include "tests/domains.h"
 #include "tests/process.h"
 #include "tests/volume_pattern.h"
 
@@ -66,7 +67,7 @@ class WriterLeavesTest : public ::testing::TestWithParam<std::tuple<Leave, When>
 
 TEST_P(WriterLeavesTest, TheReaderSurvivesAndTakesTheNextWriter) {
   const auto [leave, when] = GetParam();
-  const int domain = 140 + 4 * static_cast<int>(leave) + static_cast<int>(when);
+  const int domain = testing::domains::kWriterLeaves + 4 * static_cast<int>(leave) + static_cast<int>(when);
   const std::string log = ::testing::TempDir() + "writer_exit_" + Name(leave) + Name(when);
   dds::NodeOptions options;
   options.domain_id = domain;

@@ -1,8 +1,27 @@
 #!/usr/bin/env bash
 # The README's test command: install what is missing, build, run the whole test suite.
+#
+# A failed test whose processes talk secured DDS (labels dds, security, faults, topology) gets
+# one second run: with Fast DDS 2.9, a pair of secured participants on one host sometimes never
+# matches (docs/known-issues.md), and the test then fails on a timeout whatever the code under
+# test does. Any other failure, or a second failure, fails the suite.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 build="${OCTCAL_BUILD_DIR:-$root/build}"
 "$root/tools/build.sh"
 cd "$build"
-ctest --output-on-failure -j"$(nproc)" "$@"
+jobs="$(nproc)"
+ctest --output-on-failure -j"$jobs" "$@" && exit 0
+
+failed_log=Testing/Temporary/LastTestsFailed.log
+[ -s "$failed_log" ] || exit 1
+retryable="$(ctest -N -L 'dds|security|faults|topology' | sed -n 's/^ *Test *#[0-9]*: //p')"
+while IFS=: read -r _ name; do
+  if ! grep -qxF "$name" <<<"$retryable"; then
+    echo "run-tests: $name failed (not a secured-DDS test: no second run)" >&2
+    exit 1
+  fi
+done <"$failed_log"
+echo "run-tests: second run of the failed secured-DDS tests:" >&2
+cut -d: -f2- "$failed_log" | sed 's/^/  /' >&2
+ctest --output-on-failure -j"$jobs" --rerun-failed

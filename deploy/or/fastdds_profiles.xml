@@ -7,8 +7,9 @@
   - discovery by unicast to the four hosts' fixed addresses (initial peers; a host's own
     address finds its own participants), none by multicast: the metatraffic listens on a unicast
     locator only, so Fast DDS neither sends nor joins its multicast discovery group;
-  - shared memory (and data sharing) stays among the processes of one host, which share its
-    /dev/shm (containers: ipc: host, docker/compose.yaml).
+  - data sharing (of volumes) stays among the processes of one host, which share its /dev/shm
+    (containers: ipc: host, docker/compose.yaml); every other sample goes by UDP, as in
+    the project's file.
   The addresses are those of docker/compose.yaml's network and of tests/or_topology.sh's
   namespaces: robot controller host 10.73.0.11, OCT host 10.73.0.12, segmentation workstation
   10.73.0.13, navigation host 10.73.0.14. An OR with other addresses edits them here (and
@@ -18,23 +19,6 @@
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
-      <!-- Every participant's own segment is resident (Fast DDS fills it when it creates it):
-           small for the participants of small samples (1 MiB: its file, ~1.2 MiB with Fast
-           DDS's bookkeeping, stays under one 2 MiB huge page, so on a /dev/shm with huge
-           pages, deploy/tune-host.sh, the participants that map it in hold 4 KiB pages of it),
-           large only where volumes are written. -->
-      <transport_descriptor>
-        <transport_id>octcal_shm</transport_id>
-        <type>SHM</type>
-        <segment_size>1048576</segment_size>
-        <port_queue_capacity>4096</port_queue_capacity>
-      </transport_descriptor>
-      <transport_descriptor>
-        <transport_id>octcal_shm_volumes</transport_id>
-        <type>SHM</type>
-        <segment_size>201326592</segment_size>
-        <port_queue_capacity>4096</port_queue_capacity>
-      </transport_descriptor>
       <transport_descriptor>
         <transport_id>octcal_udp</transport_id>
         <type>UDPv4</type>
@@ -63,45 +47,15 @@
         </builtin>
         <useBuiltinTransports>false</useBuiltinTransports>
         <userTransports>
-          <transport_id>octcal_shm</transport_id>
-          <transport_id>octcal_udp</transport_id>
-        </userTransports>
-      </rtps>
-    </participant>
-    <!-- A participant that writes volumes (the acquisition, replay): a segment for three
-         full-size volumes in flight. -->
-    <participant profile_name="octcal_volume_participant">
-      <rtps>
-        <builtin>
-          <!-- As the project's: a dead participant dropped 5 s after its last announcement. -->
-          <discovery_config>
-            <leaseDuration><sec>5</sec></leaseDuration>
-            <leaseAnnouncement><sec>1</sec></leaseAnnouncement>
-          </discovery_config>
-          <metatrafficUnicastLocatorList>
-            <locator><udpv4><address>0.0.0.0</address></udpv4></locator>
-          </metatrafficUnicastLocatorList>
-          <initialPeersList>
-            <locator><udpv4><address>10.73.0.11</address></udpv4></locator>
-            <locator><udpv4><address>10.73.0.12</address></udpv4></locator>
-            <locator><udpv4><address>10.73.0.13</address></udpv4></locator>
-            <locator><udpv4><address>10.73.0.14</address></udpv4></locator>
-          </initialPeersList>
-        </builtin>
-        <useBuiltinTransports>false</useBuiltinTransports>
-        <userTransports>
-          <transport_id>octcal_shm_volumes</transport_id>
           <transport_id>octcal_udp</transport_id>
         </userTransports>
       </rtps>
     </participant>
 
-    <!-- Small samples (every profile but the volumes') go by the SHM transport, not data
-         sharing: a data-sharing writer's pool is a file of its own in /dev/shm that nobody
-         removes when its process is killed (the transport's segments are reclaimed by Fast DDS
-         through their lock files), and Fast DDS 2.9's data-sharing bugs stay confined to the
-         volume topics (one reader each). Security turns data sharing off on protected topics
-         anyway. -->
+    <!-- Small samples (every profile but the volumes') use no data sharing: a data-sharing
+         writer's pool is a file of its own in /dev/shm that nobody removes when its process is
+         killed, and Fast DDS 2.9's data-sharing bugs stay confined to the volume topics (one
+         reader each). Security turns data sharing off on protected topics anyway. -->
     <!-- Calibration result and distortion model: durable, the latest for late joiners. -->
     <data_writer profile_name="octcal_durable">
       <qos>
@@ -163,7 +117,7 @@
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
     </data_writer>
     <!-- Every reader of volumes but a topic's one in-place reader (the recorder, `octcal echo`):
-         no data sharing, the volume comes through the SHM transport (or UDP) and is copied into
+         no data sharing, the volume comes by UDP and is copied into
          the reader's own history. Fast DDS 2.9 couples the data-sharing readers of one writer
          through its pool: with two of them (the tip detection and the distortion service, on
          the one volume topic) the tiny pipeline stalled in 1 of 28 runs, and a data-sharing

@@ -31,11 +31,7 @@ bool AcquisitionOptions::IsValid(std::string* error) const {
 
 Acquisition::Acquisition(const AcquisitionOptions& options)
     : options_(dds::Validated(options, "acquisition")),
-      node_([&] {
-        dds::NodeOptions node = dds::NamedNode(options.node, "octcal volume acquisition", "acquisition");
-        node.writes_volumes = true;
-        return node;
-      }()),
+      node_(dds::NamedNode(options.node, "octcal volume acquisition", "acquisition")),
       volume_writer_(std::make_unique<VolumeWriter>(node_, dds::kVolume)),
       slide_writer_(std::make_unique<VolumeWriter>(node_, dds::kSlide)),
       status_writer_(node_, dds::kAcquisitionStatus),

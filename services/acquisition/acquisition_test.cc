@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "services/dds/conversions.h"
+#include "tests/domains.h"
 
 namespace octcal {
 namespace {
@@ -28,7 +29,7 @@ TEST(AcquisitionTest, AnswersARepeatedRequestWithItsStatusAndNoSecondVolume) {
   dds::DeliverBetweenParticipantsAsBetweenProcesses();
 
   AcquisitionOptions options;
-  options.node.domain_id = 67;
+  options.node.domain_id = testing::domains::kAcquisition;
   options.world.size = "tiny";
   options.world.seed = 4;
   Acquisition acquisition(options);
@@ -37,7 +38,7 @@ TEST(AcquisitionTest, AnswersARepeatedRequestWithItsStatusAndNoSecondVolume) {
   // The robot's side and the distortion service's, each with its own identity (DDS Security: only
   // the robot may ask for volumes, only the distortion service reads the flat slides).
   dds::NodeOptions robot_options;
-  robot_options.domain_id = 67;
+  robot_options.domain_id = testing::domains::kAcquisition;
   robot_options.security_role = "robot";
   dds::Node robot(robot_options);
   dds::NodeOptions distortion_options = robot_options;

@@ -11,6 +11,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include "services/dds/log.h"
+
 namespace octcal::dds {
 namespace {
 
@@ -36,8 +38,8 @@ DataSharingFileOwner::DataSharingFileOwner(const std::filesystem::path& file) {
   staging += ".new";
   fd_ = ::open(staging.c_str(), O_CREAT | O_RDWR | O_CLOEXEC, 0644);
   if (fd_ >= 0 && ::flock(fd_, LOCK_SH) == 0 && ::rename(staging.c_str(), marker_.c_str()) == 0) return;
-  spdlog::warn("{}: cannot hold its owner marker ({}); if this process is killed, the file stays", file.string(),
-               std::strerror(errno));
+  Log().warn("{}: cannot hold its owner marker ({}); if this process is killed, the file stays", file.string(),
+             std::strerror(errno));
   if (fd_ >= 0) ::close(fd_);
   ::unlink(staging.c_str());
   fd_ = -1;

@@ -13,6 +13,7 @@
 
 #include "services/dds/node.h"
 #include "services/dds/topic_types.h"
+#include "tests/domains.h"
 
 namespace octcal::dds {
 namespace {
@@ -70,8 +71,7 @@ TEST_F(DataSharingFilesTest, AFileThatDoesNotExistIsNotMarked) {
 // the writer lives; both go with the writer.
 TEST_F(DataSharingFilesTest, AVolumeWritersPoolIsMarkedWhileItLives) {
   NodeOptions options;
-  options.domain_id = 97;
-  options.writes_volumes = true;
+  options.domain_id = testing::domains::kDataSharingFiles;
   options.security_role = "acquisition";  // DDS Security: the one role that writes volumes
   Node node(options);
   fs::path pool;

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "services/dds/conversions.h"
+#include "tests/domains.h"
 
 namespace octcal {
 namespace {
@@ -121,11 +122,10 @@ class InPlaceVolumeDdsTest : public ::testing::Test {
     }
     return true;
   }
-  static dds::NodeOptions Options(int domain_id, bool writes_volumes) {
+  static dds::NodeOptions Options(int domain_id, bool writer) {
     dds::NodeOptions o;
     o.domain_id = domain_id;
-    o.writes_volumes = writes_volumes;
-    o.security_role = writes_volumes ? "acquisition" : "tip-detection";  // DDS Security: who may write and read volumes
+    o.security_role = writer ? "acquisition" : "tip-detection";  // DDS Security: who may write and read volumes
     return o;
   }
 };
@@ -133,7 +133,8 @@ class InPlaceVolumeDdsTest : public ::testing::Test {
 // A writer with the ordinary type support, a reader that reads in place: three volumes in
 // order with their own fields and voxels.
 TEST_F(InPlaceVolumeDdsTest, VolumesWrittenAsUsualArriveReadInPlace) {
-  dds::Node writer_node(Options(91, true)), reader_node(Options(91, false));
+  dds::Node writer_node(Options(testing::domains::kInPlaceVolume, true)),
+      reader_node(Options(testing::domains::kInPlaceVolume, false));
   dds::Writer<dds::OctVolumeTypeSupport> writer(writer_node, dds::kVolume);
   dds::InPlaceVolumeReader reader(reader_node, dds::kVolume);
   ASSERT_TRUE(Matched(writer, reader));
@@ -155,7 +156,8 @@ TEST_F(InPlaceVolumeDdsTest, VolumesWrittenAsUsualArriveReadInPlace) {
 // time): the profile's pool must keep the slot being read from being reused. With one slot too
 // few, 37 of 40 volumes were overwritten by the one two after them while they were read.
 TEST_F(InPlaceVolumeDdsTest, AVolumeReadInPlaceIsNotOverwrittenByTheStream) {
-  dds::Node writer_node(Options(92, true)), reader_node(Options(92, false));
+  dds::Node writer_node(Options(testing::domains::kInPlaceVolume + 1, true)),
+      reader_node(Options(testing::domains::kInPlaceVolume + 1, false));
   dds::Writer<dds::OctVolumeTypeSupport> writer(writer_node, dds::kVolume);
   dds::InPlaceVolumeReader reader(reader_node, dds::kVolume);
   ASSERT_TRUE(Matched(writer, reader));
@@ -193,7 +195,8 @@ TEST_F(InPlaceVolumeDdsTest, GivesBackAVolumesSharedPagesWhenItsLoanEnds) {
   constexpr std::size_t kPoolSlots = 4;                  // deploy/fastdds_profiles.xml's volume writer
   for (PageRelease policy : {PageRelease::kNever, PageRelease::kAlways}) {
     SCOPED_TRACE("page release " + ToString(policy));
-    dds::Node writer_node(Options(93, true)), reader_node(Options(93, false));
+    dds::Node writer_node(Options(testing::domains::kInPlaceVolume + 2, true)),
+        reader_node(Options(testing::domains::kInPlaceVolume + 2, false));
     dds::Writer<dds::OctVolumeTypeSupport> writer(writer_node, dds::kVolume);
     dds::InPlaceVolumeReader reader(reader_node, dds::kVolume, policy);
     ASSERT_TRUE(Matched(writer, reader));

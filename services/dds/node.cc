@@ -6,12 +6,12 @@
 #include <mutex>
 
 #include <fastrtps/xmlparser/XMLProfileManager.h>
-#include <spdlog/sinks/stdout_sinks.h>
-#include <spdlog/spdlog.h>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
 #include <fastdds/dds/log/Log.hpp>
 #include <fastdds/dds/log/StdoutErrConsumer.hpp>
+
+#include "services/dds/log.h"
 
 namespace octcal::dds {
 namespace {
@@ -20,7 +20,6 @@ using eprosima::fastdds::dds::DomainParticipantFactory;
 using eprosima::fastrtps::types::ReturnCode_t;
 
 constexpr const char* kParticipantProfile = "octcal_participant";
-constexpr const char* kVolumeParticipantProfile = "octcal_volume_participant";
 
 // Fast DDS keeps loaded profiles in a process-wide registry: load each file once.
 void LoadProfiles(const std::string& file) {
@@ -33,13 +32,6 @@ void LoadProfiles(const std::string& file) {
     throw std::runtime_error("profiles file " + file + ": Fast DDS cannot load it (see its log above)");
   }
   loaded = file;
-}
-
-// The services' logger (service_main.h), else one on stderr: stdout is for results.
-spdlog::logger& Log() {
-  static const std::shared_ptr<spdlog::logger> stderr_logger = spdlog::stderr_logger_mt("octcal dds");
-  const auto& main = spdlog::default_logger();
-  return main->name().empty() ? *stderr_logger : *main;
 }
 
 // The files of `role` in a credentials folder made by deploy/security/make-credentials.sh, as
@@ -143,7 +135,7 @@ Node::Node(const NodeOptions& options, eprosima::fastdds::dds::DomainParticipant
   std::string error;
   if (!options.IsValid(&error)) throw std::runtime_error("node options: " + error);
   if (const int removed = RemoveDeadDataSharingFiles()) {
-    spdlog::info("removed {} data-sharing file(s) of killed processes from /dev/shm", removed);
+    Log().info("removed {} data-sharing file(s) of killed processes from /dev/shm", removed);
   }
   const std::string file = ProfilesFileInUse(options);
   // Fast DDS reads the environment's file by itself (load_profiles); load only what it would not.
@@ -158,7 +150,7 @@ Node::Node(const NodeOptions& options, eprosima::fastdds::dds::DomainParticipant
   }
 
   eprosima::fastdds::dds::DomainParticipantQos qos;
-  const std::string profile = options.writes_volumes ? kVolumeParticipantProfile : kParticipantProfile;
+  const std::string profile = kParticipantProfile;
   if (factory->get_participant_qos_from_profile(profile, qos) != ReturnCode_t::RETCODE_OK) {
     throw std::runtime_error("profiles file " + file + " has no participant profile \"" + profile + "\"");
   }
@@ -216,11 +208,20 @@ eprosima::fastdds::dds::Topic* Node::TopicFor(const TopicSpec& spec, eprosima::f
   return topic;
 }
 
+// The two reasons Fast DDS refuses an endpoint without saying which: a profile missing from the
+// file, or (secured) permissions that do not grant the topic to this node's role.
+std::string Node::WhyNoEndpoint(const TopicSpec& spec, const char* verb) const {
+  std::string why = " (is profile " + std::string(spec.profile) + " in " + ProfilesFileInUse(options_) + "?";
+  if (SecurityInUse(options_)) {
+    why += " Or DDS Security: does role " + options_.security_role + " have permission to " + verb + " it?";
+  }
+  return why + ")";
+}
+
 eprosima::fastdds::dds::DataWriter* Node::CreateWriter(const TopicSpec& spec, eprosima::fastdds::dds::Topic* topic) {
   auto* writer = publisher_->create_datawriter_with_profile(topic, std::string(spec.profile));
   if (!writer) {
-    throw std::runtime_error(std::string(spec.name) + ": cannot create a writer with profile " +
-                             std::string(spec.profile) + " (is it in " + ProfilesFileInUse(options_) + "?)");
+    throw std::runtime_error(std::string(spec.name) + ": cannot create a writer" + WhyNoEndpoint(spec, "write"));
   }
   OwnDataSharingFile(writer, writer->guid());
   return writer;
@@ -230,8 +231,7 @@ eprosima::fastdds::dds::DataReader* Node::CreateReader(const TopicSpec& spec, ep
                                                        eprosima::fastdds::dds::DataReaderListener* listener) {
   auto* reader = subscriber_->create_datareader_with_profile(topic, std::string(spec.profile), listener);
   if (!reader) {
-    throw std::runtime_error(std::string(spec.name) + ": cannot create a reader with profile " +
-                             std::string(spec.profile) + " (is it in " + ProfilesFileInUse(options_) + "?)");
+    throw std::runtime_error(std::string(spec.name) + ": cannot create a reader" + WhyNoEndpoint(spec, "read"));
   }
   OwnDataSharingFile(reader, reader->guid());
   return reader;

@@ -43,10 +43,6 @@ struct NodeOptions {
   int domain_id = 0;
   std::string profiles_file;    ///< Fast DDS XML; empty = environment or the project's default.
   std::string name = "octcal";  ///< Participant name (shown by `octcal topics`).
-  /// Participant profile "octcal_volume_participant" (a shared-memory segment that holds
-  /// volumes in flight) instead of "octcal_participant" (a small one): only a participant that
-  /// writes volumes needs the large segment, and every participant's own segment is resident.
-  bool writes_volumes = false;
   /// DDS Security on (the default) or off: off only when asked for here (the command lines'
   /// --no-security) or by OCTCAL_SECURITY=off, and the node then logs a warning saying so.
   bool security = true;
@@ -104,6 +100,7 @@ class Node {
   std::map<std::string, eprosima::fastdds::dds::Topic*> topics_;
   /// The data-sharing files of this node's endpoints, marked as held (data_sharing_files.h).
   std::map<const void*, std::unique_ptr<DataSharingFileOwner>> data_sharing_owners_;
+  std::string WhyNoEndpoint(const TopicSpec& spec, const char* verb) const;
   void OwnDataSharingFile(const void* entity, const eprosima::fastrtps::rtps::GUID_t& guid);
 };
 

@@ -15,6 +15,8 @@
 #include <spdlog/fmt/fmt.h>
 #include <spdlog/spdlog.h>
 
+#include "services/dds/log.h"
+
 namespace octcal {
 namespace {
 
@@ -173,10 +175,10 @@ std::size_t SharedPageReleaser::Release(const void* data, std::size_t bytes) {
               fmt::format(", {:.0f} ns a page to map again against a budget of {:.0f}", ns, remap_budget_ns_per_page_);
         }
         it = judgements_.emplace(key, j).first;
-        spdlog::info("{} ({} MiB, {} pages{}): its volumes' pages are {} after each read (page release {})",
-                     region->path.empty() ? "a shared mapping" : region->path, (region->end - region->begin) >> 20,
-                     j.huge_pages ? "huge" : "4 KiB", cost, j.give_back ? "given back" : "kept mapped",
-                     ToString(policy_));
+        dds::Log().info("{} ({} MiB, {} pages{}): its volumes' pages are {} after each read (page release {})",
+                   region->path.empty() ? "a shared mapping" : region->path, (region->end - region->begin) >> 20,
+                   j.huge_pages ? "huge" : "4 KiB", cost, j.give_back ? "given back" : "kept mapped",
+                   ToString(policy_));
       }
       judgement = it->second;
     }
@@ -190,7 +192,7 @@ std::size_t SharedPageReleaser::Release(const void* data, std::size_t bytes) {
     if (madvise(reinterpret_cast<void*>(first), last - first, MADV_DONTNEED) != 0) return 0;
     return last - first;
   } catch (const std::exception& e) {
-    spdlog::warn("shared pages not given back: {}", e.what());
+    dds::Log().warn("shared pages not given back: {}", e.what());
     return 0;
   }
 }

@@ -19,6 +19,7 @@
 #include "common/simulation/oct_renderer.h"
 #include "common/simulation/simulated_world.h"
 #include "services/dds/conversions.h"
+#include "tests/domains.h"
 
 namespace octcal {
 namespace {
@@ -39,7 +40,7 @@ TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipT
   const fs::path model_file =
       fs::temp_directory_path() / ("octcal_distortion_test_" + std::to_string(::getpid()) + ".json");
   DistortionCorrectionOptions options;
-  options.node.domain_id = 66;
+  options.node.domain_id = testing::domains::kDistortionCorrection;
   options.calibrate_slides = 2;
   options.model_out = model_file.string();
   DistortionCorrection service(options);
@@ -57,12 +58,11 @@ TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipT
   // the slides and the volumes, the tip detection the raw tips and reads the volumes and the
   // model, the estimation reads the corrected tips.
   dds::NodeOptions acquisition_options;
-  acquisition_options.domain_id = 66;
-  acquisition_options.writes_volumes = true;
+  acquisition_options.domain_id = testing::domains::kDistortionCorrection;
   acquisition_options.security_role = "acquisition";
   dds::Node acquisition(acquisition_options);
   dds::NodeOptions detection_options;
-  detection_options.domain_id = 66;
+  detection_options.domain_id = testing::domains::kDistortionCorrection;
   detection_options.security_role = "tip-detection";
   dds::Node detection(detection_options);
   dds::NodeOptions estimation_options = detection_options;
@@ -150,7 +150,7 @@ TEST(DistortionCorrectionTest, CalibratesFromSlidesReadInPlaceAndCorrectsTheTipT
 // never corrected and passed on; the service goes on and corrects the next good one.
 TEST(DistortionCorrectionTest, RefusesHostileRawTipsAndGoesOn) {
   DistortionCorrectionOptions options;
-  options.node.domain_id = 67;
+  options.node.domain_id = testing::domains::kDistortionCorrection + 1;
   options.model = FanModel{1.5, 150.0, 1.5, 400.0};
   DistortionCorrection service(options);
   std::thread run([&] { service.Run(); });
@@ -165,7 +165,7 @@ TEST(DistortionCorrectionTest, RefusesHostileRawTipsAndGoesOn) {
 
   // The raw tips' writers with the tip detection's identity, the reader with the estimation's.
   dds::NodeOptions node_options;
-  node_options.domain_id = 67;
+  node_options.domain_id = testing::domains::kDistortionCorrection + 1;
   node_options.security_role = "tip-detection";
   dds::Node node(node_options);
   dds::NodeOptions estimation_options = node_options;

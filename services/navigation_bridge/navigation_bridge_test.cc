@@ -14,6 +14,7 @@
 
 #include "services/dds/conversions.h"
 #include "services/dds/registration_conversions.h"
+#include "tests/domains.h"
 
 namespace octcal {
 namespace {
@@ -42,7 +43,7 @@ TEST(NavigationBridgeTest, SendsTheCalibrationAtOnceAndThenTheLiveTip) {
   // The estimation's and the distortion service's sides, each with its own identity (DDS
   // Security: only they may write the calibration and the corrected tips).
   dds::NodeOptions node_options;
-  node_options.domain_id = 64;
+  node_options.domain_id = testing::domains::kNavigationBridge;
   node_options.security_role = "estimation";
   dds::Node estimation(node_options);
   dds::NodeOptions distortion_options = node_options;

@@ -115,12 +115,11 @@ class Link {
   }
 
  private:
-  static dds::NodeOptions Options(const std::string& name, bool writes_volumes, int domain_id) {
+  static dds::NodeOptions Options(const std::string& name, bool writer, int domain_id) {
     dds::NodeOptions o;
     o.domain_id = domain_id;
     o.name = name;
-    o.writes_volumes = writes_volumes;
-    o.security_role = writes_volumes ? "acquisition" : "tip-detection";  // OCTCAL_SECURITY=off for none
+    o.security_role = writer ? "acquisition" : "tip-detection";  // OCTCAL_SECURITY=off for none
     return o;
   }
   static std::uint32_t StampOf(const std::uint8_t* voxels) {

@@ -79,7 +79,6 @@ profile() {
         print "      </transport_descriptor>"
       }
       /<participant profile_name="octcal_participant"/ { in_p = 1 }
-      in_p && /<transport_id>octcal_shm<\/transport_id>/ { next }
       in_p && transport == "tcp" && /<transport_id>octcal_udp<\/transport_id>/ { print "          <transport_id>octcal_tcp</transport_id>"; next }
       in_p && /<rtps>/ {
         print

@@ -36,7 +36,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-dds::NodeOptions Options(const std::string& role, int domain_id, bool writes_volumes = false) {
+dds::NodeOptions Options(const std::string& role, int domain_id) {
   static const bool configured = [] {
     dds::DeliverBetweenParticipantsAsBetweenProcesses();
     return true;
@@ -46,7 +46,6 @@ dds::NodeOptions Options(const std::string& role, int domain_id, bool writes_vol
   o.domain_id = domain_id;
   o.name = "bench " + role;
   o.security_role = role;
-  o.writes_volumes = writes_volumes;
   return o;
 }
 
@@ -156,7 +155,7 @@ BENCHMARK(BM_TipLatency)->Unit(benchmark::kMillisecond)->Iterations(200)->UseMan
 void BM_VolumeLatency(benchmark::State& state) {
   const int nx = static_cast<int>(state.range(0)), ny = static_cast<int>(state.range(1)),
             nz = static_cast<int>(state.range(2));
-  dds::Node writer_node(Options("acquisition", 173 + static_cast<int>(state.range(3)), true));
+  dds::Node writer_node(Options("acquisition", 173 + static_cast<int>(state.range(3))));
   dds::Node reader_node(Options("tip-detection", 173 + static_cast<int>(state.range(3))));
   dds::Writer<dds::OctVolumeTypeSupport> writer(writer_node, dds::kVolume);
   dds::InPlaceVolumeReader reader(reader_node, dds::kVolume);

@@ -10,6 +10,7 @@
 
 #include "services/dds/in_place_volume.h"
 #include "services/dds/topic_types.h"
+#include "tests/domains.h"
 
 namespace octcal::cli {
 namespace {
@@ -24,7 +25,6 @@ class CdrRepublisherTest : public ::testing::Test {
   static dds::NodeOptions Options(int domain_id, const std::string& role) {
     dds::NodeOptions o;
     o.domain_id = domain_id;
-    o.writes_volumes = role == "acquisition";
     o.security_role = role;
     return o;
   }
@@ -59,7 +59,8 @@ TEST_F(CdrRepublisherTest, SetSourceTimeWritesTheHeadersFirstField) {
 }
 
 TEST_F(CdrRepublisherTest, VolumesArriveAsRecordedAndRestamped) {
-  dds::Node writer_node(Options(93, "acquisition")), reader_node(Options(93, "tip-detection"));
+  dds::Node writer_node(Options(testing::domains::kCdrRepublisher, "acquisition")),
+      reader_node(Options(testing::domains::kCdrRepublisher, "tip-detection"));
   CdrRepublisher writer(writer_node, std::string(dds::kVolume.name));
   dds::InPlaceVolumeReader reader(reader_node, dds::kVolume);
   ASSERT_TRUE(writer.WaitForReaders(10s));
@@ -84,7 +85,8 @@ TEST_F(CdrRepublisherTest, VolumesArriveAsRecordedAndRestamped) {
 }
 
 TEST_F(CdrRepublisherTest, RefusesBytesThatAreNotASampleOfTheTopic) {
-  dds::Node node(Options(94, "acquisition")), robot(Options(94, "robot"));
+  dds::Node node(Options(testing::domains::kCdrRepublisher + 1, "acquisition")),
+      robot(Options(testing::domains::kCdrRepublisher + 1, "robot"));
   CdrRepublisher volumes(node, std::string(dds::kVolume.name));
   std::string cdr = dds::Serialize<dds::OctVolumeTypeSupport>(Volume(1));
   cdr.resize(cdr.size() - 100);  // fewer voxels than announced

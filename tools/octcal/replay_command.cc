@@ -41,7 +41,6 @@ int RunReplay(const ReplayArgs& a) {
 
   dds::NodeOptions node_options = a.node;
   node_options.name = "octcal replay";
-  node_options.writes_volumes = true;  // a session recorded with volumes holds them
   dds::Node node(node_options);
   std::map<std::string, std::unique_ptr<CdrRepublisher>> writers;
   std::vector<std::string> unmatched;
