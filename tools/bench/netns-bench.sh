@@ -80,10 +80,10 @@ profile() {
       }
       /<participant profile_name="octcal_participant"/ { in_p = 1 }
       in_p && transport == "tcp" && /<transport_id>octcal_udp<\/transport_id>/ { print "          <transport_id>octcal_tcp</transport_id>"; next }
-      in_p && /<rtps>/ {
+      in_p && /<builtin>/ {
         print
-        if (transport == "udp") print "        <builtin><initialPeersList><locator><udpv4><address>" peer "</address></udpv4></locator></initialPeersList></builtin>"
-        else if (peer != "listen") print "        <builtin><initialPeersList><locator><tcpv4><address>" peer "</address><physical_port>" port "</physical_port></tcpv4></locator></initialPeersList></builtin>"
+        if (transport == "udp") print "          <initialPeersList><locator><udpv4><address>" peer "</address></udpv4></locator></initialPeersList>"
+        else if (peer != "listen") print "          <initialPeersList><locator><tcpv4><address>" peer "</address><physical_port>" port "</physical_port></tcpv4></locator></initialPeersList>"
         next
       }
       in_p && /<\/participant>/ { in_p = 0 }
