@@ -83,7 +83,7 @@ void ReportPercentiles(benchmark::State& state, std::vector<double> seconds) {
 // Two fresh participants (robot, estimation) on a domain of their own per iteration, created and
 // matched: what a service pays at start-up before its first sample can reach a peer.
 void BM_Discovery(benchmark::State& state) {
-  int domain_id = 150;
+  int domain_id = 40;  // 40-49; every domain here is below 100 (tests/domains.h: ephemeral ports)
   std::vector<double> times;
   for (auto _ : state) {
     const auto start = Clock::now();
@@ -142,10 +142,10 @@ void SmallSampleLatency(benchmark::State& state, const dds::TopicSpec& spec, con
   ReportPercentiles(state, times);
 }
 void BM_RobotStateLatency(benchmark::State& state) {
-  SmallSampleLatency<msg::RobotStatePubSubType>(state, dds::kRobotState, "robot", "estimation", 171);
+  SmallSampleLatency<msg::RobotStatePubSubType>(state, dds::kRobotState, "robot", "estimation", 50);
 }
 void BM_TipLatency(benchmark::State& state) {
-  SmallSampleLatency<msg::TipObservationPubSubType>(state, dds::kTipCorrected, "distortion", "estimation", 172);
+  SmallSampleLatency<msg::TipObservationPubSubType>(state, dds::kTipCorrected, "distortion", "estimation", 51);
 }
 BENCHMARK(BM_RobotStateLatency)->Unit(benchmark::kMillisecond)->Iterations(200)->UseManualTime();
 BENCHMARK(BM_TipLatency)->Unit(benchmark::kMillisecond)->Iterations(200)->UseManualTime();
@@ -155,8 +155,8 @@ BENCHMARK(BM_TipLatency)->Unit(benchmark::kMillisecond)->Iterations(200)->UseMan
 void BM_VolumeLatency(benchmark::State& state) {
   const int nx = static_cast<int>(state.range(0)), ny = static_cast<int>(state.range(1)),
             nz = static_cast<int>(state.range(2));
-  dds::Node writer_node(Options("acquisition", 173 + static_cast<int>(state.range(3))));
-  dds::Node reader_node(Options("tip-detection", 173 + static_cast<int>(state.range(3))));
+  dds::Node writer_node(Options("acquisition", 52 + static_cast<int>(state.range(3))));
+  dds::Node reader_node(Options("tip-detection", 52 + static_cast<int>(state.range(3))));
   dds::Writer<dds::OctVolumeTypeSupport> writer(writer_node, dds::kVolume);
   dds::InPlaceVolumeReader reader(reader_node, dds::kVolume);
   if (!writer.WaitForReaders(1, std::chrono::seconds(30))) {
