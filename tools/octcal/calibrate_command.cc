@@ -163,9 +163,11 @@ int RunLive(const CalibrateArgs& a) {
   dds::Writer<msg::CalibrationControlPubSubType> control_writer(node, dds::kControl);
   // The robot controller and the transform estimation read the control.
   if (!control_writer.WaitForReaders(2, std::chrono::milliseconds(static_cast<long>(1000 * a.discovery_timeout_s)))) {
-    return Fail("no robot controller and transform estimation on DDS domain " + std::to_string(a.node.domain_id) +
-                    " within " + std::to_string(static_cast<int>(a.discovery_timeout_s)) +
-                    " s (are the services running?)",
+    return Fail(std::to_string(control_writer.matched_readers()) + " of the 2 readers of " +
+                    std::string(dds::kControl.name) +
+                    " (the robot controller and the transform estimation) matched on DDS domain " +
+                    std::to_string(a.node.domain_id) + " within " +
+                    std::to_string(static_cast<int>(a.discovery_timeout_s)) + " s (are the services running?)",
                 a.json);
   }
   msg::CalibrationControl control;
