@@ -51,7 +51,7 @@ set_tests_properties(compose_test PROPERTIES LABELS "security;topology")
 add_test(NAME or_topology_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/or_topology.sh --size tiny --reference --capture)
 set_tests_properties(or_topology_test PROPERTIES LABELS "security;topology" TIMEOUT 900 RUN_SERIAL TRUE
                      ENVIRONMENT "OCTCAL_BUILD_DIR=${PROJECT_BINARY_DIR}")
-octcal_test(replay_test SECURE SOURCES replay_test.cc process.cc DEPS nlohmann_json::nlohmann_json LABELS security)
+octcal_test(replay_test SECURE SOURCES replay_test.cc process.cc DEPS Eigen3::Eigen nlohmann_json::nlohmann_json LABELS security)
 target_include_directories(replay_test PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(replay_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>"
   OCTCAL_SERVICES_DIR="$<TARGET_FILE_DIR:octcal-robot>")

@@ -17,7 +17,7 @@ namespace octcal::testing::domains {
 inline constexpr int kNavigationBridge = 64;
 inline constexpr int kDistortionCorrection = 66;  ///< and 67
 inline constexpr int kAcquisition = 68;
-inline constexpr int kInPlaceVolume = 91;  ///< 91, 92, 93
+inline constexpr int kInPlaceVolume = 91;   ///< 91, 92, 93
 inline constexpr int kCdrRepublisher = 94;  ///< and 95
 inline constexpr int kDataSharingFiles = 97;
 inline constexpr int kDeployProfiles = 98;
@@ -26,26 +26,27 @@ inline constexpr int kDeployProfiles = 98;
 inline constexpr int kPipelineReplayed = 61;
 inline constexpr int kPipelineSimulated = 62;
 inline constexpr int kPipelineReplayedInTheOpen = 65;
-inline constexpr int kSecurity = 70;        ///< 70 to 74, one per case
-inline constexpr int kReplay = 10;          ///< 10 to 15: tiny and small, live, replay and cut
-inline constexpr int kKillRestart = 20;     ///< 20 to 24, one per victim
-inline constexpr int kWriterLeaves = 30;    ///< 30 to 37, one per (leave, when)
+inline constexpr int kSecurity = 70;      ///< 70 to 74, one per case
+inline constexpr int kReplay = 10;        ///< 10 to 15: tiny and small, live, replay and cut
+inline constexpr int kKillRestart = 20;   ///< 20 to 24, one per victim
+inline constexpr int kWriterLeaves = 30;  ///< 30 to 37, one per (leave, when)
 
 /// [first, last] of each entry above.
-inline constexpr std::array<std::pair<int, int>, 14> kRanges = {{{kNavigationBridge, kNavigationBridge},
-                                                                 {kDistortionCorrection, kDistortionCorrection + 1},
-                                                                 {kAcquisition, kAcquisition},
-                                                                 {kInPlaceVolume, kInPlaceVolume + 2},
-                                                                 {kCdrRepublisher, kCdrRepublisher + 1},
-                                                                 {kDataSharingFiles, kDataSharingFiles},
-                                                                 {kDeployProfiles, kDeployProfiles},
-                                                                 {kPipelineReplayed, kPipelineReplayed},
-                                                                 {kPipelineSimulated, kPipelineSimulated},
-                                                                 {kPipelineReplayedInTheOpen, kPipelineReplayedInTheOpen},
-                                                                 {kSecurity, kSecurity + 4},
-                                                                 {kReplay, kReplay + 5},
-                                                                 {kKillRestart, kKillRestart + 4},
-                                                                 {kWriterLeaves, kWriterLeaves + 7}}};
+inline constexpr std::array<std::pair<int, int>, 14> kRanges = {
+    {{kNavigationBridge, kNavigationBridge},
+     {kDistortionCorrection, kDistortionCorrection + 1},
+     {kAcquisition, kAcquisition},
+     {kInPlaceVolume, kInPlaceVolume + 2},
+     {kCdrRepublisher, kCdrRepublisher + 1},
+     {kDataSharingFiles, kDataSharingFiles},
+     {kDeployProfiles, kDeployProfiles},
+     {kPipelineReplayed, kPipelineReplayed},
+     {kPipelineSimulated, kPipelineSimulated},
+     {kPipelineReplayedInTheOpen, kPipelineReplayedInTheOpen},
+     {kSecurity, kSecurity + 4},
+     {kReplay, kReplay + 5},
+     {kKillRestart, kKillRestart + 4},
+     {kWriterLeaves, kWriterLeaves + 7}}};
 
 constexpr bool Disjoint() {
   for (std::size_t i = 0; i < kRanges.size(); ++i) {

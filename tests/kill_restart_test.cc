@@ -56,9 +56,7 @@ std::set<std::string> SharedMemoryFilesOf(pid_t pid) {
 class KillRestartTest : public ::testing::TestWithParam<std::string> {
  protected:
   static void SetUpTestSuite() {
-    suite_dir_ = fs::temp_directory_path() / ("octcal_kill_restart_test_" + std::to_string(::getpid()));
-    fs::remove_all(suite_dir_);
-    fs::create_directories(suite_dir_);
+    suite_dir_ = testing::FreshTempDir("octcal_kill_restart_test");
     std::string out;
     ASSERT_EQ(testing::RunToEnd(
                   {kOctcal, "simulate", (suite_dir_ / "run").string(), "--size", "tiny", "--seed", "5", "--json"},
@@ -69,7 +67,7 @@ class KillRestartTest : public ::testing::TestWithParam<std::string> {
                                 (suite_dir_ / "offline").string(), &out),
               0)
         << out;
-    offline_ = nlohmann::json::parse(out.substr(0, out.find('\n')));
+    offline_ = testing::FirstLineJson(out, "offline calibrate");
   }
   static void TearDownTestSuite() { fs::remove_all(suite_dir_); }
 
@@ -139,7 +137,7 @@ TEST_P(KillRestartTest, TheRunCompletesWithTheUninterruptedCalibration) {
 
   ASSERT_EQ(live.WaitFor(240s).value_or(-1), 0) << live.Stdout() << live.Stderr();
   const std::string out = live.Stdout();
-  const nlohmann::json result = nlohmann::json::parse(out.substr(0, out.find('\n')));
+  const nlohmann::json result = testing::FirstLineJson(out, "calibrate --live");
   EXPECT_TRUE(result.at("complete").get<bool>());
   EXPECT_EQ(result.at("frames_used"), offline_.at("frames_used"));
   EXPECT_LT((MatrixOf(result) - MatrixOf(offline_)).cwiseAbs().maxCoeff(), 1e-9);

@@ -35,9 +35,7 @@ class PipelineTest : public ::testing::Test {
   // One tiny simulated run (trajectory #1, 31 frames) shared by the tests.
   static void SetUpTestSuite() {
     // One folder per process: CTest runs each test in its own process, in parallel.
-    suite_dir_ = fs::temp_directory_path() / ("octcal_pipeline_test_" + std::to_string(::getpid()));
-    fs::remove_all(suite_dir_);
-    fs::create_directories(suite_dir_);
+    suite_dir_ = testing::FreshTempDir("octcal_pipeline_test");
     std::string out;
     ASSERT_EQ(testing::RunToEnd(
                   {kOctcal, "simulate", (suite_dir_ / "run").string(), "--size", "tiny", "--seed", "5", "--json"},
@@ -75,7 +73,7 @@ class PipelineTest : public ::testing::Test {
     args.insert(args.end() - 1, std::to_string(domain_));
     std::string out;
     const int code = testing::RunToEnd(args, (dir_ / log).string(), &out);
-    if (!out.empty()) *result = nlohmann::json::parse(out.substr(0, out.find('\n')));
+    if (!out.empty()) *result = testing::FirstLineJson(out, log);
     return code;
   }
   // Each service must end, cleanly, within a second of SIGINT or SIGTERM (alternating).

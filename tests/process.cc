@@ -85,6 +85,13 @@ int RunToEnd(const std::vector<std::string>& argv, const std::string& log_stem, 
   return code.value_or(-1);
 }
 
+std::filesystem::path FreshTempDir(const std::string& stem) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / (stem + "_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
 void PrintStderrTails(const std::vector<std::unique_ptr<Process>>& processes, const std::vector<std::string>& names,
                       std::size_t chars) {
   for (std::size_t k = 0; k < processes.size(); ++k) {

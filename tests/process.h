@@ -7,6 +7,7 @@
 #include <sys/types.h>
 
 #include <chrono>
+#include <filesystem>
 #include <memory>
 #include <optional>
 #include <string>
@@ -40,6 +41,10 @@ class Process {
 /// Runs to completion (up to `timeout`); returns the exit code, stdout in *out.
 int RunToEnd(const std::vector<std::string>& argv, const std::string& log_stem, std::string* out,
              std::chrono::seconds timeout = std::chrono::seconds(600));
+
+/// An empty folder `stem`_PID in the temporary directory (made again if it was there): CTest
+/// runs tests in parallel processes, each gets its own.
+std::filesystem::path FreshTempDir(const std::string& stem);
 
 /// For a failed test: the last `chars` characters of each process's stderr, under its name.
 void PrintStderrTails(const std::vector<std::unique_ptr<Process>>& processes, const std::vector<std::string>& names,

@@ -18,6 +18,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/calibration_json.h"
 #include "tests/domains.h"
 #include "tests/process.h"
 
@@ -34,11 +35,7 @@ constexpr int kFrames = 31;  // trajectory #1
 
 class ReplayTest : public ::testing::TestWithParam<std::string> {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("octcal_replay_test_" + std::to_string(::getpid()) + "_" + GetParam());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
+  void SetUp() override { dir_ = testing::FreshTempDir("octcal_replay_test_" + GetParam()); }
   void TearDown() override {
     if (HasFailure()) testing::PrintStderrTails(processes_, names_);
     processes_.clear();  // kills what still runs
@@ -60,7 +57,7 @@ class ReplayTest : public ::testing::TestWithParam<std::string> {
       args.push_back(a);
     std::string out;
     const int code = testing::RunToEnd(args, (dir_ / log).string(), &out);
-    if (!out.empty()) *result = ParseLine(out.substr(0, out.find('\n')), log);
+    if (!out.empty()) *result = testing::FirstLineJson(out, log);
     return code;
   }
   // Waits (up to 30 s) until `topic` has at least `readers` readers on the domain, so that a
@@ -75,19 +72,12 @@ class ReplayTest : public ::testing::TestWithParam<std::string> {
     }
     FAIL() << topic << " never had " << readers << " readers on domain " << domain;
   }
-  // One line of a command's stdout as JSON; a line that is not (a library's log line on
-  // stdout) fails the test naming it.
-  static nlohmann::json ParseLine(const std::string& line, const std::string& who) {
-    nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
-    if (j.is_discarded()) ADD_FAILURE() << who << " printed a line that is not JSON: " << line;
-    return j;
-  }
   // The tips an `octcal echo` process printed, in order.
   static std::vector<nlohmann::json> Tips(const Process& echo) {
     std::vector<nlohmann::json> tips;
     std::istringstream lines(echo.Stdout());
     for (std::string line; std::getline(lines, line);) {
-      if (!line.empty()) tips.push_back(ParseLine(line, "echo"));
+      if (!line.empty()) tips.push_back(testing::LineJson(line, "echo"));
     }
     return tips;
   }

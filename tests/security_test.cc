@@ -78,9 +78,7 @@ class SecurityTest : public ::testing::Test {
     ASSERT_TRUE(dir && fs::is_regular_file(fs::path(dir) / "governance.smime"))
         << "OCTCAL_SECURITY_DIR must name the credentials of the CTest fixture security_credentials";
     credentials_ = dir;
-    suite_ = fs::temp_directory_path() / ("octcal_security_test_" + std::to_string(::getpid()));
-    fs::remove_all(suite_);
-    fs::create_directories(suite_);
+    suite_ = testing::FreshTempDir("octcal_security_test");
     std::string out;
     ASSERT_EQ(testing::RunToEnd({kOctcal, "simulate", (suite_ / "run").string(), "--size", "tiny", "--seed", "5"},
                                 (suite_ / "simulate").string(), &out),
