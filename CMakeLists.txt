@@ -26,6 +26,21 @@ elseif(NOT OCTCAL_SANITIZER STREQUAL "")
   message(FATAL_ERROR "OCTCAL_SANITIZER=${OCTCAL_SANITIZER}: use address, thread or nothing")
 endif()
 
+# libFuzzer targets (fuzz/, docs/fuzzing.md): clang only; every library gets coverage
+# instrumentation and ASan + UBSan, the fuzzers link libFuzzer's main.
+option(OCTCAL_FUZZ "Build the libFuzzer targets in fuzz/ (needs clang)" OFF)
+if(OCTCAL_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "OCTCAL_FUZZ needs clang (CC=clang CXX=clang++), not ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  if(NOT OCTCAL_SANITIZER STREQUAL "")
+    message(FATAL_ERROR "OCTCAL_FUZZ brings its own sanitizers: leave OCTCAL_SANITIZER empty")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 # Warnings for our own targets only (third-party headers are included as SYSTEM).
 add_library(octcal_warnings INTERFACE)
 target_compile_options(octcal_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
@@ -58,8 +73,10 @@ find_package(PCL 1.13 REQUIRED COMPONENTS common io filters search kdtree segmen
 
 include(cmake/OctcalHelpers.cmake)
 
-if(OCTCAL_BUILD_TESTS)
+if(OCTCAL_BUILD_TESTS OR OCTCAL_FUZZ)
   enable_testing()
+endif()
+if(OCTCAL_BUILD_TESTS)
   find_package(GTest REQUIRED)
   include(GoogleTest)
 endif()
@@ -74,6 +91,9 @@ add_subdirectory(services)
 add_subdirectory(tools)
 if(OCTCAL_BUILD_TESTS)
   add_subdirectory(tests)
+endif()
+if(OCTCAL_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 
 # Installation: the services and the command line (bin/), the algorithm libraries of common/

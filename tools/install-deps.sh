@@ -15,6 +15,7 @@ packages=(
   libteem-dev zlib1g-dev libzstd-dev
   libceres-dev
   libboost-dev
+  clang libclang-rt-14-dev  # the fuzzers (fuzz/): clang and its libFuzzer runtime
   libopenigtlink-dev
   python3-matplotlib
   # DDS Security credentials (deploy/security) and their tests: openssl; tcpdump (the packet

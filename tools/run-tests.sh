@@ -9,19 +9,38 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 build="${OCTCAL_BUILD_DIR:-$root/build}"
 "$root/tools/build.sh"
-cd "$build"
 jobs="$(nproc)"
-ctest --output-on-failure -j"$jobs" "$@" && exit 0
 
-failed_log=Testing/Temporary/LastTestsFailed.log
-[ -s "$failed_log" ] || exit 1
-retryable="$(ctest -N -L 'dds|security|faults|topology' | sed -n 's/^ *Test *#[0-9]*: //p')"
-while IFS=: read -r _ name; do
-  if ! grep -qxF "$name" <<<"$retryable"; then
-    echo "run-tests: $name failed (not a secured-DDS test: no second run)" >&2
-    exit 1
-  fi
-done <"$failed_log"
-echo "run-tests: second run of the failed secured-DDS tests:" >&2
-cut -d: -f2- "$failed_log" | sed 's/^/  /' >&2
-ctest --output-on-failure -j"$jobs" --rerun-failed
+run_suite() {
+  (
+    cd "$build"
+    ctest --output-on-failure -j"$jobs" "$@" && exit 0
+    failed_log=Testing/Temporary/LastTestsFailed.log
+    [ -s "$failed_log" ] || exit 1
+    retryable="$(ctest -N -L 'dds|security|faults|topology' | sed -n 's/^ *Test *#[0-9]*: //p')"
+    while IFS=: read -r _ name; do
+      if ! grep -qxF "$name" <<<"$retryable"; then
+        echo "run-tests: $name failed (not a secured-DDS test: no second run)" >&2
+        exit 1
+      fi
+    done <"$failed_log"
+    echo "run-tests: second run of the failed secured-DDS tests:" >&2
+    cut -d: -f2- "$failed_log" | sed 's/^/  /' >&2
+    ctest --output-on-failure -j"$jobs" --rerun-failed
+  )
+}
+run_suite "$@"
+
+# The fuzzers' smoke runs (docs/fuzzing.md): a second build, by clang, of only the fuzzers and
+# the libraries they use, then each fuzzer for OCTCAL_FUZZ_SMOKE_SECONDS (ctest label "fuzz").
+# They run with OCTCAL_FUZZ_SMOKE=1; CI does not run them yet (docs/fuzzing.md says why).
+if [ "${OCTCAL_FUZZ_SMOKE:-0}" != 1 ]; then
+  echo "run-tests: fuzz smoke runs not asked for (OCTCAL_FUZZ_SMOKE=1 runs them)" >&2
+  exit 0
+fi
+fuzz_build="${OCTCAL_FUZZ_BUILD_DIR:-$root/build-fuzz}"
+CC=clang CXX=clang++ cmake -S "$root" -B "$fuzz_build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DOCTCAL_FUZZ=ON \
+  -DOCTCAL_BUILD_TESTS=OFF -DOCTCAL_FUZZ_SMOKE_SECONDS="${OCTCAL_FUZZ_SMOKE_SECONDS:-20}" >/dev/null
+cmake --build "$fuzz_build" -j"$jobs" --target fuzzers
+cd "$fuzz_build"
+ctest --output-on-failure -L fuzz

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <iomanip>
 #include <numeric>
 #include <sstream>
@@ -294,11 +295,25 @@ nlohmann::json CalibrationRuns::State() const {
   return j;
 }
 
+namespace {
+
+// A run id, move count or move id of a state file: an unsigned 32-bit integer (a float there
+// converted with undefined behaviour: found by fuzz/state_fuzzer).
+std::uint32_t IdFrom(const nlohmann::json& j, const char* key) {
+  const nlohmann::json& v = j.at(key);
+  if (!v.is_number_unsigned() || v.get<std::uint64_t>() > std::numeric_limits<std::uint32_t>::max()) {
+    throw std::invalid_argument(std::string(key) + " " + v.dump() + " is not an unsigned 32-bit integer");
+  }
+  return static_cast<std::uint32_t>(v.get<std::uint64_t>());
+}
+
+}  // namespace
+
 std::vector<RunUpdate> CalibrationRuns::Restore(const nlohmann::json& state) {
   auto restore = [](const nlohmann::json& r) {
     Run run;
-    run.run_id = r.at("run_id").get<std::uint32_t>();
-    run.move_count = r.at("move_count").get<std::uint32_t>();
+    run.run_id = IdFrom(r, "run_id");
+    run.move_count = IdFrom(r, "move_count");
     if (!r.at("method").is_null()) {
       run.method = Parse(kRegistrationMethodNames, r.at("method").get<std::string>());
       if (!run.method) throw std::invalid_argument("method " + r.at("method").dump() + " is unknown");
@@ -311,7 +326,7 @@ std::vector<RunUpdate> CalibrationRuns::Restore(const nlohmann::json& state) {
     for (const auto& s : r.at("robot")) {
       RobotReport report;
       report.run_id = run.run_id;
-      report.move_id = s.at("move_id").get<std::uint32_t>();
+      report.move_id = IdFrom(s, "move_id");
       report.position_mm = VectorFrom(s, "position_mm");
       report.move_count = run.move_count;
       report.time_s = s.value("time_s", 0.0);
@@ -330,7 +345,7 @@ std::vector<RunUpdate> CalibrationRuns::Restore(const nlohmann::json& state) {
     for (const auto& t : r.at("tips")) {
       TipReport tip;
       tip.run_id = run.run_id;
-      tip.move_id = t.at("move_id").get<std::uint32_t>();
+      tip.move_id = IdFrom(t, "move_id");
       const std::optional<DetectionStatus> status = Parse(kDetectionStatusNames, t.at("status").get<std::string>());
       if (!status) throw std::invalid_argument("tip status " + t.at("status").dump() + " is unknown");
       tip.status = *status;

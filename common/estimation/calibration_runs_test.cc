@@ -306,7 +306,10 @@ TEST(CalibrationRunsTest, RefusesAStateItCannotHonour) {
   CalibrationRuns runs(Options());
   for (const char* bad : {R"({"format": "something else"})", R"({"format": "octcal calibration runs 1", "active": {}})",
                           R"({"format": "octcal calibration runs 1", "active": {"run_id": 1, "move_count": 3,
-                              "method": "magic", "scale_model": null, "robot": [], "tips": []}})"}) {
+                              "method": "magic", "scale_model": null, "robot": [], "tips": []}})",
+                          // A float id converted with undefined behaviour (found by fuzz/state_fuzzer).
+                          R"({"format": "octcal calibration runs 1", "active": {"run_id": 5.5e72, "move_count": 3,
+                              "method": null, "scale_model": null, "robot": [], "tips": []}})"}) {
     EXPECT_THROW(runs.Restore(nlohmann::json::parse(bad)), std::invalid_argument) << bad;
   }
   CalibrationRunsOptions o = Options();

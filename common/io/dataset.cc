@@ -91,7 +91,8 @@ json ReadJsonFile(const std::filesystem::path& file) {
   if (!in) Fail(file.string(), "cannot be opened");
   try {
     return json::parse(in);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
+    // parse_error, and out_of_range for a number beyond double (found by fuzz/state_fuzzer).
     Fail(file.string(), std::string("is not valid JSON (") + e.what() + ")");
   }
 }

@@ -90,6 +90,13 @@ TEST_F(DatasetTest, RefusesInvalidJson) {
   ExpectRefused("is not valid JSON");
 }
 
+// A number beyond double is not a parse error to nlohmann::json but an out_of_range, which used
+// to escape as that (found by fuzz/dataset_fuzzer and fuzz/state_fuzzer).
+TEST_F(DatasetTest, RefusesANumberBeyondDoubleAsInvalidJson) {
+  WriteJson(R"({"frames": [{"volume": "a.nrrd", "robot_position_mm": [12.9E9739976, 0, 0]}]})");
+  ExpectRefused("is not valid JSON");
+}
+
 TEST_F(DatasetTest, RefusesMissingVolumeFile) {
   WriteJson(R"({"frames": [{"volume": "missing.nrrd", "robot_position_mm": [0, 0, 0]}]})");
   ExpectRefused("frames[0]: volume file");

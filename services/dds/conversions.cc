@@ -193,6 +193,19 @@ Eigen::Matrix4d MatrixOf(const msg::HandEyeCalibration& c) {
   return M;
 }
 
+namespace {
+
+// A sample's string as JSON text: a peer may send any bytes, and nlohmann::json refuses to dump a
+// string that is not UTF-8 (type_error 316, which ended `octcal echo`: found by
+// fuzz/estimation_sample_fuzzer), so invalid bytes become U+FFFD here, by nlohmann's own check.
+std::string Text(const std::string& bytes) {
+  return nlohmann::json::parse(
+             nlohmann::json(bytes).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace))
+      .get<std::string>();
+}
+
+}  // namespace
+
 nlohmann::json ToJson(const msg::SampleHeader& s) {
   return {{"source_time_ns", s.source_time_ns()},
           {"run_id", s.run_id()},
@@ -212,7 +225,7 @@ nlohmann::json ToJson(const msg::AcquisitionRequest& s) {
 nlohmann::json ToJson(const msg::AcquisitionStatus& s) {
   return {{"header", ToJson(s.header())},
           {"outcome", NameOrValue(kAcquisitionOutcomeNames, s.outcome())},
-          {"message", s.message().to_string()}};
+          {"message", Text(s.message().to_string())}};
 }
 nlohmann::json ToJson(const msg::SimRobotMotion& s) {
   return {{"header", ToJson(s.header())}, {"offset_mm", Array(s.offset_mm())}, {"frame_index", s.frame_index()}};
@@ -228,7 +241,7 @@ nlohmann::json ToJson(const msg::OctVolume& s) {
 nlohmann::json ToJson(const msg::TipObservation& s) {
   return {{"header", ToJson(s.header())},
           {"status", TipStatusName(s.status())},
-          {"message", s.message().to_string()},
+          {"message", Text(s.message().to_string())},
           {"corrected", s.corrected()},
           {"fitted_with_model", s.fitted_with_model()},
           {"tip_mm", Array(s.tip_mm())},
@@ -251,9 +264,9 @@ nlohmann::json ToJson(const msg::DistortionModel& s) {
 nlohmann::json ToJson(const msg::CalibrationControl& s) {
   return {{"header", ToJson(s.header())},
           {"command", NameOrValue(kControlCommandNames, s.command())},
-          {"method", s.method().to_string()},
-          {"scale_model", s.scale_model().to_string()},
-          {"trajectory", s.trajectory().to_string()}};
+          {"method", Text(s.method().to_string())},
+          {"scale_model", Text(s.scale_model().to_string())},
+          {"trajectory", Text(s.trajectory().to_string())}};
 }
 nlohmann::json ToJson(const msg::HandEyeCalibration& s) {
   nlohmann::json rows = nlohmann::json::array();
@@ -268,7 +281,7 @@ nlohmann::json ToJson(const msg::HandEyeCalibration& s) {
                    {"complete", s.complete()},
                    {"tracked", s.tracked()},
                    {"rotation", rotation},
-                   {"method", s.method().to_string()},
+                   {"method", Text(s.method().to_string())},
                    {"matrix", rows},
                    {"quaternion_wxyz", s.quaternion_wxyz()},
                    {"translation_mm", Array(s.translation_mm())},
@@ -287,7 +300,7 @@ nlohmann::json ToJson(const msg::CalibrationProgress& s) {
           {"observations", s.observations()},
           {"pairs_expected", s.pairs_expected()},
           {"mean_residual_mm", s.mean_residual_mm()},
-          {"message", s.message().to_string()}};
+          {"message", Text(s.message().to_string())}};
 }
 nlohmann::json ToJson(const msg::CalibrationHealth& s) {
   return {{"header", ToJson(s.header())},
@@ -302,7 +315,7 @@ nlohmann::json ToJson(const msg::CalibrationHealth& s) {
           {"predicted_error_mm", s.predicted_error_mm()},
           {"drift_rate_mm_per_h", Array(s.drift_rate_mm_per_h())},
           {"drift_rate_sigma_mm_per_h", s.drift_rate_sigma_mm_per_h()},
-          {"message", s.message().to_string()}};
+          {"message", Text(s.message().to_string())}};
 }
 
 }  // namespace octcal::dds

@@ -35,6 +35,7 @@
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
 #include "services/dds/data_sharing_files.h"
+#include "services/dds/topic_types.h"
 #include "services/dds/topics.h"
 
 namespace octcal::dds {
@@ -129,7 +130,7 @@ class Writer {
   using Sample = typename PubSub::type;
 
   Writer(Node& node, const TopicSpec& spec) : node_(node), spec_(spec) {
-    auto* topic = node.TopicFor(spec, new PubSub());
+    auto* topic = node.TopicFor(spec, new Checked<PubSub>());
     writer_ = node.CreateWriter(spec, topic);
   }
   ~Writer() { node_.DeleteWriter(writer_); }
@@ -205,12 +206,12 @@ class Reader : public eprosima::fastdds::dds::DataReaderListener {
 
   /// Push mode.
   Reader(Node& node, const TopicSpec& spec, Callback on_sample) : node_(node), on_sample_(std::move(on_sample)) {
-    auto* topic = node.TopicFor(spec, new PubSub());
+    auto* topic = node.TopicFor(spec, new Checked<PubSub>());
     reader_ = node.CreateReader(spec, topic, this);
   }
   /// Pull mode.
   Reader(Node& node, const TopicSpec& spec) : node_(node) {
-    auto* topic = node.TopicFor(spec, new PubSub());
+    auto* topic = node.TopicFor(spec, new Checked<PubSub>());
     reader_ = node.CreateReader(spec, topic, nullptr);
   }
   ~Reader() override { node_.DeleteReader(reader_); }

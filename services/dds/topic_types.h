@@ -11,6 +11,8 @@
 #include <stdexcept>
 #include <string>
 
+#include <fastcdr/exceptions/Exception.h>
+
 #include "octcalPubSubTypes.h"
 #include "services/dds/topics.h"
 
@@ -20,12 +22,30 @@ namespace octcal::dds {
 /// full-size float32 volume).
 inline constexpr std::size_t kMaxVolumeBytes = std::size_t{256} << 20;
 
+/// A generated type support whose deserialize refuses every malformed payload instead of
+/// throwing: the generated code catches only NotEnoughMemoryException, and any other fastcdr
+/// exception (an unknown encapsulation, a boolean byte other than 0 or 1) would leave it inside
+/// Fast DDS's reader and end the process: one bad sample from any peer (found by
+/// fuzz/estimation_sample_fuzzer, docs/fuzzing.md). Every reader and writer registers its type
+/// through this (Node::TopicFor's callers in node.h).
+template <typename Generated>
+class Checked : public Generated {
+ public:
+  bool deserialize(eprosima::fastrtps::rtps::SerializedPayload_t* payload, void* data) override {
+    try {
+      return Generated::deserialize(payload, data);
+    } catch (const eprosima::fastcdr::exception::Exception&) {
+      return false;
+    }
+  }
+};
+
 /// OctVolume's type support; use it instead of the generated one. `data` is bounded, so the type
 /// is, and Fast DDS then delivers volumes between the processes of one host by data sharing
 /// (the reader's history points into the writer's shared pool: no copies through a transport).
 /// Debian's fastddsgen 2.3 (IDL parser 1.4) reports every type with a sequence as unbounded, a
 /// regression fixed upstream in eProsima/IDL-Parser#62, so the bound is restated here.
-class OctVolumeTypeSupport : public msg::OctVolumePubSubType {
+class OctVolumeTypeSupport : public Checked<msg::OctVolumePubSubType> {
  public:
   bool is_bounded() const override { return true; }
 };
@@ -85,7 +105,7 @@ std::string Serialize(const typename PubSub::type& sample) {
 }
 template <typename PubSub>
 typename PubSub::type Deserialize(const std::string& bytes) {
-  PubSub type;
+  Checked<PubSub> type;
   eprosima::fastrtps::rtps::SerializedPayload_t payload(static_cast<std::uint32_t>(bytes.size()));
   std::memcpy(payload.data, bytes.data(), bytes.size());
   payload.length = static_cast<std::uint32_t>(bytes.size());
