@@ -96,11 +96,21 @@ void Distortion(const std::uint8_t* data, std::size_t size) {
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size == 0) return 0;
   switch (data[0] % 5) {
-    case 0: Tip(data + 1, size - 1); break;
-    case 1: Robot(data + 1, size - 1); break;
-    case 2: Control(data + 1, size - 1); break;
-    case 3: Calibration(data + 1, size - 1); break;
-    default: Distortion(data + 1, size - 1); break;
+    case 0:
+      Tip(data + 1, size - 1);
+      break;
+    case 1:
+      Robot(data + 1, size - 1);
+      break;
+    case 2:
+      Control(data + 1, size - 1);
+      break;
+    case 3:
+      Calibration(data + 1, size - 1);
+      break;
+    default:
+      Distortion(data + 1, size - 1);
+      break;
   }
   return 0;
 }

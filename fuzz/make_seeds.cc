@@ -16,10 +16,10 @@
 #include "common/estimation/calibration_runs.h"
 #include "common/io/dataset.h"
 #include "common/io/nrrd.h"
+#include "idl/session_file.h"
 #include "services/dds/conversions.h"
 #include "services/dds/estimation_conversions.h"
 #include "services/dds/topic_types.h"
-#include "idl/session_file.h"
 
 namespace {
 
@@ -62,8 +62,10 @@ Volume Crop(const Volume& full) {
   const std::size_t bpv = BytesPerVoxel(full.type());
   for (int y = 0; y < g.ny; ++y) {
     for (int x = 0; x < g.nx; ++x) {
-      const std::size_t from = ((static_cast<std::size_t>(y + (f.ny - g.ny) / 2) * f.nx + (x + (f.nx - g.nx) / 2)) * f.nz +
-                                (f.nz - g.nz) / 2) * bpv;
+      const std::size_t from =
+          ((static_cast<std::size_t>(y + (f.ny - g.ny) / 2) * f.nx + (x + (f.nx - g.nx) / 2)) * f.nz +
+           (f.nz - g.nz) / 2) *
+          bpv;
       const std::size_t to = ((static_cast<std::size_t>(y) * g.nx + x) * g.nz) * bpv;
       std::copy(full.bytes() + from, full.bytes() + from + g.nz * bpv, crop.bytes() + to);
     }
@@ -77,8 +79,9 @@ void NrrdSeeds(const fs::path& out, const fs::path& shared) {
   WriteNrrd(Speckle(VoxelType::kUint16, 5, 3, 2), out / "uint16_gzip.nrrd", NrrdEncoding::kGzip);
   WriteNrrd(Speckle(VoxelType::kFloat32, 4, 3, 2), out / "float_raw.nrrd", NrrdEncoding::kRaw);
   // Another axis order and header spellings Teem reads.
-  std::string permuted = "NRRD0004\ntype: unsigned char\ndimension: 3\nsizes: 3 4 2\nspacings: 0.01 0.005 0.02\n"
-                         "labels: \"x\" \"z\" \"y\"\nendian: little\nencoding: raw\n\n";
+  std::string permuted =
+      "NRRD0004\ntype: unsigned char\ndimension: 3\nsizes: 3 4 2\nspacings: 0.01 0.005 0.02\n"
+      "labels: \"x\" \"z\" \"y\"\nendian: little\nencoding: raw\n\n";
   permuted += std::string(24, '\x7f');
   WriteFile(out / "labels_xzy.nrrd", permuted);
   const fs::path real = shared / "hexapod-needle-oct" / "frame_000.nrrd";
@@ -183,7 +186,8 @@ CalibrationRuns Runs(std::uint32_t active_moves) {
   auto feed = [&](std::uint32_t run, std::uint32_t moves, std::uint32_t fed) {
     runs.OnCommand(RunCommand{run, false, RegistrationMethod::kSvdt, std::nullopt});
     for (std::uint32_t move = 0; move < fed; ++move) {
-      const Eigen::Vector3d p_O(1.5 + 0.02 * (move % 11), 1.5 + 0.02 * ((move / 3) % 7), 1.0 + 0.015 * ((move / 7) % 5));
+      const Eigen::Vector3d p_O(1.5 + 0.02 * (move % 11), 1.5 + 0.02 * ((move / 3) % 7),
+                                1.0 + 0.015 * ((move / 7) % 5));
       RobotReport r;
       r.run_id = run;
       r.move_id = move;
@@ -213,8 +217,8 @@ int main(int argc, char** argv) {
   const fs::path out = argv[1];
   const fs::path shared = argc == 3 ? fs::path(argv[2]) : fs::path();
   try {
-    for (const char* fuzzer : {"nrrd_fuzzer", "dataset_fuzzer", "session_fuzzer", "state_fuzzer", "volume_sample_fuzzer",
-                               "estimation_sample_fuzzer"}) {
+    for (const char* fuzzer : {"nrrd_fuzzer", "dataset_fuzzer", "session_fuzzer", "state_fuzzer",
+                               "volume_sample_fuzzer", "estimation_sample_fuzzer"}) {
       fs::create_directories(out / fuzzer);
     }
     NrrdSeeds(out / "nrrd_fuzzer", shared);
@@ -226,7 +230,8 @@ int main(int argc, char** argv) {
     }
     auto selected = [&](char selector, const std::vector<std::string>& samples, const std::string& name) {
       for (std::size_t i = 0; i < samples.size(); ++i) {
-        WriteFile(out / "estimation_sample_fuzzer" / (name + "_" + std::to_string(i)), std::string(1, selector) + samples[i]);
+        WriteFile(out / "estimation_sample_fuzzer" / (name + "_" + std::to_string(i)),
+                  std::string(1, selector) + samples[i]);
       }
     };
     selected(0, s.tips, "tip");

@@ -22,15 +22,16 @@ bool PairFinite(const PointPair& p) {
 struct NoiseCoordinate {
   double lower, upper, first_step;
 };
-const std::array<NoiseCoordinate, 8> kCoordinates{{  // const: std::log is constexpr to gcc only
-    {std::log(5e-4), std::log(0.5), std::log(2.0)},   // σ_O x
-    {std::log(5e-4), std::log(0.5), std::log(2.0)},   // σ_O y
-    {std::log(5e-4), std::log(0.5), std::log(2.0)},   // σ_O z
-    {std::log(1e-16), std::log(1e-4), std::log(10.0)},  // q_c, mm²/s
-    {std::log(1e-26), std::log(1e-10), std::log(10.0)}, // q_a, mm²/s³
-    {std::log(1e-22), std::log(1e-8), std::log(10.0)},  // q_θ, rad²/s
-    {std::log(1e-22), std::log(1e-8), std::log(10.0)},  // q_ℓ, 1/s
-    {std::log(1e-20), std::log(1e-6), std::log(10.0)},  // q_o, mm²/s
+const std::array<NoiseCoordinate, 8> kCoordinates{{
+    // const: std::log is constexpr to gcc only
+    {std::log(5e-4), std::log(0.5), std::log(2.0)},      // σ_O x
+    {std::log(5e-4), std::log(0.5), std::log(2.0)},      // σ_O y
+    {std::log(5e-4), std::log(0.5), std::log(2.0)},      // σ_O z
+    {std::log(1e-16), std::log(1e-4), std::log(10.0)},   // q_c, mm²/s
+    {std::log(1e-26), std::log(1e-10), std::log(10.0)},  // q_a, mm²/s³
+    {std::log(1e-22), std::log(1e-8), std::log(10.0)},   // q_θ, rad²/s
+    {std::log(1e-22), std::log(1e-8), std::log(10.0)},   // q_ℓ, 1/s
+    {std::log(1e-20), std::log(1e-6), std::log(10.0)},   // q_o, mm²/s
 }};
 
 std::array<double, 8> ToLog(const DriftNoise& n) {

@@ -199,8 +199,7 @@ namespace {
 // string that is not UTF-8 (type_error 316, which ended `octcal echo`: found by
 // fuzz/estimation_sample_fuzzer), so invalid bytes become U+FFFD here, by nlohmann's own check.
 std::string Text(const std::string& bytes) {
-  return nlohmann::json::parse(
-             nlohmann::json(bytes).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace))
+  return nlohmann::json::parse(nlohmann::json(bytes).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace))
       .get<std::string>();
 }
 
