@@ -51,6 +51,14 @@ set_tests_properties(compose_test PROPERTIES LABELS "security;topology")
 add_test(NAME or_topology_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/or_topology.sh --size tiny --reference --capture)
 set_tests_properties(or_topology_test PROPERTIES LABELS "security;topology" TIMEOUT 900 RUN_SERIAL TRUE
                      ENVIRONMENT "OCTCAL_BUILD_DIR=${PROJECT_BINARY_DIR}")
+# Faults across the hosts (docs/faults.md): the segmentation host's cable pulled for 12 s (beyond
+# the 5 s lease: its participants are dropped and found again) after the 10th tip, and the
+# navigation host's programs started only after the calibration; same calibration as one host.
+add_test(NAME or_topology_link_down_test
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/or_topology.sh --size tiny --reference --domain 82
+                 --link-down segmentation-host --down-seconds 12 --late-navigation)
+set_tests_properties(or_topology_link_down_test PROPERTIES LABELS "faults;topology" TIMEOUT 900 RUN_SERIAL TRUE
+                     ENVIRONMENT "OCTCAL_BUILD_DIR=${PROJECT_BINARY_DIR}")
 octcal_test(replay_test SECURE SOURCES replay_test.cc process.cc DEPS Eigen3::Eigen nlohmann_json::nlohmann_json LABELS security)
 target_include_directories(replay_test PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(replay_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>"

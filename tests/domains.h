@@ -5,8 +5,8 @@
 /// parallel (-j2 in CI), and two tests on one domain see each other's samples (with DDS Security
 /// too: every test's participants hold credentials of the same test CA), so every test, and
 /// every case of a parameterised one, has a domain of its own; the static_assert below refuses
-/// a table with an overlap. or_topology.sh's domains (80, 81) live in network namespaces of
-/// their own.
+/// a table with an overlap. or_topology.sh's tests (domains 80 to 83: 80 and 82 in network
+/// namespaces, their one-host references 81 and 83 on the host) run alone (RUN_SERIAL).
 
 #include <array>
 #include <utility>

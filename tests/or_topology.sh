@@ -15,18 +15,24 @@
 #
 #   sudo tests/or_topology.sh [--size tiny|small|full] [--rate RATE] [--security on|off]
 #                             [--reference] [--capture] [--out DIR] [--domain D]
+#                             [--link-down HOST] [--down-seconds S] [--late-navigation]
 #
 # --rate shapes every host's link with tc's token bucket (1gbit, 10gbit), as
 # tools/bench/netns-bench.sh does. --reference also runs the same services on one host (no
 # namespaces, the one-host credentials) and fails unless both calibrations agree to 1e-9.
 # --capture records the bridge's traffic (tcpdump) and fails if the calibration's translation
-# is in it as plaintext. Prints the calibration, the navigation subscriber's and the bridge's
+# is in it as plaintext. --link-down pulls HOST's cable (its veth down) for --down-seconds
+# (default 5) once the estimator has used its 10th tip, and fails unless the run then completes
+# (with --reference: to the same calibration). --late-navigation starts the navigation host's
+# bridge and subscriber only after the calibration is complete: they must get it within 15 s
+# (the result is durable). Prints the calibration, the navigation subscriber's and the bridge's
 # view of it and the per-volume timings (as deploy/run-pipeline.sh); exits non-zero on any
 # failure, and removes its namespaces, bridge and mounts whatever happens.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 build="${OCTCAL_BUILD_DIR:-$root/build}"
 size=small rate="" security=on reference=0 capture=0 out="" domain=80
+link_down="" down_seconds=5 late_navigation=0
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --size) size="$2"; shift 2 ;;
@@ -36,11 +42,15 @@ while [[ $# -gt 0 ]]; do
     --capture) capture=1; shift ;;
     --out) out="$2"; shift 2 ;;
     --domain) domain="$2"; shift 2 ;;
+    --link-down) link_down="$2"; shift 2 ;;
+    --down-seconds) down_seconds="$2"; shift 2 ;;
+    --late-navigation) late_navigation=1; shift ;;
     *) echo "or_topology: unknown option $1" >&2; exit 2 ;;
   esac
 done
 [[ "$size" =~ ^(tiny|small|full)$ ]] || { echo "or_topology: --size is tiny, small or full" >&2; exit 2; }
 [[ "$security" == on || "$security" == off ]] || { echo "or_topology: --security is on or off" >&2; exit 2; }
+[[ "$down_seconds" =~ ^[0-9]+$ ]] || { echo "or_topology: --down-seconds is a whole number of seconds" >&2; exit 2; }
 [[ $EUID -eq 0 ]] || { echo "or_topology: needs root (ip netns, mount, tc)" >&2; exit 1; }
 bin="$build/services" octcal="$build/tools/octcal/octcal"
 for b in "$bin/octcal-robot" "$octcal"; do [[ -x "$b" ]] || { echo "or_topology: $b not built" >&2; exit 1; }; done
@@ -51,6 +61,10 @@ HOSTS="robot-host 10.73.0.11 robot
 oct-host 10.73.0.12 acquisition,distortion
 segmentation-host 10.73.0.13 tip-detection,estimation
 navigation-host 10.73.0.14 bridge,navigation,operator"
+if [[ -n "$link_down" ]] && ! grep -q "^$link_down " <<< "$HOSTS"; then
+  echo "or_topology: --link-down $link_down: not one of the hosts ($(cut -d' ' -f1 <<< "$HOSTS" | tr '\n' ' '))" >&2
+  exit 2
+fi
 profile="$root/deploy/or/fastdds_profiles.xml"
 bridge=octcal_orbr
 work="$(mktemp -d /tmp/octcal_or.XXXXXX)"
@@ -150,8 +164,11 @@ on oct-host distortion "$bin/octcal-distortion" --calibrate-slides 3 --model-out
 on segmentation-host tip-detection "$bin/octcal-tip-detection" --model-wait 3600
 on oct-host acquisition "$bin/octcal-acquisition" --size "$size" --render-threads 2
 on robot-host robot "$bin/octcal-robot" --size "$size" --slides 3 --truth-out "$out/truth.json"
-on navigation-host bridge "$bin/octcal-bridge" --bind 10.73.0.14
-on navigation-host subscriber "$octcal" echo octcal/calibration/result --security-role navigation --timeout 900
+start_navigation() {
+  on navigation-host bridge "$bin/octcal-bridge" --bind 10.73.0.14
+  on navigation-host subscriber "$octcal" echo octcal/calibration/result --security-role navigation --timeout 900
+}
+[[ $late_navigation == 1 ]] || start_navigation
 # Discovery by unicast only: no participant listens on the domain's multicast discovery port.
 sleep 2
 multicast_port=$((7400 + 250 * domain))
@@ -162,6 +179,18 @@ while read -r host _; do
   fi
 done <<< "$HOSTS"
 echo "  discovery: unicast to the hosts' fixed addresses; no participant listens on multicast port $multicast_port"
+if [[ -n "$link_down" ]]; then
+  # The cable of $link_down, pulled for $down_seconds s once the run is well under way.
+  (
+    until [[ "$(grep -c "tip used" "$out/logs/estimation.log" 2>/dev/null)" -ge 10 ]]; do sleep 0.1; done
+    ip -n "$(ns "$link_down")" link set eth0 down
+    echo "$(date +%s.%N) down after $(grep -c "tip used" "$out/logs/estimation.log") tips used"
+    sleep "$down_seconds"
+    ip -n "$(ns "$link_down")" link set eth0 up
+    echo "$(date +%s.%N) up"
+  ) >"$out/logs/link.log" 2>&1 &
+  pids+=("$!"); names+=(link)
+fi
 started=$(date +%s.%N)
 if ! run navigation-host operator "$octcal" calibrate --live --trajectory 1 --json --timeout 900; then
   echo "or_topology: no calibration across the hosts: $(cat "$out/operator.json")" >&2
@@ -169,6 +198,18 @@ if ! run navigation-host operator "$octcal" calibrate --live --trajectory 1 --js
   exit 1
 fi
 elapsed=$(awk -v a="$started" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }')
+if [[ -n "$link_down" ]]; then
+  # A run that ended before the cable was back proves nothing about resuming.
+  grep -q " up$" "$out/logs/link.log" ||
+    { echo "or_topology: the run ended before $link_down's link was down and up again: $(cat "$out/logs/link.log")" >&2; exit 1; }
+  echo "  $link_down's link down for $down_seconds s ($(head -1 "$out/logs/link.log" | cut -d' ' -f2-)); the run resumed and completed"
+fi
+if [[ $late_navigation == 1 ]]; then
+  late_start=$(date +%s.%N)
+  start_navigation
+  for _ in $(seq 150); do grep -q '"complete":true' "$out/logs/subscriber.log" 2>/dev/null && break; sleep 0.1; done
+  echo "  navigation started after the calibration: the complete one came $(awk -v a="$late_start" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }') s later"
+fi
 sleep 1  # the subscriber's copy of the durable result
 
 python3 - "$out" "$elapsed" <<'EOF'
