@@ -21,14 +21,18 @@ endfunction()
 # CTest fixture octcal_credentials (tests/CMakeLists.txt), never committed.
 set(OCTCAL_TEST_SECURITY_DIR "${PROJECT_BINARY_DIR}/tests/security")
 
-# octcal_test(NAME [SECURE] SOURCES ... DEPS ... [LABELS ...]): a GoogleTest binary whose tests
-# CTest discovers; SECURE ones run their participants with the fixture's credentials.
+# octcal_test(NAME [SECURE] SOURCES ... DEPS ... [LABELS ...] [SYSTEM_INCLUDES ...]): a GoogleTest
+# binary whose tests CTest discovers; SECURE ones run their participants with the fixture's
+# credentials. Nothing is made when OCTCAL_BUILD_TESTS is off (the fuzz build).
 function(octcal_test name)
   if(NOT OCTCAL_BUILD_TESTS)
     return()
   endif()
-  cmake_parse_arguments(ARG "SECURE" "" "SOURCES;DEPS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "SECURE" "" "SOURCES;DEPS;LABELS;SYSTEM_INCLUDES" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
+  if(ARG_SYSTEM_INCLUDES)
+    target_include_directories(${name} SYSTEM PRIVATE ${ARG_SYSTEM_INCLUDES})
+  endif()
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main octcal_warnings)
   target_compile_definitions(${name} PRIVATE
     OCTCAL_SHARED_DATA_DIR="${OCTCAL_SHARED_DATA_DIR}")

@@ -43,14 +43,19 @@ struct SessionWriter::Compressor {
   std::string packed;
 };
 
+void FileDescriptor::Reset(int fd) {
+  if (fd_ >= 0) ::close(fd_);
+  fd_ = fd;
+}
+
 SessionWriter::SessionWriter(const std::filesystem::path& file, const SessionWriterOptions& options)
     : file_(file), options_(options) {
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument(file.string() + ": " + error);
   if (options.zstd_level > 0) compressor_ = std::make_unique<Compressor>();
-  fd_ = ::open(file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  if (fd_ < 0) throw std::runtime_error(file.string() + ": cannot create the session file");
-  stream_ = std::make_unique<google::protobuf::io::FileOutputStream>(fd_, kFileBlockBytes);
+  fd_.Reset(::open(file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644));
+  if (fd_.get() < 0) throw std::runtime_error(file.string() + ": cannot create the session file");
+  stream_ = std::make_unique<google::protobuf::io::FileOutputStream>(fd_.get(), kFileBlockBytes);
   session::Record record;
   session::Start* start = record.mutable_start();
   start->set_format(kSessionFormat);
@@ -65,10 +70,7 @@ SessionWriter::SessionWriter(const std::filesystem::path& file, const SessionWri
   }
 }
 
-SessionWriter::~SessionWriter() {
-  stream_.reset();  // flushes
-  if (fd_ >= 0) ::close(fd_);
-}
+SessionWriter::~SessionWriter() = default;  // stream_ flushes, then fd_ closes
 
 void SessionWriter::Append(const std::string& topic, const std::string& type, std::uint64_t receive_time_ns,
                            std::uint64_t source_time_ns, const std::string& cdr) {
@@ -122,15 +124,14 @@ std::uint64_t SessionWriter::stored_bytes() const {
 }
 
 SessionReader::SessionReader(const std::filesystem::path& file) : file_(file) {
-  fd_ = ::open(file.c_str(), O_RDONLY);
-  if (fd_ < 0) throw std::runtime_error(file.string() + ": cannot open the session file");
+  fd_.Reset(::open(file.c_str(), O_RDONLY));
+  if (fd_.get() < 0) throw std::runtime_error(file.string() + ": cannot open the session file");
   struct stat st {};
-  if (::fstat(fd_, &st) != 0) {
-    ::close(fd_);
+  if (::fstat(fd_.get(), &st) != 0) {
     throw std::runtime_error(file.string() + ": cannot stat the session file");
   }
   file_bytes_ = static_cast<std::uint64_t>(st.st_size);
-  stream_ = std::make_unique<google::protobuf::io::FileInputStream>(fd_, kFileBlockBytes);
+  stream_ = std::make_unique<google::protobuf::io::FileInputStream>(fd_.get(), kFileBlockBytes);
   session::Record record;
   bool read = false;
   try {
@@ -150,10 +151,7 @@ SessionReader::SessionReader(const std::filesystem::path& file) : file_(file) {
   start_ = record.start();
 }
 
-SessionReader::~SessionReader() {
-  stream_.reset();
-  if (fd_ >= 0) ::close(fd_);
-}
+SessionReader::~SessionReader() = default;
 
 std::string SessionReader::Where() const {
   return file_.string() + ": record " + std::to_string(records_) + " (at byte " + std::to_string(record_offset_) + ")";

@@ -28,6 +28,22 @@ inline constexpr const char* kSessionFormat1 = "octcal session 1";
 /// a record or compressed frame that claims more is corrupt.
 inline constexpr std::size_t kMaxSessionSampleBytes = std::size_t{512} << 20;
 
+/// An open file descriptor, closed with its owner: also when the owner's constructor throws
+/// after opening (a refused file must not leak its descriptor: found by fuzz/session_fuzzer).
+class FileDescriptor {
+ public:
+  FileDescriptor() = default;
+  ~FileDescriptor() { Reset(-1); }
+  FileDescriptor(const FileDescriptor&) = delete;
+  FileDescriptor& operator=(const FileDescriptor&) = delete;
+  /// Closes the one held, if any, and holds `fd` (-1: none).
+  void Reset(int fd);
+  int get() const { return fd_; }
+
+ private:
+  int fd_ = -1;
+};
+
 struct SessionWriterOptions {
   int domain_id = 0;
   /// zstd level for samples of at least compress_from_bytes (1–19); 0 = store all plain.
@@ -60,7 +76,7 @@ class SessionWriter {
  private:
   std::filesystem::path file_;
   SessionWriterOptions options_;
-  int fd_ = -1;
+  FileDescriptor fd_;  // before stream_: closed after it
   mutable std::mutex mutex_;
   std::unique_ptr<google::protobuf::io::FileOutputStream> stream_;
   struct Compressor;
@@ -93,7 +109,7 @@ class SessionReader {
   std::string Where() const;
 
   std::filesystem::path file_;
-  int fd_ = -1;
+  FileDescriptor fd_;  // before stream_: closed after it
   std::uint64_t file_bytes_ = 0;
   std::unique_ptr<google::protobuf::io::FileInputStream> stream_;
   session::Start start_;

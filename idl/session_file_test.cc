@@ -121,6 +121,22 @@ TEST_F(SessionFileTest, RefusesOtherFilesAndFormats) {
   EXPECT_EQ(ErrorOf(dir_ / "missing.pb"), (dir_ / "missing.pb").string() + ": cannot open the session file");
 }
 
+// Open descriptors of this process.
+std::size_t OpenDescriptors() {
+  std::size_t n = 0;
+  for ([[maybe_unused]] const auto& entry : fs::directory_iterator("/proc/self/fd")) ++n;
+  return n;
+}
+
+TEST_F(SessionFileTest, ARefusedFileLeavesNoDescriptorOpen) {
+  const fs::path text = dir_ / "notes.txt";
+  std::ofstream(text) << "not a session\n";
+  const std::size_t before = OpenDescriptors();
+  // One leaked descriptor per refused file ended fuzz/session_fuzzer ("Too many open files").
+  for (int k = 0; k < 50; ++k) EXPECT_FALSE(ErrorOf(text).empty());
+  EXPECT_EQ(OpenDescriptors(), before);
+}
+
 TEST_F(SessionFileTest, TruncatedFilesNameTheRecord) {
   for (const int level : {0, 3}) {
     const fs::path file = dir_ / "whole.pb";
