@@ -33,9 +33,9 @@ run_suite "$@"
 
 # The fuzzers' smoke runs (docs/fuzzing.md): a second build, by clang, of only the fuzzers and
 # the libraries they use, then each fuzzer for OCTCAL_FUZZ_SMOKE_SECONDS (ctest label "fuzz").
-# They run with OCTCAL_FUZZ_SMOKE=1; CI does not run them yet (docs/fuzzing.md says why).
-if [ "${OCTCAL_FUZZ_SMOKE:-0}" != 1 ]; then
-  echo "run-tests: fuzz smoke runs not asked for (OCTCAL_FUZZ_SMOKE=1 runs them)" >&2
+# OCTCAL_FUZZ_SMOKE=0 leaves them out.
+if [ "${OCTCAL_FUZZ_SMOKE:-1}" = 0 ]; then
+  echo "run-tests: fuzz smoke runs left out (OCTCAL_FUZZ_SMOKE=0)" >&2
   exit 0
 fi
 fuzz_build="${OCTCAL_FUZZ_BUILD_DIR:-$root/build-fuzz}"
