@@ -19,7 +19,8 @@ target_compile_definitions(pipeline_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:oc
   OCTCAL_SERVICES_DIR="$<TARGET_FILE_DIR:octcal-robot>")
 add_dependencies(pipeline_test octcal octcal-recorder octcal-robot octcal-acquisition octcal-tip-detection octcal-distortion
   octcal-estimation)
-octcal_test(track_cli_test SOURCES track_cli_test.cc DEPS Eigen3::Eigen nlohmann_json::nlohmann_json)
+octcal_test(track_cli_test SOURCES track_cli_test.cc DEPS octcal::estimation octcal::io Eigen3::Eigen
+            nlohmann_json::nlohmann_json)
 target_compile_definitions(track_cli_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>")
 target_include_directories(track_cli_test PRIVATE ${PROJECT_SOURCE_DIR})
 add_dependencies(track_cli_test octcal)

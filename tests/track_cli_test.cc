@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 
@@ -16,6 +17,8 @@
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
+#include "common/estimation/drift_tracker.h"
+#include "common/io/dataset.h"
 #include "tests/command_line.h"
 
 namespace octcal {
@@ -173,6 +176,104 @@ TEST_F(TrackCliTest, TakesASimulatedStepInAndEndsOnTheTruth) {
   EXPECT_LT((after - before).norm(), 0.003);
   // The bias itself stays within a third of a B-scan spacing (48 µm at small size).
   EXPECT_LT(after.norm(), 0.016);
+}
+
+Eigen::Vector3d Vec(const nlohmann::json& j) {
+  return Eigen::Vector3d(j[0].get<double>(), j[1].get<double>(), j[2].get<double>());
+}
+
+// Issue 21 item 3 on recorded drift (the real frames, which have no ground truth). The tracker of
+// `octcal track` (the same class, replayed here on the pairs `track` built: its tips, the
+// datasets' poses) is fed frames 0–399, then nothing for frames 400–999 (2.5 h: the needle
+// away, no moves), then frames 1000 on. The truth at each frame is the error at the working point
+// of the tracker's calibration against a batch calibration of the detected frames within ±20
+// of it (robust, per-axis, tool offset; its own error is ~2 µm): in the gap those frames are
+// unseen by the tracker, so the truth is independent of it. The recorded drift takes the
+// coasting calibration past 10 µm and on to ~80 µm; the alarm must come on within N frames of
+// the truth crossing 10 µm, and not before, and go off within N frames of the truth falling
+// back under once pairs arrive again. N = 10: the truth rises ~0.45 µm a frame as it crosses
+// and the reference is uncertain by ~2 µm, so its crossing is only known to ±2·2/0.45 ≈ 9 frames.
+TEST_F(TrackCliTest, TheAlarmFollowsTheRecordedDriftWhenPairsStopAndResume) {
+  const fs::path a = fs::path(OCTCAL_SHARED_DATA_DIR) / "hexapod-needle-oct";
+  const fs::path b = fs::path(OCTCAL_SHARED_DATA_DIR) / "hexapod-needle-oct-hours";
+  REQUIRE_REAL_DATA(a);
+  REQUIRE_REAL_DATA(b);
+  const CommandResult r = Octcal("track " + a.string() + " " + b.string() + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  const nlohmann::json& frames = j.at("frames");
+  ASSERT_EQ(frames.size(), 2000u);
+  std::map<std::string, PointPair> robot;  // by volume (the names are unique across the folders)
+  for (const fs::path& folder : {a, b}) {
+    for (const DatasetFrame& f : ReadDataset(folder).frames) {
+      PointPair p;
+      p.p_R = f.robot_pose->position_mm;
+      p.R_flange = f.robot_pose->rotation.toRotationMatrix();
+      robot[f.volume] = p;
+    }
+  }
+  std::vector<std::optional<PointPair>> pairs(frames.size());
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    if (!frames[k].contains("tip_mm")) continue;
+    PointPair p = robot.at(frames[k].at("volume").get<std::string>());
+    p.p_O = Vec(frames[k].at("tip_mm"));
+    pairs[k] = p;
+  }
+  constexpr int kGapFrom = 400, kGapTo = 1000, kEnd = 1060, kHalf = 20, N = 10;
+  const double threshold = j.at("alarm_threshold_mm").get<double>();
+  DriftTracker tracker{DriftTrackerOptions{}};
+  std::vector<double> truth(kEnd, std::nan("")), predicted(kEnd, std::nan(""));
+  std::vector<bool> alarm(kEnd, false);
+  RegistrationOptions reference;
+  reference.method = RegistrationMethod::kRobust;
+  reference.scale = ScaleModel::kPerAxis;
+  for (int k = 0; k < kEnd; ++k) {
+    const double time_s = frames[k].at("time_s").get<double>();
+    if ((k < kGapFrom || k >= kGapTo) && pairs[k]) {
+      const DriftTrackerUpdate u = tracker.Add(time_s, *pairs[k]);
+      if (k < kGapFrom && u.error_mm) {  // until the gap this is `track`'s own run
+        EXPECT_NEAR(*u.error_mm, frames[k].at("error_mm").get<double>(), 1e-9) << k;
+      }
+    }
+    if (k < kGapFrom - kHalf || !tracker.started()) continue;
+    const DriftTrackerSummary s = tracker.Summary(time_s);
+    predicted[k] = s.predicted_error_mm;
+    alarm[k] = s.alarm;
+    std::vector<PointPair> block;
+    for (int m = k - kHalf; m <= k + kHalf; ++m) {
+      if (pairs[m]) block.push_back(*pairs[m]);
+    }
+    const RegistrationSummary ref = Register(block, reference);
+    ASSERT_TRUE(ref.ok()) << "frame " << k << ": " << ref.message;
+    const Eigen::Vector3d tool_ref = ref.Apply(s.working_point_O_mm) - *s.working_rotation_F * *ref.tool_offset_mm;
+    truth[k] = (s.tool_at_working_point_mm - tool_ref).norm();
+  }
+  int truth_on = -1, alarm_on = -1, truth_off = -1, alarm_off = -1;
+  for (int k = kGapFrom; k < kGapTo; ++k) {
+    if (truth[k] > threshold && truth_on < 0) truth_on = k;
+    if (alarm[k] && alarm_on < 0) alarm_on = k;
+  }
+  for (int k = kGapTo; k < kEnd; ++k) {
+    if (truth[k] <= threshold && truth_off < 0) truth_off = k;
+    if (!alarm[k] && alarm_off < 0) alarm_off = k;
+  }
+  std::printf(
+      "real recording, no pairs for frames %d-%d: the truth over %.0f um from frame %d, the alarm from %d "
+      "(predicted %.1f um, true %.1f um there; at frame %d predicted %.1f um, true %.1f um); pairs again: the "
+      "truth under at frame %d, the alarm off at %d\n",
+      kGapFrom, kGapTo - 1, 1000 * threshold, truth_on, alarm_on, alarm_on >= 0 ? 1000 * predicted[alarm_on] : 0.0,
+      alarm_on >= 0 ? 1000 * truth[alarm_on] : 0.0, kGapTo - 1, 1000 * predicted[kGapTo - 1], 1000 * truth[kGapTo - 1],
+      truth_off, alarm_off);
+  ASSERT_GE(truth_on, kGapFrom);
+  ASSERT_GE(alarm_on, kGapFrom);
+  EXPECT_GE(alarm_on, truth_on - N);                                                // not before
+  EXPECT_LE(alarm_on, truth_on + N);                                                // within N
+  for (int k = alarm_on; k < kGapTo; ++k) EXPECT_TRUE(alarm[k]) << k;               // and on while nothing is seen
+  for (int k = truth_on + N; k < kGapTo; ++k) EXPECT_GT(truth[k], threshold) << k;  // the truth stays over too
+  ASSERT_GE(truth_off, kGapTo);
+  ASSERT_GE(alarm_off, kGapTo);
+  EXPECT_GE(alarm_off, truth_off - N);
+  EXPECT_LE(alarm_off, truth_off + N);
 }
 
 }  // namespace

@@ -158,6 +158,7 @@ int Run(TrackArgs& a) {
     std::optional<DriftTrackerUpdate> update;
     if (det.ok()) {
       update = tracker.Add(f.time_s, f.detection->pair);
+      jf["tip_mm"] = ToJson(f.detection->pair.p_O);  // the pair's OCT side (its robot side is the dataset's)
       jf["outcome"] = ToString(update->outcome);
       if (update->error_mm) {
         jf["error_mm"] = *update->error_mm;
