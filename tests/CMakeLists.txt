@@ -85,3 +85,16 @@ if(OCTCAL_BUILD_TESTS)
   gtest_discover_tests(kill_restart_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 400 LABELS faults
                        FIXTURES_REQUIRED octcal_credentials ENVIRONMENT "OCTCAL_SECURITY_DIR=${OCTCAL_TEST_SECURITY_DIR}")
 endif()
+
+# The tip detection's live mode (--latest): a writer faster than the detection.
+if(OCTCAL_BUILD_TESTS)
+  add_executable(burst_writer_helper burst_writer_helper.cc)
+  target_link_libraries(burst_writer_helper PRIVATE octcal::dds octcal::io octcal_warnings)
+  target_include_directories(burst_writer_helper PRIVATE ${PROJECT_SOURCE_DIR})
+  octcal_test(live_mode_test SOURCES live_mode_test.cc process.cc DEPS nlohmann_json::nlohmann_json)
+  target_include_directories(live_mode_test PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(live_mode_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>"
+    OCTCAL_SERVICES_DIR="$<TARGET_FILE_DIR:octcal-robot>"
+    OCTCAL_BURST_WRITER_HELPER="$<TARGET_FILE:burst_writer_helper>")
+  add_dependencies(live_mode_test octcal octcal-robot octcal-tip-detection burst_writer_helper)
+endif()

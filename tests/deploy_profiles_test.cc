@@ -108,6 +108,20 @@ TEST_F(DeployProfilesTest, VolumesAreLosslessAndBounded) {
   EXPECT_EQ(r.data_sharing().kind(), eprosima::fastdds::dds::OFF);
 }
 
+// The tip detection's live mode (--latest): its in-place reader keeps only the newest volume, so
+// it accepts (and acknowledges) every volume as it comes and never holds the writer; a KEEP_LAST
+// history never refuses a sample (a data-sharing reader that refuses can spin in Fast DDS 2.9).
+TEST_F(DeployProfilesTest, LiveVolumesKeepOnlyTheNewest) {
+  eprosima::fastdds::dds::DataReaderQos latest;
+  ASSERT_EQ(subscriber_->get_datareader_qos_from_profile("octcal_volumes_latest", latest), ReturnCode_t::RETCODE_OK);
+  EXPECT_EQ(latest.history().kind, eprosima::fastdds::dds::KEEP_LAST_HISTORY_QOS);
+  EXPECT_EQ(latest.history().depth, 1);
+  EXPECT_EQ(latest.resource_limits().max_samples, 1);
+  EXPECT_EQ(latest.reliability().kind, eprosima::fastdds::dds::RELIABLE_RELIABILITY_QOS);
+  EXPECT_EQ(latest.durability().kind, eprosima::fastdds::dds::VOLATILE_DURABILITY_QOS);
+  EXPECT_EQ(latest.data_sharing().kind(), eprosima::fastdds::dds::AUTO);
+}
+
 TEST_F(DeployProfilesTest, StreamsKeepARunForLateJoiners) {
   eprosima::fastdds::dds::DataWriterQos w;
   ASSERT_EQ(publisher_->get_datawriter_qos_from_profile("octcal_stream", w), ReturnCode_t::RETCODE_OK);

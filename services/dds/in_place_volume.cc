@@ -106,10 +106,11 @@ Volume LoanedVolume::View() const {
 // bytes were never read (View throws) has nothing to invalidate.
 bool LoanedVolume::StillValid() const { return !problem_.empty() || reader_->is_sample_valid(sample(), &(*infos_)[0]); }
 
-InPlaceVolumeReader::InPlaceVolumeReader(Node& node, const TopicSpec& spec, PageRelease page_release)
+InPlaceVolumeReader::InPlaceVolumeReader(Node& node, const TopicSpec& spec, PageRelease page_release,
+                                         std::string_view reader_profile)
     : node_(node), releaser_(page_release) {
   auto* topic = node.TopicFor(spec, new OctVolumeInPlaceTypeSupport());
-  reader_ = node.CreateReader(TopicSpec{spec.name, spec.type, kInPlaceVolumeReaderProfile}, topic, nullptr);
+  reader_ = node.CreateReader(TopicSpec{spec.name, spec.type, reader_profile}, topic, nullptr);
 }
 
 InPlaceVolumeReader::~InPlaceVolumeReader() { node_.DeleteReader(reader_); }

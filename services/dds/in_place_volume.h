@@ -24,6 +24,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 
 #include <fastdds/dds/core/LoanableSequence.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
@@ -108,11 +109,14 @@ class LoanedVolume {
 /// Takes volumes from one topic in place (pull mode, like Reader::TakeNext: with a KEEP_ALL
 /// profile of bounded depth the writer is held back until the detection is ready). A volume in
 /// the writer's shared pool has its pages given back when its loan ends, as `page_release`
-/// says (services/dds/shared_pages.h). Throws std::runtime_error like Reader when an
-/// entity cannot be created.
+/// says (services/dds/shared_pages.h). `reader_profile` is the reader's QoS profile:
+/// kInPlaceVolumeReaderProfile (lossless) or kLatestVolumeReaderProfile (the newest volume
+/// only; the writer is not held, so a slot can be reused under a loan: see StillValid). Throws
+/// std::runtime_error like Reader when an entity cannot be created.
 class InPlaceVolumeReader {
  public:
-  InPlaceVolumeReader(Node& node, const TopicSpec& spec, PageRelease page_release = PageRelease::kAuto);
+  InPlaceVolumeReader(Node& node, const TopicSpec& spec, PageRelease page_release = PageRelease::kAuto,
+                      std::string_view reader_profile = kInPlaceVolumeReaderProfile);
   ~InPlaceVolumeReader();
   InPlaceVolumeReader(const InPlaceVolumeReader&) = delete;
   InPlaceVolumeReader& operator=(const InPlaceVolumeReader&) = delete;

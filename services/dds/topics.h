@@ -31,6 +31,9 @@ inline constexpr TopicSpec kVolume{"octcal/oct/volume", "octcal::msg::OctVolume"
 inline constexpr TopicSpec kSlide{"octcal/oct/slide", "octcal::msg::OctVolume", "octcal_volumes"};
 /// The reader profile of a volume topic's one in-place (data-sharing) reader.
 inline constexpr std::string_view kInPlaceVolumeReaderProfile = "octcal_volumes_in_place";
+/// The same reader in the tip detection's live mode (`--latest`): only the newest volume is
+/// kept, the writer is never held (deploy/fastdds_profiles.xml, docs/streaming.md).
+inline constexpr std::string_view kLatestVolumeReaderProfile = "octcal_volumes_latest";
 inline constexpr TopicSpec kDistortion{"octcal/oct/distortion", "octcal::msg::DistortionModel", "octcal_durable"};
 inline constexpr TopicSpec kTipRaw{"octcal/tip/raw", "octcal::msg::TipObservation", "octcal_stream"};
 inline constexpr TopicSpec kTipCorrected{"octcal/tip/corrected", "octcal::msg::TipObservation", "octcal_stream"};

@@ -25,6 +25,9 @@ int main(int argc, char** argv) {
                              "Give back each volume's pages in the acquisition's shared pool once read: auto (where "
                              "mapping them again is cheap: huge pages, deploy/tune-host.sh, or 4 KiB pages measured "
                              "cheap), always, never");
+  app.add_flag("--latest", o.latest,
+               "Live mode for 4D-OCT: keep only the newest volume, skipping those the detection cannot keep up "
+               "with (tracking latency stays bounded; volumes are lost). Calibration runs keep the lossless default");
   app.parse_complete_callback([&] { octcal::cli::ApplyDetectorOptions(&o.detector, method, direction); });
   return octcal::dds::ServiceMain<octcal::TipDetection>(app, argc, argv,
                                                         [&] { return std::make_unique<octcal::TipDetection>(o); });

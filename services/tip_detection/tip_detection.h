@@ -14,11 +14,20 @@
 /// of that fit (`fitted_with_model`); the distortion correction service then maps it back
 /// exactly. Without a model it fits in raw coordinates.
 ///
+/// Live mode (`latest`, for 4D-OCT, docs/streaming.md): the volume reader keeps only the newest
+/// volume (profile "octcal_volumes_latest"), so when the OCT outruns the detection the volumes
+/// in between are skipped and a tip is never more than about one detection behind. The writer
+/// is not held then, so each volume is copied out of the shared pool at once (into a buffer
+/// reused from volume to volume) and its slot checked after the copy: a volume overwritten while
+/// it was copied is published as TIP_VOLUME_OVERWRITTEN, never detected on. Calibration runs
+/// keep the lossless default.
+///
 /// Subscribes: octcal/oct/volume, octcal/oct/distortion. Publishes: octcal/tip/raw.
 
 #include <mutex>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "common/detection/needle_detector.h"
 #include "octcalPubSubTypes.h"
@@ -40,6 +49,8 @@ struct TipDetectionOptions {
   /// cheap (huge pages; 4 KiB pages measured at most 250 ns a page), holding one volume's pages
   /// instead of the pool's four.
   PageRelease volume_page_release = PageRelease::kAuto;
+  /// Live mode (see the file comment): the newest volume only, copied out of the pool.
+  bool latest = false;
 
   bool IsValid(std::string* error) const;
 };
@@ -51,8 +62,15 @@ class TipDetection {
   void Stop();
 
  private:
-  void Detect(const dds::LoanedVolume& volume);
+  /// Lossless mode: detects on the volume where it lies.
+  void Detect(const dds::LoanedVolume& loan);
+  /// Live mode: copies the volume out, gives the loan back, then detects on the copy.
+  void DetectLatest(std::optional<dds::LoanedVolume> loan);
+  /// The distortion model, waiting for a first one up to model_wait_s after the start.
+  std::optional<FanModel> WaitForModel() const;
   std::optional<FanModel> Model() const;
+  NeedleDetection DetectOn(const Volume& volume, const std::optional<FanModel>& model);
+  void Publish(const msg::SampleHeader& h, const NeedleDetection& detection, bool with_model);
 
   TipDetectionOptions options_;
   NeedleDetector detector_;  ///< Used on the volume reader's thread only.
@@ -60,6 +78,8 @@ class TipDetection {
   mutable std::mutex model_mutex_;
   std::optional<FanModel> model_;
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
+  std::vector<std::uint8_t> copy_buffer_;         ///< Live mode: the copied voxels, reused (no page faults).
+  std::optional<msg::SampleHeader> last_header_;  ///< Live mode: the last volume taken (to count skips).
 
   dds::Node node_;
   dds::Writer<msg::TipObservationPubSubType> tip_writer_;

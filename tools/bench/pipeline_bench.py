@@ -13,7 +13,7 @@ session's robot states and calibration control), and prints:
     the pipeline's rate as a fraction of it.
 
   record: tools/bench/pipeline_bench.py record --build build --out /tmp/full.pb --frames 6
-  run:    tools/bench/pipeline_bench.py run --build build --session /tmp/full.pb --dataset DIR
+  run:    tools/bench/pipeline_bench.py run --build build --session /tmp/full.pb --dataset DIR [--latest]
 Run each under /work/coord/heavy on a shared machine.
 """
 import argparse, json, os, signal, statistics, subprocess, sys, tempfile, threading, time
@@ -107,7 +107,8 @@ def run(a):
     model = os.path.join(a.dataset, "dataset.json")
     procs = [start([f"{s}/octcal-estimation", "--domain", d], os.path.join(work, "estimation")),
              start([f"{s}/octcal-distortion", "--model", model, "--domain", d], os.path.join(work, "distortion"))]
-    tip = start([f"{s}/octcal-tip-detection", "--domain", d], os.path.join(work, "tip"))
+    tip = start([f"{s}/octcal-tip-detection", "--domain", d, *(["--latest"] if a.latest else [])],
+                os.path.join(work, "tip"))
     procs.append(tip)
     raw = start([octcal(a.build), "echo", "octcal/tip/raw", "--count", str(volumes), "--timeout", "600",
                  "--domain", d], os.path.join(work, "raw"))
@@ -162,7 +163,8 @@ def run(a):
                            capture_output=True, text=True)
     dds_rate = None
     try:
-        for b in json.loads(bench.stdout)["benchmarks"]:
+        # The JSON comes first; the bench prints its ratios after it.
+        for b in json.JSONDecoder().raw_decode(bench.stdout.lstrip())[0]["benchmarks"]:
             if b["name"].startswith("BM_DdsVolumeStream"):
                 dds_rate = b["volumes_per_s"]
     except (ValueError, KeyError):
@@ -206,6 +208,8 @@ def main():
     b.add_argument("--repeat", type=int, default=3, help="replay the session this many times back to back")
     b.add_argument("--volume-mib", type=float, default=0, help="one volume's MiB (default: full size, 64)")
     b.add_argument("--domain", type=int, default=82)
+    b.add_argument("--latest", action="store_true",
+                   help="the tip detection's live mode (newest volume only): volumes it skips count as lost")
     a = p.parse_args()
     record(a) if a.cmd == "record" else run(a)
 
