@@ -160,6 +160,35 @@
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
     </data_reader>
 
+    <!-- The live mode of the tip detection for 4D-OCT (`octcal-tip-detection --latest`,
+         docs/streaming.md): its in-place reader keeps only the newest volume (KEEP_LAST 1), so
+         a new volume replaces the one waiting in its history instead of being refused: the
+         reader acknowledges every volume as it arrives, the writer is never held by the
+         detection, and a detection slower than the OCT skips to the newest volume (tracking
+         latency stays bounded; volumes are lost). Calibration runs keep the lossless profile
+         above. Since the writer is not held, a pool slot can be reused while the detection
+         holds it (the writer cycles through max_samples + extra_samples slots): the tip
+         detection therefore copies each volume out of the pool at once and checks the slot
+         afterwards (a reused one is reported as a dropped volume, never detected on), and a
+         KEEP_LAST history never refuses a sample (the data-sharing spin of Fast DDS 2.9 above
+         needs a refusal). -->
+    <data_reader profile_name="octcal_volumes_latest">
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>VOLATILE</kind></durability>
+        <data_sharing><kind>AUTOMATIC</kind></data_sharing>
+      </qos>
+      <topic>
+        <historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos>
+        <resourceLimitsQos>
+          <max_samples>1</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1</max_samples_per_instance>
+        </resourceLimitsQos>
+      </topic>
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+    </data_reader>
+
     <!-- Small, frequent samples (robot state, tips, progress, requests): reliable, and the last
          100 kept for late joiners, so services started in any order still see a whole run. -->
     <data_writer profile_name="octcal_stream">
