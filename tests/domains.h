@@ -30,9 +30,10 @@ inline constexpr int kSecurity = 70;      ///< 70 to 74, one per case
 inline constexpr int kReplay = 10;        ///< 10 to 15: tiny and small, live, replay and cut
 inline constexpr int kKillRestart = 20;   ///< 20 to 24, one per victim
 inline constexpr int kWriterLeaves = 30;  ///< 30 to 37, one per (leave, when)
+inline constexpr int kLiveMode = 75;      ///< 75 to 77: lossless, reference, latest
 
 /// [first, last] of each entry above.
-inline constexpr std::array<std::pair<int, int>, 14> kRanges = {
+inline constexpr std::array<std::pair<int, int>, 15> kRanges = {
     {{kNavigationBridge, kNavigationBridge},
      {kDistortionCorrection, kDistortionCorrection + 1},
      {kAcquisition, kAcquisition},
@@ -46,7 +47,8 @@ inline constexpr std::array<std::pair<int, int>, 14> kRanges = {
      {kSecurity, kSecurity + 4},
      {kReplay, kReplay + 5},
      {kKillRestart, kKillRestart + 4},
-     {kWriterLeaves, kWriterLeaves + 7}}};
+     {kWriterLeaves, kWriterLeaves + 7},
+     {kLiveMode, kLiveMode + 2}}};
 
 constexpr bool Disjoint() {
   for (std::size_t i = 0; i < kRanges.size(); ++i) {

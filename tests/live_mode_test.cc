@@ -22,6 +22,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/domains.h"
 #include "tests/process.h"
 
 namespace octcal {
@@ -127,7 +128,7 @@ std::map<int, nlohmann::json> TipsByFrame(const Outcome& run) {
 }
 
 TEST_F(LiveModeTest, LosslessDefaultLosesNoVolume) {
-  const Outcome run = Detect(151, {}, "lossless");
+  const Outcome run = Detect(testing::domains::kLiveMode, {}, "lossless");
   ASSERT_NE(run.writer_out.find("done"), std::string::npos) << run.writer_err;
   ASSERT_EQ(run.tips.size(), static_cast<std::size_t>(kCount)) << run.detection_err.substr(0, 3000);
   for (int m = 0; m < kCount; ++m) {
@@ -140,10 +141,10 @@ TEST_F(LiveModeTest, LosslessDefaultLosesNoVolume) {
 }
 
 TEST_F(LiveModeTest, LatestSkipsToTheNewestAndReportsOnlyWholeVolumes) {
-  const std::map<int, nlohmann::json> expected = TipsByFrame(Detect(153, {}, "reference"));
+  const std::map<int, nlohmann::json> expected = TipsByFrame(Detect(testing::domains::kLiveMode + 1, {}, "reference"));
   ASSERT_EQ(expected.size(), static_cast<std::size_t>(kFrames));
 
-  const Outcome run = Detect(155, {"--latest"}, "latest");
+  const Outcome run = Detect(testing::domains::kLiveMode + 2, {"--latest"}, "latest");
   // The writer was never held: it wrote every volume, though the detection took only some.
   ASSERT_NE(run.writer_out.find("done"), std::string::npos) << run.writer_err;
   ASSERT_FALSE(run.tips.empty()) << run.detection_err.substr(0, 3000);
