@@ -12,6 +12,8 @@
 #include <spdlog/sinks/stdout_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include "services/dds/log.h"
+
 namespace octcal::dds {
 namespace {
 
@@ -59,7 +61,7 @@ int RunUntilSignal(const std::function<int()>& run, const std::function<void()>&
     try {
       code = run();
     } catch (const std::exception& e) {
-      spdlog::error("{}", e.what());
+      Log().error("{}", e.what());
       code = 1;
     }
     finished = true;
@@ -69,7 +71,7 @@ int RunUntilSignal(const std::function<int()>& run, const std::function<void()>&
   while (!finished) {
     const int signal = sigtimedwait(&set, nullptr, &period);
     if (signal == SIGINT || signal == SIGTERM) {
-      spdlog::info("signal {}: stopping", signal);
+      Log().info("signal {}: stopping", signal);
       StartStopWatchdog(stop_deadline);
       stop();
       break;
@@ -128,7 +130,7 @@ void WorkQueue::Run(std::chrono::milliseconds period, const std::function<void()
       if (work) work();
       if (tick) tick();
     } catch (const std::exception& e) {
-      spdlog::error("{}", e.what());
+      Log().error("{}", e.what());
     }
   }
 }
