@@ -91,7 +91,7 @@ if(OCTCAL_BUILD_TESTS)
   add_executable(burst_writer_helper burst_writer_helper.cc)
   target_link_libraries(burst_writer_helper PRIVATE octcal::dds octcal::io octcal_warnings)
   target_include_directories(burst_writer_helper PRIVATE ${PROJECT_SOURCE_DIR})
-  octcal_test(live_mode_test SECURE SOURCES live_mode_test.cc process.cc DEPS nlohmann_json::nlohmann_json)
+  octcal_test(live_mode_test SECURE SOURCES live_mode_test.cc process.cc DEPS nlohmann_json::nlohmann_json Eigen3::Eigen)
   target_include_directories(live_mode_test PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(live_mode_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>"
     OCTCAL_SERVICES_DIR="$<TARGET_FILE_DIR:octcal-robot>"

@@ -45,7 +45,6 @@ int main(int argc, char** argv) {
     octcal::dds::NodeOptions options;
     options.domain_id = std::atoi(argv[1]);
     options.security_role = "acquisition";  // DDS Security: the one role that writes volumes
-    options.writes_volumes = true;
     options.name = "burst writer helper";
     octcal::dds::Node node(options);
     octcal::dds::Writer<octcal::dds::OctVolumeTypeSupport> writer(node, octcal::dds::kVolume);

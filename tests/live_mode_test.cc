@@ -22,6 +22,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/calibration_json.h"
 #include "tests/domains.h"
 #include "tests/process.h"
 
@@ -64,7 +65,8 @@ class LiveModeTest : public ::testing::Test {
       std::string out;
       testing::RunToEnd({kOctcal, "topics", "--wait", "1", "--domain", std::to_string(domain), "--json"},
                         (dir_ / "topics").string(), &out);
-      const nlohmann::json topics = nlohmann::json::parse(out.substr(0, out.find('\n')));
+      const nlohmann::json topics = testing::FirstLineJson(out, "octcal topics");
+      if (!topics.is_object()) return false;
       for (const auto& t : topics.at("topics")) {
         if (t.at("name") == topic && t.at("readers").get<int>() >= readers) return true;
       }
@@ -96,7 +98,7 @@ class LiveModeTest : public ::testing::Test {
     echo.WaitFor(5s);
     std::istringstream lines(echo.Stdout());
     for (std::string line; std::getline(lines, line);) {
-      if (!line.empty()) run.tips.push_back(nlohmann::json::parse(line));
+      if (!line.empty()) run.tips.push_back(testing::LineJson(line, "octcal echo"));
     }
     run.writer_out = writer.Stdout();
     run.writer_err = writer.Stderr();
