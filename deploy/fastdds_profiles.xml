@@ -165,20 +165,26 @@
     </data_reader>
 
     <!-- The live mode of the tip detection for 4D-OCT (`octcal-tip-detection --latest`,
-         docs/streaming.md): its in-place reader keeps only the newest volume (KEEP_LAST 1), so
-         a new volume replaces the one waiting in its history instead of being refused: the
-         reader acknowledges every volume as it arrives, the writer is never held by the
-         detection, and a detection slower than the OCT skips to the newest volume (tracking
-         latency stays bounded; volumes are lost). Calibration runs keep the lossless profile
-         above. Since the writer is not held, a pool slot can be reused while the detection
-         holds it (the writer cycles through max_samples + extra_samples slots): the tip
-         detection therefore copies each volume out of the pool at once and checks the slot
-         afterwards (a reused one is reported as a dropped volume, never detected on), and a
-         KEEP_LAST history never refuses a sample (the data-sharing spin of Fast DDS 2.9 above
-         needs a refusal). -->
+         docs/streaming.md): its in-place reader keeps only the newest volume (KEEP_LAST 1) and is
+         BEST_EFFORT, so the writer is never held by the detection and a detection slower than the
+         OCT skips to the newest volume (tracking latency stays bounded; volumes are lost).
+         Not reliable: a reliable data-sharing reader of Fast DDS 2.9 acknowledges a volume only
+         when the application takes it (StatefulReader::change_read_by_user; its answers to
+         heartbeats skip data-sharing writers, and a volume that its history drops is not
+         acknowledged), so with the writer's history of one volume the next one cannot be written
+         before the detection takes the last: a reliable KEEP_LAST 1 reader paces the writer
+         exactly as the lossless one does (60 of 60 volumes detected, none skipped). A best-effort
+         reader counts as having each volume once it is delivered (into the pool, on one host).
+         Across hosts (UDP) a volume that misses a fragment is then lost, not repaired: the next
+         one is taken. Calibration runs keep the lossless profile above. Since the writer is not
+         held, it reuses a pool slot whether the detection is done with it or not (the writer
+         cycles through max_samples + extra_samples slots): the tip detection therefore copies each
+         volume out of the pool at once and checks the slot afterwards (a reused one is reported
+         as a dropped volume, never detected on), and a KEEP_LAST history never refuses a sample
+         (the data-sharing spin of Fast DDS 2.9 above needs a refusal). -->
     <data_reader profile_name="octcal_volumes_latest">
       <qos>
-        <reliability><kind>RELIABLE</kind></reliability>
+        <reliability><kind>BEST_EFFORT</kind></reliability>
         <durability><kind>VOLATILE</kind></durability>
         <data_sharing><kind>AUTOMATIC</kind></data_sharing>
       </qos>

@@ -101,6 +101,7 @@ TEST_F(DeployProfilesTest, VolumesAreLosslessAndBounded) {
   EXPECT_EQ(w.data_sharing().kind(), eprosima::fastdds::dds::AUTO);
   EXPECT_EQ(in_place.data_sharing().kind(), eprosima::fastdds::dds::AUTO);
   EXPECT_EQ(in_place.history().kind, eprosima::fastdds::dds::KEEP_ALL_HISTORY_QOS);
+  EXPECT_EQ(in_place.reliability().kind, eprosima::fastdds::dds::RELIABLE_RELIABILITY_QOS);
   EXPECT_EQ(in_place.resource_limits().max_samples, 1);
   EXPECT_GE(w.resource_limits().extra_samples, in_place.resource_limits().max_samples + 2);
   // Every other reader of a volume topic copies through a transport: one data-sharing reader per
@@ -108,16 +109,18 @@ TEST_F(DeployProfilesTest, VolumesAreLosslessAndBounded) {
   EXPECT_EQ(r.data_sharing().kind(), eprosima::fastdds::dds::OFF);
 }
 
-// The tip detection's live mode (--latest): its in-place reader keeps only the newest volume, so
-// it accepts (and acknowledges) every volume as it comes and never holds the writer; a KEEP_LAST
-// history never refuses a sample (a data-sharing reader that refuses can spin in Fast DDS 2.9).
+// The tip detection's live mode (--latest): its in-place reader keeps only the newest volume and
+// is best effort, so the writer counts every volume as delivered to it and is never held by it (a
+// reliable data-sharing reader acknowledges only what the detection has taken: it would pace the
+// writer as the lossless one does); a KEEP_LAST history never refuses a sample (a data-sharing
+// reader that refuses can spin in Fast DDS 2.9). The lossless reader stays reliable.
 TEST_F(DeployProfilesTest, LiveVolumesKeepOnlyTheNewest) {
   eprosima::fastdds::dds::DataReaderQos latest;
   ASSERT_EQ(subscriber_->get_datareader_qos_from_profile("octcal_volumes_latest", latest), ReturnCode_t::RETCODE_OK);
   EXPECT_EQ(latest.history().kind, eprosima::fastdds::dds::KEEP_LAST_HISTORY_QOS);
   EXPECT_EQ(latest.history().depth, 1);
   EXPECT_EQ(latest.resource_limits().max_samples, 1);
-  EXPECT_EQ(latest.reliability().kind, eprosima::fastdds::dds::RELIABLE_RELIABILITY_QOS);
+  EXPECT_EQ(latest.reliability().kind, eprosima::fastdds::dds::BEST_EFFORT_RELIABILITY_QOS);
   EXPECT_EQ(latest.durability().kind, eprosima::fastdds::dds::VOLATILE_DURABILITY_QOS);
   EXPECT_EQ(latest.data_sharing().kind(), eprosima::fastdds::dds::AUTO);
 }
