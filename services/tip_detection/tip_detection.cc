@@ -136,6 +136,11 @@ void TipDetection::DetectLatest(std::optional<dds::LoanedVolume> loan) {
 int TipDetection::Run() {
   int writers = 0;
   while (!stop_) {
+    // The distortion model is waited for (up to --model-wait) before a volume is taken, not while
+    // one is held: a lossless volume read in place for seconds had its pool slot reused by the
+    // writer it held (its refused writes, retried every second, seem to fill a free slot each) and was
+    // reported overwritten (live_mode_test, the blocked detection).
+    WaitForModel();
     if (auto volume = volume_reader_.TakeNext(std::chrono::milliseconds(100))) {
       if (options_.latest) {
         DetectLatest(std::move(volume));
