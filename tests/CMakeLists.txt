@@ -86,7 +86,7 @@ if(OCTCAL_BUILD_TESTS)
                        FIXTURES_REQUIRED octcal_credentials ENVIRONMENT "OCTCAL_SECURITY_DIR=${OCTCAL_TEST_SECURITY_DIR}")
 endif()
 
-# The tip detection's live mode (--latest): a writer faster than the detection.
+# The tip detection's live mode (--latest): a writer against a blocked detection, then a running one.
 if(OCTCAL_BUILD_TESTS)
   add_executable(burst_writer_helper burst_writer_helper.cc)
   target_link_libraries(burst_writer_helper PRIVATE octcal::dds octcal::io octcal_warnings)
@@ -96,5 +96,5 @@ if(OCTCAL_BUILD_TESTS)
   target_compile_definitions(live_mode_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>"
     OCTCAL_SERVICES_DIR="$<TARGET_FILE_DIR:octcal-robot>"
     OCTCAL_BURST_WRITER_HELPER="$<TARGET_FILE:burst_writer_helper>")
-  add_dependencies(live_mode_test octcal octcal-robot octcal-tip-detection burst_writer_helper)
+  add_dependencies(live_mode_test octcal octcal-robot octcal-tip-detection octcal-distortion burst_writer_helper)
 endif()

@@ -1,10 +1,11 @@
 // A volume writer for the live-mode test (a process of its own, as the acquisition is): loads a
-// dataset's frames (frame_*.nrrd, in name order) and writes COUNT volumes on octcal/oct/volume as
-// fast as the readers let it, volume m (move m, acquisition m + 1, run 1) being frame m mod the
-// frame count, so that a tip names the voxels it came from. Prints "wrote M" after each, then
-// "done", then waits for SIGTERM.
+// dataset's frames (frame_*.nrrd, in name order) and writes BURSTS bursts of COUNT volumes on
+// octcal/oct/volume, each as fast as the readers let it, volume m (move m, acquisition m + 1, run
+// 1) being frame m mod the frame count, so that a tip names the voxels it came from. Prints
+// "wrote M" after each volume and "burst B done" after each burst; waits for SIGUSR1 before the
+// next burst; after the last prints "done" and waits for SIGTERM (which ends it at any wait).
 //
-// Usage: burst_writer_helper DOMAIN DATASET_DIR COUNT
+// Usage: burst_writer_helper DOMAIN DATASET_DIR COUNT [BURSTS]   (BURSTS: 1 unless given)
 
 #include <signal.h>
 
@@ -23,14 +24,15 @@
 #include "services/dds/topic_types.h"
 
 int main(int argc, char** argv) {
-  if (argc != 4) {
-    std::fprintf(stderr, "usage: %s DOMAIN DATASET_DIR COUNT\n", argv[0]);
+  if (argc != 4 && argc != 5) {
+    std::fprintf(stderr, "usage: %s DOMAIN DATASET_DIR COUNT [BURSTS]\n", argv[0]);
     return 2;
   }
-  sigset_t stop;
-  sigemptyset(&stop);
-  sigaddset(&stop, SIGTERM);
-  pthread_sigmask(SIG_BLOCK, &stop, nullptr);
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGUSR1);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   try {
     std::vector<std::filesystem::path> files;
     for (const auto& entry : std::filesystem::directory_iterator(argv[2])) {
@@ -41,6 +43,9 @@ int main(int argc, char** argv) {
     if (files.empty()) throw std::runtime_error(std::string("no frame_*.nrrd in ") + argv[2]);
     std::vector<octcal::msg::OctVolume> frames;
     for (const auto& f : files) frames.push_back(octcal::dds::ToMsg(octcal::ReadNrrd(f), {}, false));
+    const int count = std::atoi(argv[3]);
+    const int bursts = argc == 5 ? std::atoi(argv[4]) : 1;
+    if (count < 1 || bursts < 1) throw std::runtime_error("COUNT and BURSTS must be at least 1");
 
     octcal::dds::NodeOptions options;
     options.domain_id = std::atoi(argv[1]);
@@ -52,19 +57,29 @@ int main(int argc, char** argv) {
     // A volatile sample written just after matching can miss a reader that matches a little
     // later (eProsima/Fast-DDS#2641; volume_writer_helper.cc): 2 s.
     std::this_thread::sleep_for(std::chrono::seconds(2));
-    const int count = std::atoi(argv[3]);
-    for (int m = 0; m < count; ++m) {
-      octcal::msg::OctVolume& sample = frames[static_cast<std::size_t>(m) % frames.size()];
-      sample.header(octcal::dds::MakeHeader(1, static_cast<std::uint32_t>(m), static_cast<std::uint32_t>(m + 1)));
-      if (!writer.WriteWithin(sample, std::chrono::seconds(60), std::chrono::microseconds(200))) {
-        throw std::runtime_error("volume " + std::to_string(m) + " not taken within 60 s");
+    int signal = 0;
+    for (int burst = 1, m = 0; burst <= bursts; ++burst) {
+      if (burst > 1) {
+        sigwait(&signals, &signal);
+        if (signal == SIGTERM) return 0;
       }
-      std::printf("wrote %d\n", m);
+      for (const int end = m + count; m < end; ++m) {
+        octcal::msg::OctVolume& sample = frames[static_cast<std::size_t>(m) % frames.size()];
+        sample.header(octcal::dds::MakeHeader(1, static_cast<std::uint32_t>(m), static_cast<std::uint32_t>(m + 1)));
+        if (!writer.WriteWithin(sample, std::chrono::seconds(60), std::chrono::microseconds(200))) {
+          throw std::runtime_error("volume " + std::to_string(m) + " not taken within 60 s");
+        }
+        std::printf("wrote %d\n", m);
+        std::fflush(stdout);
+      }
+      std::printf("burst %d done\n", burst);
+      std::fflush(stdout);
     }
     std::printf("done\n");
     std::fflush(stdout);
-    int signal = 0;
-    sigwait(&stop, &signal);
+    do {
+      sigwait(&signals, &signal);
+    } while (signal != SIGTERM);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "burst_writer_helper: %s\n", e.what());
     return 1;

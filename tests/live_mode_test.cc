@@ -1,16 +1,25 @@
 // The tip detection's live mode for 4D-OCT (issue #22 item 4), with real processes and tiny
-// volumes: a writer (burst_writer_helper) writes volumes as fast as it is let, faster than the
-// detection takes them. With `--latest` the writer is never held, the detection skips to newer
-// volumes and reports the newest, and every tip it reports is of a whole volume: each volume is
-// one of a simulated run's frames, and its tip must be, to the last digit, the one the lossless
-// detection found on that frame (a volume torn by a reused pool slot would give another tip, or
-// must be reported as "volume overwritten"). The lossless default, under the same writer,
-// loses none.
+// volumes: a writer (burst_writer_helper) writes volumes as fast as it is let.
+//
+// Whether the writer is held by the detection is tested against a detection that is blocked, not
+// one that is merely slower than the writer (a speed ratio that a loaded machine can invert): the
+// tip detection waits for the distortion model (--model-wait) before it takes a volume, and the
+// model comes (octcal-distortion --model) only when the test publishes it. A writer held by the
+// detection can then write no more than the histories hold (at most 3: a volume taken, one in the
+// reader's history, one in the writer's); one that is not held writes its whole burst.
+// - Lossless default: the blocked detection holds the writer; released, it loses no volume.
+// - `--latest`: the writer writes its whole first burst while the detection is blocked; released,
+//   the detection reports the newest volume; during a second burst, with the detection running,
+//   every tip it reports is of a whole volume: each volume is one of a simulated run's frames,
+//   and its tip must be, to the last digit, the one the lossless detection found on that frame
+//   (a volume torn by a reused pool slot would give another tip, or must be reported as "volume
+//   overwritten").
 
 #include <signal.h>
 #include <unistd.h>
 
 #include <filesystem>
+#include <functional>
 #include <iostream>
 #include <map>
 #include <memory>
@@ -37,7 +46,31 @@ const std::string kServices = OCTCAL_SERVICES_DIR;
 const std::string kOctcal = OCTCAL_BINARY;
 const std::string kWriter = OCTCAL_BURST_WRITER_HELPER;
 constexpr int kFrames = 6;  // distinct frames (needle poses), so that a tip names its frame
-constexpr int kCount = 60;  // volumes written, frame m mod kFrames
+constexpr int kCount = 60;  // volumes per burst, volume m being frame m mod kFrames
+// The most volumes a writer held by a blocked detection gets out: the one the detection took,
+// one in its reader's history, one in the writer's (deploy/fastdds_profiles.xml, octcal_volumes).
+constexpr int kHeldAtMost = 3;
+
+// Waits up to `timeout` for `done`; its last answer.
+bool WaitUntil(const std::function<bool()>& done, std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (!done()) {
+    if (std::chrono::steady_clock::now() > deadline) return done();
+    std::this_thread::sleep_for(20ms);
+  }
+  return true;
+}
+
+int Written(const Process& writer) {
+  std::istringstream lines(writer.Stdout());
+  int written = 0;
+  for (std::string line; std::getline(lines, line);) written += line.rfind("wrote ", 0) == 0;
+  return written;
+}
+
+bool HasTipOf(const Process& echo, int move) {
+  return echo.Stdout().find("\"move_id\":" + std::to_string(move) + ",") != std::string::npos;
+}
 
 struct Outcome {
   std::vector<nlohmann::json> tips;  // in the order published
@@ -74,40 +107,59 @@ class LiveModeTest : public ::testing::Test {
     return false;
   }
 
-  // The tip detection (with `extra` flags) and an echo of its tips; the writer writes kCount
-  // volumes; returns once the tip of the last volume came (or after 120 s).
-  static Outcome Detect(int domain, const std::vector<std::string>& extra, const std::string& name) {
-    const std::string d = std::to_string(domain), log = (dir_ / name).string();
-    std::vector<std::string> detection_args{kServices + "/octcal-tip-detection", "--model-wait", "0", "--domain", d};
+  // The processes of one run on one domain: the tip detection (with `extra` flags), which waits
+  // for the distortion model as long as it takes, an echo of its tips and, once both matched, the
+  // writer, which writes `bursts` bursts of kCount volumes.
+  struct Run {
+    int domain = 0;
+    std::string log;
+    std::unique_ptr<Process> detection, echo, writer, model;
+  };
+  static void Start(Run* run, int domain, const std::vector<std::string>& extra, const std::string& name, int bursts) {
+    run->domain = domain;
+    run->log = (dir_ / name).string();
+    const std::string d = std::to_string(domain);
+    std::vector<std::string> detection_args{kServices + "/octcal-tip-detection", "--model-wait", "3600", "--domain", d};
     detection_args.insert(detection_args.end(), extra.begin(), extra.end());
-    Process detection(detection_args, log + "_detection");
-    Process echo({kOctcal, "echo", "octcal/tip/raw", "--domain", d}, log + "_echo");
-    Outcome run;
-    if (!WaitForReaders(domain, "octcal/oct/volume", 1) || !WaitForReaders(domain, "octcal/tip/raw", 1)) {
-      ADD_FAILURE() << "the detection or the echo never matched on domain " << domain;
-      return run;
-    }
-    Process writer({kWriter, d, (dir_ / "run").string(), std::to_string(kCount)}, log + "_writer");
-    const std::string last = "\"move_id\":" + std::to_string(kCount - 1) + ",";
-    const auto deadline = std::chrono::steady_clock::now() + 120s;
-    while (echo.Stdout().find(last) == std::string::npos && std::chrono::steady_clock::now() < deadline) {
-      std::this_thread::sleep_for(20ms);
-    }
-    std::this_thread::sleep_for(200ms);  // anything published after the last volume's tip shows up too
-    echo.Signal(SIGINT);
-    echo.WaitFor(5s);
-    std::istringstream lines(echo.Stdout());
+    run->detection = std::make_unique<Process>(detection_args, run->log + "_detection");
+    run->echo = std::make_unique<Process>(std::vector<std::string>{kOctcal, "echo", "octcal/tip/raw", "--domain", d},
+                                          run->log + "_echo");
+    ASSERT_TRUE(WaitForReaders(domain, "octcal/oct/volume", 1) && WaitForReaders(domain, "octcal/tip/raw", 1))
+        << "the detection or the echo never matched on domain " << domain;
+    run->writer = std::make_unique<Process>(
+        std::vector<std::string>{kWriter, d, (dir_ / "run").string(), std::to_string(kCount), std::to_string(bursts)},
+        run->log + "_writer");
+  }
+  // Publishes the distortion model (the simulated run's): the detection stops waiting for it.
+  static void Release(Run* run) {
+    run->model = std::make_unique<Process>(
+        std::vector<std::string>{kServices + "/octcal-distortion", "--model", (dir_ / "run" / "dataset.json").string(),
+                                 "--domain", std::to_string(run->domain)},
+        run->log + "_model");
+  }
+  // Waits (up to 120 s) for the tip of `move`, then stops every process and collects the tips.
+  static Outcome Finish(Run* run, int move) {
+    Outcome outcome;
+    EXPECT_TRUE(WaitUntil([&] { return HasTipOf(*run->echo, move); }, 120s)) << "no tip of move " << move;
+    std::this_thread::sleep_for(200ms);  // anything published after that tip shows up too
+    run->echo->Signal(SIGINT);
+    run->echo->WaitFor(5s);
+    std::istringstream lines(run->echo->Stdout());
     for (std::string line; std::getline(lines, line);) {
-      if (!line.empty()) run.tips.push_back(testing::LineJson(line, "octcal echo"));
+      if (!line.empty()) outcome.tips.push_back(testing::LineJson(line, "octcal echo"));
     }
-    run.writer_out = writer.Stdout();
-    run.writer_err = writer.Stderr();
-    writer.Signal(SIGTERM);
-    EXPECT_EQ(writer.WaitFor(10s), std::optional<int>(0)) << run.writer_err;
-    detection.Signal(SIGINT);
-    EXPECT_EQ(detection.WaitFor(10s), std::optional<int>(0)) << "the detection did not stop cleanly";
-    run.detection_err = detection.Stderr();
-    return run;
+    outcome.writer_out = run->writer->Stdout();
+    outcome.writer_err = run->writer->Stderr();
+    run->writer->Signal(SIGTERM);
+    EXPECT_EQ(run->writer->WaitFor(10s), std::optional<int>(0)) << outcome.writer_err;
+    run->detection->Signal(SIGINT);
+    EXPECT_EQ(run->detection->WaitFor(10s), std::optional<int>(0)) << "the detection did not stop cleanly";
+    outcome.detection_err = run->detection->Stderr();
+    if (run->model) {
+      run->model->Signal(SIGINT);
+      run->model->WaitFor(10s);
+    }
+    return outcome;
   }
 
   static int Move(const nlohmann::json& tip) { return tip.at("header").at("move_id").get<int>(); }
@@ -129,45 +181,73 @@ std::map<int, nlohmann::json> TipsByFrame(const Outcome& run) {
   return by_frame;
 }
 
-TEST_F(LiveModeTest, LosslessDefaultLosesNoVolume) {
-  const Outcome run = Detect(testing::domains::kLiveMode, {}, "lossless");
-  ASSERT_NE(run.writer_out.find("done"), std::string::npos) << run.writer_err;
-  ASSERT_EQ(run.tips.size(), static_cast<std::size_t>(kCount)) << run.detection_err.substr(0, 3000);
+TEST_F(LiveModeTest, LosslessDefaultHoldsTheWriterAndLosesNoVolume) {
+  Run run;
+  Start(&run, testing::domains::kLiveMode, {}, "lossless", 1);
+  ASSERT_TRUE(WaitUntil([&] { return Written(*run.writer) > 0; }, 60s)) << run.writer->Stderr();
+  // Time enough for a writer that is not held to write its whole burst (the live mode's needs a
+  // fraction of it); a held one gets no further than kHeldAtMost however long it is given.
+  std::this_thread::sleep_for(3s);
+  EXPECT_LE(Written(*run.writer), kHeldAtMost) << "the blocked detection did not hold the writer";
+  EXPECT_TRUE(run.echo->Stdout().empty()) << "the detection was not blocked: " << run.echo->Stdout().substr(0, 500);
+  Release(&run);
+  const Outcome outcome = Finish(&run, kCount - 1);
+  ASSERT_NE(outcome.writer_out.find("done"), std::string::npos) << outcome.writer_err;
+  ASSERT_EQ(outcome.tips.size(), static_cast<std::size_t>(kCount)) << outcome.detection_err.substr(0, 3000);
   for (int m = 0; m < kCount; ++m) {
-    EXPECT_EQ(Move(run.tips[m]), m);
-    EXPECT_NE(run.tips[m].at("status"), "volume overwritten") << m;
+    EXPECT_EQ(Move(outcome.tips[m]), m);
+    EXPECT_NE(outcome.tips[m].at("status"), "volume overwritten") << m;
   }
   int found = 0;
-  for (const auto& [frame, what] : TipsByFrame(run)) found += what.at("status") == "ok";
+  for (const auto& [frame, what] : TipsByFrame(outcome)) found += what.at("status") == "ok";
   EXPECT_GE(found, kFrames / 2) << "frames that give no tip prove little";
 }
 
-TEST_F(LiveModeTest, LatestSkipsToTheNewestAndReportsOnlyWholeVolumes) {
-  const std::map<int, nlohmann::json> expected = TipsByFrame(Detect(testing::domains::kLiveMode + 1, {}, "reference"));
+TEST_F(LiveModeTest, LatestNeverHoldsTheWriterAndReportsOnlyWholeVolumes) {
+  Run reference;
+  Start(&reference, testing::domains::kLiveMode + 1, {}, "reference", 1);
+  Release(&reference);
+  const std::map<int, nlohmann::json> expected = TipsByFrame(Finish(&reference, kCount - 1));
   ASSERT_EQ(expected.size(), static_cast<std::size_t>(kFrames));
 
-  const Outcome run = Detect(testing::domains::kLiveMode + 2, {"--latest"}, "latest");
-  // The writer was never held: it wrote every volume, though the detection took only some.
-  ASSERT_NE(run.writer_out.find("done"), std::string::npos) << run.writer_err;
-  ASSERT_FALSE(run.tips.empty()) << run.detection_err.substr(0, 3000);
-  EXPECT_EQ(Move(run.tips.back()), kCount - 1) << "the newest volume must be detected";
-  // A tiny volume is written (one copy into the pool) several times faster than it is detected
-  // (the figures are in docs/streaming.md): the detection must have skipped volumes. (If this
-  // fails, the writer was held by the detection.)
-  EXPECT_LT(run.tips.size(), static_cast<std::size_t>(kCount)) << "no volume was skipped";
-  int whole = 0;
-  for (std::size_t k = 0; k < run.tips.size(); ++k) {
-    const int m = Move(run.tips[k]);
+  Run run;
+  Start(&run, testing::domains::kLiveMode + 2, {"--latest"}, "latest", 2);
+  // The detection is blocked: the writer must still write its whole burst.
+  EXPECT_TRUE(WaitUntil([&] { return run.writer->Stdout().find("burst 1 done") != std::string::npos; }, 30s))
+      << "the blocked detection held the writer: " << Written(*run.writer) << " of " << kCount << " written. "
+      << run.writer->Stderr();
+  ASSERT_TRUE(run.echo->Stdout().empty()) << "the detection was not blocked: " << run.echo->Stdout().substr(0, 500);
+  Release(&run);
+  // Released, it detects the newest (the writer is idle till the second burst).
+  EXPECT_TRUE(WaitUntil([&] { return HasTipOf(*run.echo, kCount - 1); }, 60s)) << "the newest volume not detected";
+  run.writer->Signal(SIGUSR1);  // the second burst, the detection running
+  const Outcome outcome = Finish(&run, 2 * kCount - 1);
+  ASSERT_NE(outcome.writer_out.find("done"), std::string::npos) << outcome.writer_err;
+  ASSERT_FALSE(outcome.tips.empty()) << outcome.detection_err.substr(0, 3000);
+
+  int first_burst = 0, whole = 0;
+  for (std::size_t k = 0; k < outcome.tips.size(); ++k) {
+    const int m = Move(outcome.tips[k]);
+    first_burst += m < kCount;
     if (k > 0) {
-      EXPECT_GT(m, Move(run.tips[k - 1])) << "tips out of order or repeated";
+      EXPECT_GT(m, Move(outcome.tips[k - 1])) << "tips out of order or repeated";
     }
-    if (run.tips[k].at("status") == "volume overwritten") continue;  // dropped, reported
+    if (outcome.tips[k].at("status") == "volume overwritten") continue;  // dropped, reported
     ++whole;
-    const nlohmann::json what{{"status", run.tips[k].at("status")}, {"tip_raw_mm", run.tips[k].at("tip_raw_mm")}};
+    const nlohmann::json what{{"status", outcome.tips[k].at("status")},
+                              {"tip_raw_mm", outcome.tips[k].at("tip_raw_mm")}};
     EXPECT_EQ(what, expected.at(m % kFrames)) << "move " << m << ": not the tip of its own voxels";
   }
-  EXPECT_GE(whole, 2) << "nearly every volume overwritten: the live mode detected almost nothing";
-  EXPECT_NE(run.detection_err.find("skipped"), std::string::npos) << "the skips are not logged";
+  // Of the first burst only the newest (and a volume taken before the wait, were one taken).
+  EXPECT_LE(first_burst, 2) << "the detection got volumes that a KEEP_LAST 1 history had replaced";
+  // The newest volume of each burst was left alone by the idle writer: whole, and detected.
+  for (const int newest : {kCount - 1, 2 * kCount - 1}) {
+    bool detected = false;
+    for (const auto& tip : outcome.tips) detected |= Move(tip) == newest && tip.at("status") != "volume overwritten";
+    EXPECT_TRUE(detected) << "move " << newest << ", the newest of its burst, has no tip of a whole volume";
+  }
+  EXPECT_GE(whole, 2);
+  EXPECT_NE(outcome.detection_err.find("skipped"), std::string::npos) << "the skips are not logged";
 }
 
 }  // namespace
