@@ -19,7 +19,9 @@ int main(int argc, char** argv) {
   app.add_option("--threads", o.detector.threads, "Threads per volume (the per-B-scan steps)")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
-  app.add_option("--model-wait", o.model_wait_s, "Seconds a first volume waits for a distortion model")
+  app.add_option("--model-wait", o.model_wait_s,
+                 "Seconds from the start that the detection waits for a distortion model before it takes a "
+                 "volume (after that it takes volumes without one)")
       ->capture_default_str();
   octcal::cli::AddEnumOption(&app, "--release-volume-pages", &o.volume_page_release, octcal::kPageReleaseNames,
                              "Give back each volume's pages in the acquisition's shared pool once read: auto (where "
