@@ -6,7 +6,8 @@ add_test(NAME security_credentials
 set_tests_properties(security_credentials PROPERTIES FIXTURES_SETUP octcal_credentials LABELS security)
 
 octcal_test(cli_test SOURCES cli_test.cc DEPS octcal::io)
-target_compile_definitions(cli_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>")
+target_compile_definitions(cli_test PRIVATE OCTCAL_BINARY="$<TARGET_FILE:octcal>"
+                                            OCTCAL_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
 add_dependencies(cli_test octcal)
 octcal_test(deploy_profiles_test SOURCES deploy_profiles_test.cc DEPS fastrtps LABELS topology)
 target_include_directories(deploy_profiles_test PRIVATE ${PROJECT_SOURCE_DIR})

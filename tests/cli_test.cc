@@ -218,9 +218,58 @@ TEST_F(CliTest, RealHexapodDataHeldOutMedianWithin15Micrometres) {
   EXPECT_LE(median_um, 15.0);
 
   // A rigid model cannot map a mirrored frame: refused with the reason, not a wrong transform.
-  r = Octcal("calibrate " + data.string() + " --frames 0:199 --detector end");
+  r = Octcal("calibrate " + data.string() + " --frames 0:199 --detector end --scale rigid");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("mirrored"), std::string::npos) << r.err;
+}
+
+// Issue #23 on the repository's real frames (tests/data/hexapod), as a user's first calibration
+// would go: no --scale. The OCT frame is mirrored relative to the hexapod's, so the choice must
+// take the per-axis model and say why, in the text and the JSON; an explicit --scale is honoured
+// (rigid: refused as mirrored, naming the flag that would work). Calibrated on the first 24
+// positions (22 with a tip: 20 and 22 have lost it), evaluated on the next 8: a working model
+// predicts them to a few tens of µm (the lateral voxel is 47 µm); a wrong one is off by 100 µm or
+// more. Position 32 (frame 221, two clusters) is refused and 33, 34 (1437, 1523, whose image
+// breaks before the needle's end) are refused as not at the needle's end — none reported as a tip.
+TEST_F(CliTest, RealHexapodFixturesCalibrateWithoutScaleFlagAndRefuseBrokenTips) {
+  const fs::path data = fs::path(OCTCAL_TEST_DATA_DIR) / "hexapod";
+  const fs::path cal = dir_ / "fixtures.json";
+  CommandResult r = Octcal("calibrate " + data.string() + " --frames 0:23 --detector end --json --out " + cal.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json c = nlohmann::json::parse(r.out);
+  EXPECT_EQ(c.at("scale_model"), "per-axis");
+  const std::string why = c.at("scale_choice");
+  EXPECT_NE(why.find("mirrored"), std::string::npos) << why;
+  int out_of_view = 0;
+  for (const auto& f : c.at("rejected_frames")) out_of_view += f.at("reason") == "tip out of view";
+  EXPECT_EQ(out_of_view, 2);  // positions 20 and 22
+
+  r = Octcal("evaluate " + cal.string() + " " + data.string() + " --frames 24:34 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json ev = nlohmann::json::parse(r.out);
+  EXPECT_EQ(ev.at("errors_mm").size(), 8u);  // positions 24–31
+  const double median_um = 1000.0 * ev.at("error_stats_mm").at("median").get<double>();
+  std::printf("real fixtures: held-out median %.2f um, max %.2f um over %zu frames\n", median_um,
+              1000.0 * ev.at("error_stats_mm").at("max").get<double>(), ev.at("errors_mm").size());
+  EXPECT_LT(median_um, 30.0);
+  ASSERT_EQ(ev.at("failed_frames").size(), 3u);
+  int not_at_end = 0;
+  for (const auto& f : ev.at("failed_frames")) not_at_end += f.at("reason") == "tip not at the needle's end";
+  EXPECT_EQ(not_at_end, 2) << ev.at("failed_frames").dump();
+
+  r = Octcal("calibrate " + data.string() + " --frames 0:23 --detector end --scale rigid");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("per-axis"), std::string::npos) << r.err;
+
+  // No flags at all: the detector is chosen too. On the real frames `axis` (a model of the
+  // simulator's needle) predicts its own frames by ~150 µm leave-one-out, `end` by ~15 µm.
+  r = Octcal("calibrate " + data.string() + " --frames 0:23 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json n = nlohmann::json::parse(r.out);
+  EXPECT_EQ(n.at("detector"), "end");
+  EXPECT_EQ(n.at("scale_model"), "per-axis");
+  const std::string chose = n.at("detector_choice");
+  EXPECT_NE(chose.find("chosen from the data"), std::string::npos) << chose;
 }
 
 // The experiment command end to end at tiny size: every table is there, and the two closed forms

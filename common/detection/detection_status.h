@@ -24,8 +24,10 @@ enum class DetectionStatus {
   kNoBall,             ///< No sphere of the ball's radius under a visible cap.
   kBadVolume,          ///< A volume the detector cannot read (services: not uint8, bad sizes).
   kVolumeOverwritten,  ///< Services: the shared slot was reused while the volume was read.
+  kTipNotAtNeedleEnd,  ///< The needle's image runs on beyond the tip found (tip_plausibility.h).
+  kTipImplausible,     ///< The tip's needle is not a straight bevelled tube (tip_plausibility.h).
 };
-inline constexpr EnumNames<DetectionStatus, 10> kDetectionStatusNames{{
+inline constexpr EnumNames<DetectionStatus, 12> kDetectionStatusNames{{
     {DetectionStatus::kOk, "ok"},
     {DetectionStatus::kNoNeedle, "no needle"},
     {DetectionStatus::kTwoNeedles, "two needle-like clusters"},
@@ -36,6 +38,8 @@ inline constexpr EnumNames<DetectionStatus, 10> kDetectionStatusNames{{
     {DetectionStatus::kNoBall, "no ball"},
     {DetectionStatus::kBadVolume, "bad volume"},
     {DetectionStatus::kVolumeOverwritten, "volume overwritten"},
+    {DetectionStatus::kTipNotAtNeedleEnd, "tip not at the needle's end"},
+    {DetectionStatus::kTipImplausible, "tip implausible"},
 }};
 inline std::string ToString(DetectionStatus status) { return NameOf(kDetectionStatusNames, status); }
 inline std::ostream& operator<<(std::ostream& out, DetectionStatus status) { return out << ToString(status); }

@@ -1,13 +1,29 @@
 #pragma once
 
 /// @file
-/// The footprint near the tip, in en-face coordinates (s along the axis, v across it). A
-/// cylinder of radius R cut by a plane at slope k to its axis (a bevel, up or down) is seen from
-/// above with half-width h(s) = √(2Ru − u²), u = min(R, k·(s₀ − s)) for s < s₀ and 0 beyond:
-/// a chord of the cross-section at height u. Every A-scan of the window is a sample of that
-/// shape, in (label 1) or out (label 0); a sigmoid of width τ makes the fit differentiable.
-/// Residual: label − σ((h(s) − |v − v_c|) / τ). All the window's residuals are one cost function
-/// (one block of ~10³ rows instead of ~10³ blocks of one: Ceres's per-block work was most of the fit).
+/// The footprint near the tip, in en-face coordinates (s along the axis, v across it). A tube of
+/// radius R is cut by a bevel plane at slope k to its axis, the plane's normal rolled by φ about
+/// the axis. In the cross-section at s, with q = (a, b) (a across, b up, centred on the axis
+/// line v_c), the metal left is the disc |q| ≤ R on the far side of the cut:
+///
+///   n_φ · q ≤ c(s),   n_φ = (sin φ, cos φ),   c(s) = min(R, k·(s₀ − s) − R)   (c < −R: none),
+///
+/// and what the beam sees from above is its horizontal extent [a_lo(s), a_hi(s)]: the disc's
+/// extreme points ±R where they are inside the cut, otherwise the chord's end points
+/// a = c sin φ ± √(R² − c²) cos φ:
+///
+///   a_hi = R if R sin φ ≤ c, else c sin φ + √(R² − c²) cos φ,
+///   a_lo = −R if −R sin φ ≤ c, else c sin φ − √(R² − c²) cos φ.
+///
+/// φ = 0 (bevel up) or 180° (down) gives the symmetric chord h(s) = √(2Ru − u²), u = c + R;
+/// a bevel facing sideways (φ = ±90°) one straight edge and one that tapers. A roll and its
+/// mirror about the horizontal (φ, 180° − φ) have the same silhouette, so φ ∈ [−90°, 90°].
+/// The sharp point — the tip — is where the cut closes, q = −R n_φ: en-face at
+/// (s₀, v_c − R sin φ). Every A-scan of the window is a sample of that shape, in (label 1) or out
+/// (label 0); a sigmoid of width τ makes the fit differentiable. Residual:
+/// label − σ(min(v − v_c − a_lo, a_hi − (v − v_c)) / τ). All the window's residuals are one cost
+/// function (one block of ~10³ rows instead of ~10³ blocks of one: Ceres's per-block work was most
+/// of the fit).
 
 #include <vector>
 
@@ -20,17 +36,22 @@ struct WindowSample {
   bool in;
 };
 
-/// The fitted shape: the tip's position s₀ along the axis and v_c across it, the bevel's slope k
-/// and the radius R (mm), and the RMS of the residuals.
+/// The fitted shape: the cut's closing point s₀ along the axis, the axis line v_c across it, the
+/// bevel's slope k, the radius R (mm), the roll φ (rad, [−π/2, π/2]), the tip across the axis
+/// tip_v = v_c − R sin φ (mm), and the RMS of the residuals.
 struct FootprintFit {
-  double s0 = 0.0, v_c = 0.0, slope = 0.0, radius = 0.0, rms = 0.0;
+  double s0 = 0.0, v_c = 0.0, slope = 0.0, radius = 0.0, roll_rad = 0.0, tip_v = 0.0, rms = 0.0;
   bool ok = false;
 };
 
-/// Fits s₀, k, v_c and R (Ceres) to `window`, starting from the bevel reaching full width at
-/// the window's far end `s_max`; `tau` is the sigmoid's width, `length` the window's length
-/// (s₀ stays within ±length of s_max). ok = false with fewer than 8 footprint A-scans or when
-/// the solver gives no usable solution.
-FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max, double tau, double length);
+/// Fits s₀, k, v_c, R and φ (Ceres) to `window`, starting from the footprint's end `s_max` and
+/// from seven rolls −90°…90° (footprint_fit.cc says how one is kept); `tau` is the sigmoid's
+/// width, `length` the window's length (s₀ stays within ±length of s_max), `radius` the needle's
+/// nominal radius (mm): R stays within 0.7–1.4 × the larger of it and the footprint's half width,
+/// since near the sharp point R, k and φ are not separable from the labels alone (the cut's
+/// width grows as √(2R·k·Δs)·cos φ). ok = false with fewer than 8 footprint A-scans or when the
+/// solver gives no usable solution.
+FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max, double tau, double length,
+                          double radius);
 
 }  // namespace octcal::detection

@@ -13,6 +13,7 @@
 #include "common/detection/pcl_clusters.h"
 #include "common/detection/segmentation.h"
 #include "common/detection/tip_locators.h"
+#include "common/detection/tip_plausibility.h"
 
 namespace octcal {
 
@@ -45,6 +46,8 @@ bool NeedleDetectorOptions::IsValid(std::string* error) const {
     why << "threads = " << threads << " is outside [1, 256]";
   } else if (min_run_points < 5) {
     why << "min_run_points must be ≥ 5 (an ellipse needs five points)";
+  } else if (std::string detail; !plausibility.IsValid(&detail)) {
+    why << detail;
   } else {
     return true;
   }
@@ -166,7 +169,10 @@ NeedleDetection NeedleDetector::Detect(const Volume& volume, const std::optional
   ReportSegmentation(seg, &r);
 
   const auto tip_start = Clock::now();
-  if (const int needle = ChooseNeedle(seg, o, &r); needle >= 0) LocateTip(volume, seg, needle, o, distortion, &r);
+  if (const int needle = ChooseNeedle(seg, o, &r); needle >= 0) {
+    LocateTip(volume, seg, needle, o, distortion, &r);
+    detection::CheckTipPlausibility(volume, seg.bscan_threshold, seg.artifact_row, distortion, o, &r);
+  }
   const auto end = Clock::now();
   r.timings.tip_s = Seconds(tip_start, end);
   r.timings.total_s = Seconds(start, end);

@@ -38,12 +38,13 @@
 ///   b. axis: the principal direction a of these points; the tip is at the end of the needle
 ///      away from the field's edge;
 ///   c. the footprint's end: in en-face coordinates (s along a, v across) a cylinder of
-///      radius R cut by a bevel of slope k is seen from above with half-width
-///      h(s) = √(2Ru − u²), u = min(R, k·(s₀ − s)), for s < s₀ (a chord of the cross-section).
-///      s₀, k, v_c, R are fitted to every A-scan within `taper_fit_length_mm` of the end, in
-///      the footprint or not — which locates the tip between B-scans, since every A-scan
-///      contributes, not only the last slice;
-///   d. depth: a plane through the surface points of that window, evaluated at (s₀, v_c).
+///      radius R cut by a bevel of slope k whose face is rolled by φ about the axis is seen from
+///      above as the horizontal extent of the cut cross-section (footprint_fit.h: a chord that
+///      is horizontal only for a bevel facing up or down). s₀, k, v_c, R and φ are fitted to
+///      every A-scan within `taper_fit_length_mm` of the end, in the footprint or not — which
+///      locates the tip between B-scans, since every A-scan contributes, not only the last slice;
+///   d. depth: a plane through the surface points of that window, evaluated at the sharp point
+///      (s₀, v_c − R sin φ).
 /// Tip, method `end` (no image model; for scanners unlike the simulator, e.g. the real hexapod
 ///   data): the centroid of the needle's voxels within `end_window_mm` of its distal end along
 ///   their principal axis.
@@ -57,7 +58,8 @@
 ///
 /// Failures are statuses, never a wrong point: no needle; two needle-like clusters; the needle
 /// touching tissue (its cluster is mostly unvoted); the tip out of view (at the field's edge);
-/// no ball.
+/// no ball; a tip the plausibility checks refuse (tip_plausibility.h: out of the box, not a
+/// straight bevelled needle, or not at the needle's end).
 
 #include <array>
 #include <memory>
@@ -69,6 +71,7 @@
 
 #include "common/base/enum_names.h"
 #include "common/detection/detection_status.h"
+#include "common/detection/tip_plausibility.h"
 #include "common/distortion/fan_model.h"
 #include "common/volume/volume.h"
 
@@ -165,6 +168,9 @@ struct NeedleDetectorOptions {
   /// The least-squares refinement uses the cap within this angle of the beam.
   double ball_cap_max_angle_deg = 45.0;
 
+  /// Whether a located tip is plausible (tip_plausibility.h).
+  TipPlausibilityOptions plausibility;
+
   bool IsValid(std::string* error) const;
 };
 
@@ -200,8 +206,11 @@ struct NeedleDetection {
   int footprint_a_scans = 0;
   double taper_slope = 0.0;  ///< k of the footprint fit (tan of the bevel angle).
   double taper_rms_residual_mm = 0.0;
+  double bevel_roll_deg = 0.0;        ///< φ of the footprint fit ([−90°, 90°]; 0 = facing up or down).
   double axis_rms_residual_mm = 0.0;  ///< Of the surface points about the fitted line.
   double edge_distance_mm = 0.0;      ///< Tip's distance to the scanned box's faces.
+  /// How far the needle's image runs on along its axis beyond the tip (tip_plausibility.h).
+  double end_distance_mm = 0.0;
   // Ball.
   double ball_radius_mm = 0.0;
   double ball_inlier_ratio = 0.0;

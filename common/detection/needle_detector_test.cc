@@ -13,6 +13,7 @@
 #include "common/io/nrrd.h"
 #include "common/simulation/oct_renderer.h"
 #include "common/simulation/simulated_world.h"
+#include "tests/real_data.h"
 
 namespace octcal {
 namespace {
@@ -273,9 +274,42 @@ TEST(NeedleDetectorFailureTest, RejectsBadInputs) {
 
 // --- Real volumes (shared/data): a tip or an honest refusal on every frame. ----------------
 
+// The repository's 35 real frames (tests/data/hexapod): a tip where the needle's end is in view,
+// and on the others the refusal their pictures show: the tip out of view (frames 20 and 22),
+// two needle-like clusters (221), and a needle whose image breaks before its end (1437, 1523),
+// where the end method used to report the break as the tip, 0.7–0.8 mm from where it is.
+TEST(NeedleDetectorRealDataTest, HexapodFixturesGetTheirTipOrTheirRefusal) {
+  const Dataset dataset = ReadDataset(testing::TestDataDir() / "hexapod");
+  ASSERT_EQ(dataset.frames.size(), 35u);
+  const std::map<int, DetectionStatus> refusals{{20, DetectionStatus::kTipOutOfView},
+                                                {22, DetectionStatus::kTipOutOfView},
+                                                {221, DetectionStatus::kTwoNeedles},
+                                                {1437, DetectionStatus::kTipNotAtNeedleEnd},
+                                                {1523, DetectionStatus::kTipNotAtNeedleEnd}};
+  NeedleDetectorOptions end;
+  end.method = TipMethod::kEnd;
+  for (std::size_t f = 0; f < dataset.frames.size(); ++f) {
+    const int recording_frame = dataset.frames[f].extra.at("recording_frame").get<int>();
+    const NeedleDetection d = DetectNeedle(ReadNrrd(dataset.VolumePath(f)), std::nullopt, end);
+    std::printf("  frame %d: %s, end distance %.3f mm, axis RMS %.3f mm%s%s\n", recording_frame,
+                ToString(d.status).c_str(), d.end_distance_mm, d.axis_rms_residual_mm, d.ok() ? "" : ": ",
+                d.message.c_str());
+    const auto refusal = refusals.find(recording_frame);
+    if (refusal == refusals.end()) {
+      EXPECT_TRUE(d.ok()) << "frame " << recording_frame << ": " << d.status << " (" << d.message << ")";
+      // The window's centroid lies about half the window behind the end; more is a doubtful tip.
+      EXPECT_LT(d.end_distance_mm, end.end_window_mm) << "frame " << recording_frame;
+      EXPECT_GE(d.edge_distance_mm, end.edge_margin_mm);
+    } else {
+      EXPECT_EQ(d.status, refusal->second) << "frame " << recording_frame << ": " << d.message;
+      EXPECT_FALSE(d.message.empty());
+    }
+  }
+}
+
 TEST(NeedleDetectorRealDataTest, HexapodVolumesGetATipOrARefusal) {
-  const std::filesystem::path folder = std::filesystem::path(OCTCAL_SHARED_DATA_DIR) / "hexapod-needle-oct";
-  if (!std::filesystem::exists(folder)) GTEST_SKIP() << "real data not found at " << folder;
+  const std::filesystem::path folder = testing::SharedDataDir() / "hexapod-needle-oct";
+  OCTCAL_REQUIRE_SHARED_DATA(folder);
   const Dataset dataset = ReadDataset(folder);
   std::map<std::string, int> statuses;
   int ok = 0;
@@ -382,10 +416,8 @@ TEST(NeedleDetectorClusteringTest, SameClustersWhenTheArtefactRowsChangeBetweenV
 }
 
 TEST(NeedleDetectorClusteringTest, SameClustersAsPclOnRealVolumes) {
-  const std::filesystem::path folder = std::filesystem::path(OCTCAL_SHARED_DATA_DIR) / "hexapod-needle-oct";
-  if (!std::filesystem::exists(folder)) GTEST_SKIP() << "real data not found at " << folder;
-  const Dataset dataset = ReadDataset(folder);
-  for (std::size_t f = 0; f < dataset.frames.size(); f += 20) {
+  const Dataset dataset = ReadDataset(testing::TestDataDir() / "hexapod");
+  for (std::size_t f = 0; f < dataset.frames.size(); f += 3) {
     ExpectSameClusters(ReadNrrd(dataset.VolumePath(f)), std::nullopt, NeedleDetectorOptions{},
                        "real frame " + std::to_string(f));
   }

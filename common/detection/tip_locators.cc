@@ -170,7 +170,8 @@ void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, co
       window.push_back({sp, vp, footprint.count({i, j}) > 0});
     }
   }
-  const FootprintFit fit = FitFootprint(window, s_max, 0.3 * std::min(g.dx_mm, g.dy_mm), o.taper_fit_length_mm);
+  const FootprintFit fit =
+      FitFootprint(window, s_max, 0.3 * std::min(g.dx_mm, g.dy_mm), o.taper_fit_length_mm, 0.5 * o.needle_diameter_mm);
   if (!fit.ok) {
     r->status = DetectionStatus::kNoNeedle;
     r->message = "too few footprint A-scans near the needle's end to fit its shape";
@@ -178,9 +179,12 @@ void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, co
   }
   r->taper_slope = fit.slope;
   r->taper_rms_residual_mm = fit.rms;
+  r->bevel_roll_deg = fit.roll_rad * 180.0 / M_PI;
 
-  // Depth at the tip: a plane z = z₀ + g_s (s − s₀) + g_v (v − v_c) through the surface points
-  // of the window, evaluated at (s₀, v_c).
+  // Depth at the tip: a plane z = z₀ + g_s (s − s₀) + g_v (v − v_t) through the surface points
+  // of the window, evaluated at the sharp point (s₀, v_t), v_t = v_c − R sin φ: the point the
+  // silhouette pins down (its closing point), where v_c and φ trade against each other (on the
+  // sweep's side rolls reporting (s₀, v_c) scattered 5–48 µm across the needle, v_t 1.7–9 µm).
   std::vector<Eigen::Vector3d> local;
   for (const auto& p : points) {
     if (s_of(p) >= s_max - o.taper_fit_length_mm) local.push_back(p);
@@ -191,11 +195,11 @@ void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, co
     const auto row = static_cast<Eigen::Index>(n);
     A(row, 0) = 1.0;
     A(row, 1) = s_of(local[n]) - fit.s0;
-    A(row, 2) = v_of(local[n]) - fit.v_c;
+    A(row, 2) = v_of(local[n]) - fit.tip_v;
     z(row) = local[n].z();
   }
   const Eigen::Vector3d plane = A.colPivHouseholderQr().solve(z);
-  const Eigen::Vector2d tip_xy = fit.s0 * axis_xy + fit.v_c * across;
+  const Eigen::Vector2d tip_xy = fit.s0 * axis_xy + fit.tip_v * across;
   const Eigen::Vector3d tip(tip_xy.x(), tip_xy.y(), plane[0]);
   r->axis = axis;
   r->tip_mm = tip;

@@ -135,7 +135,9 @@ static_assert(static_cast<int>(DetectionStatus::kTooSteep) == msg::TIP_TOO_STEEP
 static_assert(static_cast<int>(DetectionStatus::kNoBall) == msg::TIP_NO_BALL);
 static_assert(static_cast<int>(DetectionStatus::kBadVolume) == msg::TIP_BAD_VOLUME);
 static_assert(static_cast<int>(DetectionStatus::kVolumeOverwritten) == msg::TIP_VOLUME_OVERWRITTEN);
-static_assert(kDetectionStatusNames.size() == msg::TIP_VOLUME_OVERWRITTEN + 1);
+static_assert(static_cast<int>(DetectionStatus::kTipNotAtNeedleEnd) == msg::TIP_NOT_AT_NEEDLE_END);
+static_assert(static_cast<int>(DetectionStatus::kTipImplausible) == msg::TIP_IMPLAUSIBLE);
+static_assert(kDetectionStatusNames.size() == msg::TIP_IMPLAUSIBLE + 1);
 
 msg::TipStatus ToMsg(DetectionStatus status) { return static_cast<msg::TipStatus>(static_cast<int>(status)); }
 

@@ -2,6 +2,7 @@
 // octcal evaluate: the error of an existing calibration on other frames (held-out validation).
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -106,6 +107,7 @@ struct CalibrateArgs : DetectionArgs {
   std::string tfm;
   std::string out;
   RegistrationOptions registration_options;
+  CLI::Option* scale_flag = nullptr;
   // --live
   bool live = false;
   dds::NodeOptions node;
@@ -258,6 +260,53 @@ int RunLive(const CalibrateArgs& a) {
   return kExitOk;
 }
 
+double LooRms(const RegistrationSummary& s) {
+  double sum = 0.0;
+  for (const double e : s.loo_errors_mm) sum += e * e;
+  return s.loo_errors_mm.empty() ? 0.0 : std::sqrt(sum / static_cast<double>(s.loo_errors_mm.size()));
+}
+
+// The scale model when --scale is not given. A mirrored OCT frame (the affine fit's determinant
+// is negative) can only be mapped by the per-axis model, with a sign per axis. Otherwise the
+// models are nested, rigid ⊂ similarity ⊂ per-axis; each is fitted and scored by its
+// leave-one-out RMS (the error at each frame of the fit made without it: an estimate of the
+// held-out error that charges every extra parameter for the noise it fits), and a richer model is
+// taken only when it lowers the kept model's figure by more than 10 % (spacings a few per cent off
+// raise a rigid fit's errors far more than that; exact spacings leave the three within noise).
+// `reason` says what was chosen and why.
+RegistrationSummary RegisterChoosingScale(const std::vector<PointPair>& pairs, RegistrationOptions options,
+                                          std::string* reason) {
+  std::ostringstream why;
+  why << std::fixed << std::setprecision(2);
+  options.scale = ScaleModel::kRigid;
+  RegistrationSummary kept = Register(pairs, options);
+  if (kept.status == RegistrationStatus::kMirroredFrame) {
+    options.scale = ScaleModel::kPerAxis;
+    why << "per-axis (chosen: the OCT frame is mirrored relative to the robot's, which only the per-axis model, a "
+           "sign per axis, can map)";
+    *reason = why.str();
+    return Register(pairs, options);
+  }
+  if (!kept.ok()) {
+    *reason = "rigid (the first candidate; its fit failed, so no other was tried)";
+    return kept;
+  }
+  why << "rigid: leave-one-out RMS " << 1000 * LooRms(kept) << " µm";
+  for (const ScaleModel richer : {ScaleModel::kSimilarity, ScaleModel::kPerAxis}) {
+    options.scale = richer;
+    RegistrationSummary candidate = Register(pairs, options);
+    if (!candidate.ok()) {
+      why << "; " << ToString(richer) << ": " << candidate.message;
+      continue;
+    }
+    why << "; " << ToString(richer) << ": " << 1000 * LooRms(candidate) << " µm";
+    if (LooRms(candidate) < 0.9 * LooRms(kept)) kept = std::move(candidate);
+  }
+  *reason = ToString(kept.scale_model) + " (chosen from the data — " + why.str() +
+            "; a richer model is taken when it lowers the leave-one-out RMS by more than 10 %)";
+  return kept;
+}
+
 int RunCalibrate(CalibrateArgs& a) {
   if (a.live != a.dataset.empty()) {
     throw InputError(a.live ? "--live calibrates the running services: give no DATASET_DIR"
@@ -266,20 +315,76 @@ int RunCalibrate(CalibrateArgs& a) {
   if (a.live) return RunLive(a);
   a.registration_options.method = *Parse(kRegistrationMethodNames, a.registration);
   a.registration_options.scale = *Parse(kScaleModelNames, a.scale);
-  const Detected d = DetectAll(a, "detecting");
-  std::vector<PointPair> pairs;
-  std::vector<int> frame_of_pair;
-  nlohmann::json rejected = nlohmann::json::array();
-  for (const FrameDetection& f : d.frames) {
-    if (f.detection.ok()) {
-      pairs.push_back(f.pair);
-      frame_of_pair.push_back(f.frame);
-    } else {
-      rejected.push_back({{"frame", f.frame}, {"reason", ToString(f.detection.status)}});
+  // One detector's calibration: its tips paired with the robot, the refusals, the fit.
+  struct Attempt {
+    Detected d;
+    std::vector<PointPair> pairs;
+    std::vector<int> frame_of_pair;
+    nlohmann::json rejected = nlohmann::json::array();
+    std::string scale_reason;
+    RegistrationSummary s;
+    NeedleDetectorOptions options;
+  };
+  auto attempt = [&](DetectionArgs& args, const std::string& label) {
+    Attempt t;
+    t.d = DetectAll(args, label);
+    t.options = args.options;
+    for (const FrameDetection& f : t.d.frames) {
+      if (f.detection.ok()) {
+        t.pairs.push_back(f.pair);
+        t.frame_of_pair.push_back(f.frame);
+      } else {
+        t.rejected.push_back({{"frame", f.frame}, {"reason", ToString(f.detection.status)}});
+      }
     }
+    t.scale_reason = "--scale " + a.scale + " (given)";
+    t.s = a.scale_flag->count() > 0 ? Register(t.pairs, a.registration_options)
+                                    : RegisterChoosingScale(t.pairs, a.registration_options, &t.scale_reason);
+    return t;
+  };
+  Attempt chosen = attempt(a, "detecting");
+  std::string detector_reason = "--detector " + a.method + " (given)";
+  // No --detector: the `axis` detector (the default; its footprint model is a bevelled tube seen
+  // from above) and the `end` detector (no image model) both run, and the one whose calibration
+  // predicts its own frames better — the lower leave-one-out RMS — is kept, provided it keeps at
+  // least half as many frames as the other (a detector that refuses the hard frames would
+  // otherwise look steadiest).
+  if (a.detector_flag->count() == 0 && !a.options.ball) {
+    DetectionArgs other_args = a;
+    other_args.method = a.method == "end" ? "axis" : "end";
+    Attempt other = attempt(other_args, "detecting (" + other_args.method + ")");
+    std::ostringstream why;
+    why << std::fixed << std::setprecision(2);
+    auto describe = [&](const std::string& name, const Attempt& t) {
+      why << name << ": ";
+      if (t.s.ok())
+        why << "leave-one-out RMS " << 1000 * LooRms(t.s) << " µm over " << t.s.loo_errors_mm.size() << " frames";
+      else
+        why << "no calibration (" << t.s.message << ")";
+    };
+    describe(a.method, chosen);
+    why << "; ";
+    describe(other_args.method, other);
+    const bool other_better =
+        other.s.ok() && (!chosen.s.ok() || (LooRms(other.s) < LooRms(chosen.s) &&
+                                            2 * other.s.loo_errors_mm.size() >= chosen.s.loo_errors_mm.size()));
+    const std::string name = other_better ? other_args.method : a.method;
+    if (other_better) {
+      chosen = std::move(other);
+      a.options = chosen.options;
+    }
+    detector_reason = name + " (chosen from the data — " + why.str() +
+                      "; the lower leave-one-out RMS is kept if it keeps at least half the other's frames)";
   }
-  const RegistrationSummary s = Register(pairs, a.registration_options);
+  const Detected& d = chosen.d;
+  const std::vector<PointPair>& pairs = chosen.pairs;
+  const std::vector<int>& frame_of_pair = chosen.frame_of_pair;
+  const nlohmann::json& rejected = chosen.rejected;
+  const std::string& scale_reason = chosen.scale_reason;
+  const RegistrationSummary& s = chosen.s;
   nlohmann::json j{{"method", ToString(s.method)},
+                   {"scale_choice", scale_reason},
+                   {"detector_choice", detector_reason},
                    {"scale_model", ToString(s.scale_model)},
                    {"target", a.options.ball ? "ball" : "needle tip"},
                    {"detector", ToString(a.options.method)},
@@ -323,6 +428,8 @@ int RunCalibrate(CalibrateArgs& a) {
   std::ostringstream h;
   h << std::fixed << std::setprecision(6) << "hand-eye calibration (" << ToString(s.method) << ", "
     << ToString(s.scale_model) << ") from " << used_frames.size() << " of " << d.frames.size() << " frames\n"
+    << "  detector: " << detector_reason << "\n"
+    << "  scale model: " << scale_reason << "\n"
     << "  R =\n"
     << s.R << "\n  T = " << s.T.transpose() << " mm\n  q (w x y z) = " << q.w() << ' ' << q.x() << ' ' << q.y() << ' '
     << q.z() << "\n";
@@ -388,13 +495,34 @@ int RunEvaluate(EvaluateArgs& a) {
   }
   if (errors.empty()) return Fail("no frame of " + a.dataset + " gave a tip", a.json, {{"failed_frames", failed}});
   const Stats s = Summarise(errors);
-  nlohmann::json j{
-      {"status", "ok"},   {"calibration", a.calibration}, {"dataset", a.dataset},          {"errors_mm", errors},
-      {"frames", frames}, {"failed_frames", failed},      {"error_stats_mm", StatsJson(s)}};
+  // Outlying frames: beyond Tukey's far-out fence of the held-out errors, Q3 + 3·IQR (for normal
+  // errors one frame in ~1.7 million) — a tip the detector accepted that the calibration does not
+  // predict: a wrong tip, or a setup that moved. Reported apart, not hidden.
+  std::vector<double> sorted = errors;
+  std::sort(sorted.begin(), sorted.end());
+  auto quantile = [&](double q) { return sorted[static_cast<std::size_t>(std::lround(q * (sorted.size() - 1)))]; };
+  const double fence_mm = quantile(0.75) + 3.0 * (quantile(0.75) - quantile(0.25));
+  nlohmann::json outlying = nlohmann::json::array();
+  for (std::size_t k = 0; k < errors.size(); ++k) {
+    if (errors[k] > fence_mm) outlying.push_back({{"frame", frames[k]}, {"error_mm", errors[k]}});
+  }
+  nlohmann::json j{{"status", "ok"},
+                   {"calibration", a.calibration},
+                   {"dataset", a.dataset},
+                   {"errors_mm", errors},
+                   {"frames", frames},
+                   {"failed_frames", failed},
+                   {"error_stats_mm", StatsJson(s)},
+                   {"outlier_fence_mm", fence_mm},
+                   {"outlying_frames", outlying}};
   std::ostringstream h;
   h << std::fixed << std::setprecision(2) << "held-out error of " << a.calibration << " on " << errors.size()
     << " frames (" << failed.size() << " without a tip): mean " << 1000 * s.mean << " µm, median " << 1000 * s.median
-    << " µm, max " << 1000 * s.max << " µm\n";
+    << " µm, p95 " << 1000 * quantile(0.95) << " µm, max " << 1000 * s.max << " µm\n";
+  for (const auto& f : failed) h << "  refused: frame " << f["frame"] << ": " << f["reason"].get<std::string>() << "\n";
+  h << "  outlying (error above Q3 + 3·IQR = " << 1000 * fence_mm << " µm): " << outlying.size() << "\n";
+  for (const auto& o : outlying)
+    h << "    frame " << o["frame"] << ": " << 1000 * o["error_mm"].get<double>() << " µm\n";
   Emit(j, h.str(), a.json);
   return kExitOk;
 }
@@ -411,9 +539,11 @@ void AddCalibrateCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--method", args->registration, "svdt, qt, qkt (the paper's) or robust (RANSAC + IRLS)")
       ->check(CLI::IsMember(octcal::Names(octcal::kRegistrationMethodNames)))
       ->capture_default_str();
-  cmd->add_option("--scale", args->scale, "rigid, similarity or per-axis (OCT spacings not exactly known)")
-      ->check(CLI::IsMember(octcal::Names(octcal::kScaleModelNames)))
-      ->capture_default_str();
+  args->scale_flag = cmd->add_option("--scale", args->scale,
+                                     "rigid, similarity or per-axis (OCT spacings not exactly known); default: chosen "
+                                     "from the data (a mirrored frame takes per-axis; else the simplest model whose "
+                                     "leave-one-out RMS a richer one does not beat by 10 %)")
+                         ->check(CLI::IsMember(octcal::Names(octcal::kScaleModelNames)));
   AddDetectionArgs(cmd, args.get());
   cmd->add_option("--tre-distance", args->registration_options.tre_distance_mm,
                   "Distance from the points' centroid at which TRE is predicted (mm)")
