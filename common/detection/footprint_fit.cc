@@ -9,6 +9,33 @@
 namespace octcal::detection {
 namespace {
 
+// The symmetric silhouette (a bevel facing up or down): residual per A-scan
+// label − σ((h(s) − |v − v_c|) / τ). Kept as main had it, term for term, so that a bevel facing
+// up gets the very same tip as before the roll was modelled.
+struct SymmetricFootprintCost {
+  SymmetricFootprintCost(const std::vector<WindowSample>& samples, double tau_mm) : window(samples), tau(tau_mm) {}
+  template <typename T>
+  bool operator()(T const* const* parameters, T* residuals) const {
+    using std::abs;
+    using std::exp;
+    using std::sqrt;
+    const T* shape = parameters[0];  // s₀, log k, v_c, R
+    const T R = shape[3], k = exp(shape[1]);
+    for (std::size_t n = 0; n < window.size(); ++n) {
+      const WindowSample& w = window[n];
+      T u = k * (shape[0] - T(w.s));
+      if (u > R) u = R;
+      const T h2 = T(2.0) * R * u - u * u;
+      const T h = h2 > T(1e-12) ? sqrt(h2) : T(0.0);
+      const T d = h - abs(T(w.v) - shape[2]);
+      residuals[n] = T(w.in ? 1.0 : 0.0) - T(1.0) / (T(1.0) + exp(-d / T(tau)));
+    }
+    return true;
+  }
+  const std::vector<WindowSample>& window;
+  double tau;
+};
+
 // Residual per A-scan: label − σ(min(v' − a_lo, a_hi − v') / τ), v' = v − v_c, with the
 // silhouette [a_lo, a_hi] of footprint_fit.h.
 struct FootprintCost {
@@ -44,10 +71,52 @@ struct FootprintCost {
   double tau;
 };
 
-}  // namespace
+// The symmetric fit: main's, unchanged (start, bounds, solver).
+FootprintFit FitSymmetric(const std::vector<WindowSample>& window, double s_max, double tau, double length) {
+  FootprintFit fit;
+  std::vector<double> v_in;
+  for (const WindowSample& w : window) {
+    if (w.in) v_in.push_back(w.v);
+  }
+  if (v_in.size() < 8) return fit;
+  std::sort(v_in.begin(), v_in.end());
+  const double v_c = v_in[v_in.size() / 2];
+  double h_max = 0.0;
+  for (const WindowSample& w : window) {
+    if (w.in) h_max = std::max(h_max, std::abs(w.v - v_c));
+  }
+  // Start: the bevel reaching full width at the window's far end.
+  double shape[4] = {s_max + 0.25 * tau, std::log(h_max / length), v_c, h_max};
+  ceres::Problem problem;
+  auto* cost =
+      new ceres::DynamicAutoDiffCostFunction<SymmetricFootprintCost, 4>(new SymmetricFootprintCost(window, tau));
+  cost->AddParameterBlock(4);
+  cost->SetNumResiduals(static_cast<int>(window.size()));
+  problem.AddResidualBlock(cost, nullptr, shape);
+  problem.SetParameterLowerBound(shape, 0, s_max - length);
+  problem.SetParameterUpperBound(shape, 0, s_max + length);
+  problem.SetParameterLowerBound(shape, 3, 0.5 * h_max);
+  problem.SetParameterUpperBound(shape, 3, 2.0 * h_max);
+  ceres::Solver::Options options;
+  // Four parameters over ~10³ residuals: the 4×4 normal equations, not a QR of the Jacobian.
+  options.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+  options.max_num_iterations = 200;
+  ceres::Solver::Summary summary;
+  ceres::Solve(options, &problem, &summary);
+  if (!summary.IsSolutionUsable()) return fit;
+  fit.s0 = shape[0];
+  fit.slope = std::exp(shape[1]);
+  fit.v_c = shape[2];
+  fit.radius = shape[3];
+  fit.tip_v = shape[2];
+  fit.rms = std::sqrt(2.0 * summary.final_cost / static_cast<double>(window.size()));
+  fit.ok = true;
+  return fit;
+}
 
-FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max, double tau, double length,
-                          double radius) {
+// The rolled fit: φ free in [−90°, 90°].
+FootprintFit FitRolled(const std::vector<WindowSample>& window, double s_max, double tau, double length,
+                       double radius) {
   FootprintFit fit;
   double v_lo = std::numeric_limits<double>::infinity(), v_hi = -v_lo;
   int in = 0;
@@ -65,7 +134,7 @@ FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max,
   // The cost over φ has local minima where one edge of the silhouette locks onto the wrong
   // edge of the labels: fit first with a sigmoid 4× wider (a smoother cost) from seven rolls
   // −90°…90°, keep the lowest final cost, then refine it at the width asked for.
-  auto solve = [&](double* shape, double width, int iterations, bool roll_free = true) {
+  auto solve = [&](double* shape, double width, int iterations) {
     ceres::Problem problem;
     auto* cost = new ceres::DynamicAutoDiffCostFunction<FootprintCost, 5>(new FootprintCost(window, width));
     cost->AddParameterBlock(5);
@@ -78,12 +147,8 @@ FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max,
     problem.SetParameterUpperBound(shape, 1, std::log(std::tan(80.0 * M_PI / 180.0)));
     problem.SetParameterLowerBound(shape, 3, 0.7 * h_max);
     problem.SetParameterUpperBound(shape, 3, 1.4 * h_max);
-    if (roll_free) {
-      problem.SetParameterLowerBound(shape, 4, -0.5 * M_PI);
-      problem.SetParameterUpperBound(shape, 4, 0.5 * M_PI);
-    } else {
-      problem.SetManifold(shape, new ceres::SubsetManifold(5, {4}));
-    }
+    problem.SetParameterLowerBound(shape, 4, -0.5 * M_PI);
+    problem.SetParameterUpperBound(shape, 4, 0.5 * M_PI);
     ceres::Solver::Options options;
     // Five parameters over ~10³ residuals: the 5×5 normal equations, not a QR of the Jacobian.
     options.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
@@ -93,8 +158,8 @@ FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max,
     return summary.IsSolutionUsable() ? summary.final_cost : std::numeric_limits<double>::infinity();
   };
   double best[5], best_cost = std::numeric_limits<double>::infinity();
+  const double log_k = std::clamp(std::log(std::min(0.5 * (v_hi - v_lo) + tau, 2.0 * h_max) / length), -4.0, 1.7);
   for (const double roll_deg : {0.0, -30.0, 30.0, -60.0, 60.0, -90.0, 90.0}) {
-    const double log_k = std::clamp(std::log(std::min(0.5 * (v_hi - v_lo) + tau, 2.0 * h_max) / length), -4.0, 1.7);
     double shape[5] = {s_max + 0.25 * tau, log_k, v_c, h_max, roll_deg * M_PI / 180.0};
     const double cost = solve(shape, 4.0 * tau, 50);
     if (cost < best_cost) {
@@ -103,19 +168,7 @@ FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max,
     }
   }
   if (!std::isfinite(best_cost)) return fit;
-  double cost = solve(best, tau, 200);
-  // The symmetric silhouette (φ = 0: a bevel facing up or down, main's model) is kept unless the
-  // rolled one fits clearly better (final cost 20 % lower): a free roll trades with the axis line
-  // and adds across-needle scatter where the bevel is not rolled.
-  double symmetric[5] = {s_max + 0.25 * tau,
-                         std::clamp(std::log(std::min(0.5 * (v_hi - v_lo) + tau, 2.0 * h_max) / length), -4.0, 1.7),
-                         v_c, h_max, 0.0};
-  solve(symmetric, 4.0 * tau, 50, false);
-  const double symmetric_cost = solve(symmetric, tau, 200, false);
-  if (std::isfinite(symmetric_cost) && !(cost < 0.8 * symmetric_cost)) {
-    std::copy(symmetric, symmetric + 5, best);
-    cost = symmetric_cost;
-  }
+  const double cost = solve(best, tau, 200);
   if (!std::isfinite(cost)) return fit;
   fit.s0 = best[0];
   fit.slope = std::exp(best[1]);
@@ -126,6 +179,25 @@ FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max,
   fit.rms = std::sqrt(2.0 * cost / static_cast<double>(window.size()));
   fit.ok = true;
   return fit;
+}
+
+}  // namespace
+
+FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max, double tau, double length,
+                          double radius, double across_spacing_mm) {
+  const FootprintFit symmetric = FitSymmetric(window, s_max, tau, length);
+  const FootprintFit rolled = FitRolled(window, s_max, tau, length, radius);
+  if (!rolled.ok) return symmetric;
+  if (!symmetric.ok) return rolled;
+  // The rolled silhouette replaces the symmetric one only where the labels can tell them apart
+  // and it is within the rolls where it is steadier (footprint_fit.h says why):
+  // - it fits better (a local minimum of the five-parameter fit can be worse than the four's);
+  // - its sharp point lies at least one A-scan spacing across the needle from its axis line
+  //   (R |sin φ| ≥ the spacing): a smaller offset is below what the labels resolve;
+  // - |φ| ≤ 45°: the cut's chord is nearer horizontal than vertical.
+  const bool resolved = rolled.radius * std::abs(std::sin(rolled.roll_rad)) >= across_spacing_mm;
+  if (rolled.rms < symmetric.rms && resolved && std::abs(rolled.roll_rad) <= 0.25 * M_PI) return rolled;
+  return symmetric;
 }
 
 }  // namespace octcal::detection

@@ -44,14 +44,24 @@ struct FootprintFit {
   bool ok = false;
 };
 
-/// Fits s₀, k, v_c, R and φ (Ceres) to `window`, starting from the footprint's end `s_max` and
-/// from seven rolls −90°…90° (footprint_fit.cc says how one is kept); `tau` is the sigmoid's
-/// width, `length` the window's length (s₀ stays within ±length of s_max), `radius` the needle's
-/// nominal radius (mm): R stays within 0.7–1.4 × the larger of it and the footprint's half width,
-/// since near the sharp point R, k and φ are not separable from the labels alone (the cut's
-/// width grows as √(2R·k·Δs)·cos φ). ok = false with fewer than 8 footprint A-scans or when the
-/// solver gives no usable solution.
+/// Fits the footprint twice (Ceres) and keeps one fit:
+/// - symmetric: s₀, k, v_c, R with φ = 0, started from the footprint's end `s_max` and its
+///   median line (the detector's model before the roll, unchanged: a bevel facing up or down
+///   keeps its tip to the last bit);
+/// - rolled: s₀, k, v_c, R and φ, from seven rolls −90°…90° with a sigmoid 4× wider, then
+///   refined; R within 0.7–1.4 × the larger of `radius` (the needle's nominal radius, mm) and the
+///   footprint's half width, since near the sharp point R, k and φ are not separable from the
+///   labels alone (the cut's width grows as √(2R·k·Δs)·cos φ).
+/// The rolled fit is kept only when (1) its label RMS is lower; (2) its sharp point lies at least
+/// `across_spacing_mm` (the A-scan spacing across the needle) from its axis line, R |sin φ| ≥ it:
+/// a smaller offset is below what the labels sample, and there a free roll only trades with the
+/// axis line (added across-needle scatter, measured); (3) |φ| ≤ 45°: beyond, the cut's chord is
+/// nearer vertical than horizontal, the silhouette's tapering edge nearly straight, and φ trades
+/// with k and s₀ — on the simulated side rolls (60°–120°, 240°–300°) the rolled tips scattered
+/// 1.5–2× more than the symmetric ones (docs/real-data.md). `tau` is the sigmoid's width,
+/// `length` the window's length (s₀ stays within ±length of s_max). ok = false with fewer than 8
+/// footprint A-scans or when neither solver gives a usable solution.
 FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max, double tau, double length,
-                          double radius);
+                          double radius, double across_spacing_mm);
 
 }  // namespace octcal::detection

@@ -32,8 +32,16 @@ struct Footprint {
 // The A-scans of the paper's full-size lattice (5.9 µm × 24.2 µm) around the tip, with the
 // needle's axis at `angle_deg` to X; s_max is the largest s of a footprint A-scan (as the
 // locator sets it).
+constexpr double kDx = 3.01 / 512, kDy = 3.10 / 128;
+
+// The lattice's A-scan spacing across a needle at `angle_deg` to X (as the locator computes it).
+double AcrossSpacing(double angle_deg) {
+  const double a = angle_deg * M_PI / 180.0;
+  return std::hypot(std::sin(a) * kDx, std::cos(a) * kDy);
+}
+
 std::vector<WindowSample> Window(const Footprint& f, double angle_deg, double length, double* s_max) {
-  const double dx = 3.01 / 512, dy = 3.10 / 128, a = angle_deg * M_PI / 180.0;
+  const double dx = kDx, dy = kDy, a = angle_deg * M_PI / 180.0;
   std::vector<WindowSample> window;
   *s_max = -1e9;
   for (int j = -40; j <= 40; ++j) {
@@ -51,9 +59,8 @@ std::vector<WindowSample> Window(const Footprint& f, double angle_deg, double le
 
 // Noise-free labels on the full-size lattice: the tip's position along the axis to a quarter
 // of the B-scan spacing (6 µm; the tip detector's accuracy tests hold it to 2–4 µm over whole
-// volumes), across it to 3 µm, half the A-scan spacing (1 µm before the roll was a free
-// parameter: a small fitted roll now trades with the axis line's position); the radius (a nuisance parameter: it only
-// shapes the taper) to 10 %, the bevel's slope to 15 %.
+// volumes), across it to a micrometre; the radius (a nuisance parameter: it only shapes the
+// taper) to 10 %, the bevel's slope to 15 %. A bevel facing up keeps the symmetric fit: no roll.
 TEST(FootprintFitTest, RecoversTheTipOfItsOwnModel) {
   const double length = 0.3, tau = 0.3 * 3.01 / 512;
   for (const double angle : {0.0, 20.0, 75.0, 90.0}) {
@@ -61,39 +68,55 @@ TEST(FootprintFitTest, RecoversTheTipOfItsOwnModel) {
       const Footprint truth{0.0123, std::tan(bevel_deg * M_PI / 180.0), 0.0041, 0.155};
       double s_max = 0.0;
       const std::vector<WindowSample> window = Window(truth, angle, length, &s_max);
-      const FootprintFit fit = FitFootprint(window, s_max, tau, length, 0.31 / 2);
+      const FootprintFit fit = FitFootprint(window, s_max, tau, length, 0.31 / 2, AcrossSpacing(angle));
       ASSERT_TRUE(fit.ok) << angle << "°, bevel " << bevel_deg << "°";
+      EXPECT_EQ(fit.roll_rad, 0.0) << angle << "°, bevel " << bevel_deg << "°";
       EXPECT_NEAR(fit.s0, truth.s0, 0.006) << angle << "°, bevel " << bevel_deg << "°";
-      EXPECT_NEAR(fit.v_c, truth.v_c, 0.003) << angle << "°, bevel " << bevel_deg << "°";
+      EXPECT_NEAR(fit.v_c, truth.v_c, 0.001) << angle << "°, bevel " << bevel_deg << "°";
       EXPECT_NEAR(fit.radius / truth.radius, 1.0, 0.10) << angle << "°, bevel " << bevel_deg << "°";
       EXPECT_NEAR(fit.slope / truth.slope, 1.0, 0.15) << angle << "°, bevel " << bevel_deg << "°";
     }
   }
 }
 
-// A bevel rolled about the axis (its footprint tapers on one side more than on the other): the
-// cut's closing point along the axis to a quarter of the B-scan spacing as above, and the sharp
-// point across it — where a symmetric chord model is off by up to R sin φ (155 µm at 90°) — to
-// 3 µm, half an A-scan spacing. The roll itself is not asserted: near the sharp point it trades
-// with k and R (footprint_fit.h). Not covered, because the fit misses there (measured): a 12°
-// bevel facing sideways, whose cut widens by only 64 µm (11 A-scans) within the 0.3 mm window
-// (s₀ off by 60–70 µm: not determined); 90° with a 20° bevel (s₀ off by 18 µm) and −45° with a
-// 20° bevel (the sharp point 5 µm across): local minima the seven starts do not escape.
+// A bevel rolled about the axis by 30° (its footprint tapers on one side more than on the
+// other): the cut's closing point along the axis to a quarter of the B-scan spacing as above,
+// and the sharp point across it — where the symmetric chord is off by R sin φ (78 µm) —
+// to 3 µm, half an A-scan spacing. The roll itself is not asserted: near the sharp point it
+// trades with k and R (footprint_fit.h). Beyond 45° the symmetric fit is kept by design
+// (footprint_fit.h: there the fitted roll scattered the tips more than it corrected them).
+// Nearer the 45° limit the fit falls on either side of it (measured: at ±40° and ±45° the
+// symmetric fit was kept for some bevels of 12°, 20° and 30° — the rolled one either fitted a
+// roll past the limit or did not fit better), so those rolls are not asserted.
 TEST(FootprintFitTest, RecoversTheTipOfARolledBevel) {
   const double length = 0.3, tau = 0.3 * 3.01 / 512;
-  for (const double roll_deg : {30.0, 60.0, 90.0, -45.0, -90.0}) {
+  for (const double roll_deg : {30.0, -30.0}) {
     for (const double bevel_deg : {12.0, 20.0, 30.0}) {
-      if (bevel_deg == 12.0 && std::abs(roll_deg) == 90.0) continue;
-      if (bevel_deg == 20.0 && (roll_deg == 90.0 || roll_deg == -45.0)) continue;
       Footprint truth{0.0123, std::tan(bevel_deg * M_PI / 180.0), 0.0041, 0.155};
       truth.roll_rad = roll_deg * M_PI / 180.0;
       double s_max = 0.0;
       const std::vector<WindowSample> window = Window(truth, 20.0, length, &s_max);
-      const FootprintFit fit = FitFootprint(window, s_max, tau, length, 0.31 / 2);
+      const FootprintFit fit = FitFootprint(window, s_max, tau, length, 0.31 / 2, AcrossSpacing(20.0));
       ASSERT_TRUE(fit.ok) << roll_deg << "°, bevel " << bevel_deg << "°";
+      EXPECT_NE(fit.roll_rad, 0.0) << roll_deg << "°, bevel " << bevel_deg << "°: the rolled fit is kept";
       EXPECT_NEAR(fit.s0, truth.s0, 0.006) << roll_deg << "°, bevel " << bevel_deg << "°";
       EXPECT_NEAR(fit.tip_v, truth.TipV(), 0.003) << roll_deg << "°, bevel " << bevel_deg << "°";
     }
+  }
+}
+
+// A bevel facing sideways: the symmetric silhouette is kept (roll 0, the tip on the axis line).
+TEST(FootprintFitTest, KeepsTheSymmetricFitBeyondA45DegreeRoll) {
+  const double length = 0.3, tau = 0.3 * 3.01 / 512;
+  for (const double roll_deg : {60.0, 90.0, -90.0}) {
+    Footprint truth{0.0123, std::tan(20.0 * M_PI / 180.0), 0.0041, 0.155};
+    truth.roll_rad = roll_deg * M_PI / 180.0;
+    double s_max = 0.0;
+    const std::vector<WindowSample> window = Window(truth, 20.0, length, &s_max);
+    const FootprintFit fit = FitFootprint(window, s_max, tau, length, 0.31 / 2, AcrossSpacing(20.0));
+    ASSERT_TRUE(fit.ok) << roll_deg << "°";
+    EXPECT_EQ(fit.roll_rad, 0.0) << roll_deg << "°";
+    EXPECT_EQ(fit.tip_v, fit.v_c) << roll_deg << "°";
   }
 }
 
@@ -101,7 +124,7 @@ TEST(FootprintFitTest, TooFewFootprintAScansIsNoFit) {
   std::vector<WindowSample> window;
   for (int n = 0; n < 7; ++n) window.push_back({-0.01 * n, 0.0, true});
   for (int n = 0; n < 100; ++n) window.push_back({-0.001 * n, 0.2, false});
-  EXPECT_FALSE(FitFootprint(window, 0.0, 0.002, 0.3, 0.155).ok);
+  EXPECT_FALSE(FitFootprint(window, 0.0, 0.002, 0.3, 0.155, 0.006).ok);
 }
 
 }  // namespace

@@ -170,8 +170,11 @@ void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, co
       window.push_back({sp, vp, footprint.count({i, j}) > 0});
     }
   }
-  const FootprintFit fit =
-      FitFootprint(window, s_max, 0.3 * std::min(g.dx_mm, g.dy_mm), o.taper_fit_length_mm, 0.5 * o.needle_diameter_mm);
+  // The A-scan spacing across the needle: the lattice's spacings projected on the en-face
+  // direction across it.
+  const double across_spacing = std::hypot(across.x() * g.dx_mm, across.y() * g.dy_mm);
+  const FootprintFit fit = FitFootprint(window, s_max, 0.3 * std::min(g.dx_mm, g.dy_mm), o.taper_fit_length_mm,
+                                        0.5 * o.needle_diameter_mm, across_spacing);
   if (!fit.ok) {
     r->status = DetectionStatus::kNoNeedle;
     r->message = "too few footprint A-scans near the needle's end to fit its shape";
