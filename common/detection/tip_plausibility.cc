@@ -102,6 +102,27 @@ TipEndEvidence MeasureTipEnd(const Volume& volume, const std::vector<double>& bs
   return e;
 }
 
+bool BevelsDistinguishable(double k1, double k2, double radius_mm, double length_mm, double across_mm,
+                           double along_mm) {
+  auto half_width = [&](double k, double behind) {
+    const double u = std::min(radius_mm, k * behind);
+    return std::sqrt(std::max(0.0, 2.0 * radius_mm * u - u * u));
+  };
+  constexpr int kSteps = 1000;
+  const double step = length_mm / kSteps;
+  double run = 0.0;
+  for (int n = 0; n <= kSteps; ++n) {
+    const double behind = n * step;
+    if (2.0 * std::abs(half_width(k1, behind) - half_width(k2, behind)) >= across_mm) {
+      run += step;
+      if (run >= along_mm) return true;
+    } else {
+      run = 0.0;
+    }
+  }
+  return false;
+}
+
 double EndDistanceAllowance(const NeedleDetectorOptions& o, const VolumeGeometry& g) {
   if (o.method == TipMethod::kEnd) return o.end_window_mm;
   return std::max(o.needle_diameter_mm, 3.0 * std::max(g.dx_mm, g.dy_mm));
@@ -136,9 +157,17 @@ void CheckTipPlausibility(const Volume& volume, const std::vector<double>& bscan
   // 3. Footprint.
   if (options.method == TipMethod::kAxis) {
     const double bevel_deg = std::atan(r->taper_slope) * 180.0 / M_PI;
-    if (bevel_deg < p.min_bevel_deg || bevel_deg > p.max_bevel_deg) {
+    const double bound_deg = std::clamp(bevel_deg, p.min_bevel_deg, p.max_bevel_deg);
+    // The A-scan spacings along and across the needle's en-face direction.
+    const Eigen::Vector2d a_xy = Eigen::Vector2d(r->axis.x(), r->axis.y()).normalized();
+    const double along = std::hypot(a_xy.x() * g.dx_mm, a_xy.y() * g.dy_mm);
+    const double across = std::hypot(a_xy.y() * g.dx_mm, a_xy.x() * g.dy_mm);
+    if (bound_deg != bevel_deg &&
+        BevelsDistinguishable(r->taper_slope, std::tan(bound_deg * M_PI / 180.0), 0.5 * options.needle_diameter_mm,
+                              options.taper_fit_length_mm, across, along)) {
       m << "the footprint narrows to the tip like a " << bevel_deg << "° bevel, outside the " << p.min_bevel_deg << "–"
-        << p.max_bevel_deg << "° a needle's bevel has: the end found is not a needle's tip";
+        << p.max_bevel_deg << "° a needle's bevel has (and told apart from a " << bound_deg
+        << "° one at this sampling): the end found is not a needle's tip";
       return refuse(DetectionStatus::kTipImplausible);
     }
     if (r->taper_rms_residual_mm > p.max_footprint_rms) {

@@ -15,8 +15,11 @@
 ///    nominal). ρ > max_axis_rms_diameters·D says the cluster is not one straight needle →
 ///    kTipImplausible.
 /// 3. Footprint (`axis` only): the fitted bevel slope k = tan β must be a bevel's,
-///    β ∈ [min_bevel_deg, max_bevel_deg], and the silhouette must fit its labels, RMS of
-///    label residuals ≤ max_footprint_rms (0 perfect, 0.5 no better than a coin) → kTipImplausible.
+///    β ∈ [min_bevel_deg, max_bevel_deg] — or not distinguishable from the nearest bound at the
+///    volume's sampling (BevelsDistinguishable: at the real scanner's 47 µm lateral voxels no bevel
+///    steeper than 60° can be told from a square end, nor 3° from 5°) — and the silhouette must fit
+///    its labels, RMS of label residuals ≤ max_footprint_rms (0 perfect, 0.5 no better than a coin)
+///    → kTipImplausible.
 /// 4. The end (`end` only: the other methods model the tip's shape, check 3, and under the
 ///    paper's σ 40 speckle the corridor's bright voxels bridge every gap): along the axis a beyond the tip p, the
 ///    bright voxels (above their B-scan's threshold, outside the artefact rows) within the needle's radius r of the
@@ -80,6 +83,15 @@ TipEndEvidence MeasureTipEnd(const Volume& volume, const std::vector<double>& bs
                              const std::vector<bool>& artifact_row, const Eigen::Vector3d& tip_raw_mm,
                              const Eigen::Vector3d& axis_raw, double needle_diameter_mm,
                              const TipPlausibilityOptions& options);
+
+/// Check 3's resolution: whether the footprints of bevels with slopes k1 and k2 (tan β) on a tube
+/// of radius R differ in what a lattice with A-scan spacings `across_mm` (across the needle) and
+/// `along_mm` (along it) labels within the fit's window of `length_mm` behind the cut's end.
+/// Footprint full width 2h, h(Δs) = √(2Ru − u²), u = min(R, k Δs) (the symmetric model); the two
+/// are told apart when their widths differ by at least one across spacing over a stretch at least
+/// one along spacing long (so that some row of A-scans sees the difference whatever the lattice's
+/// phase).
+bool BevelsDistinguishable(double k1, double k2, double radius_mm, double length_mm, double across_mm, double along_mm);
 
 /// Check 4's allowance for the detector's tip method: how far behind the needle's end its tip may lie (mm).
 double EndDistanceAllowance(const NeedleDetectorOptions& options, const VolumeGeometry& geometry);

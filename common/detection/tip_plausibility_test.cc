@@ -63,7 +63,9 @@ TEST(TipPlausibilityTest, EndDistanceIsTheDistanceFromTheTipToTheNeedlesEnd) {
     const TipEndEvidence e = MeasureTipEnd(v, s.threshold, s.artifact, kTo - behind * kAxis, kAxis, 0.31, {});
     EXPECT_NEAR(e.end_distance_mm, behind, 0.06) << "tip " << behind << " mm behind the end";
     EXPECT_FALSE(e.reaches_edge);
-    if (behind > 0.0) EXPECT_GT(e.corridor_voxels, 0);  // at the end itself nothing lies beyond
+    if (behind > 0.0) {
+      EXPECT_GT(e.corridor_voxels, 0);  // at the end itself nothing lies beyond
+    }
   }
 }
 
@@ -139,7 +141,7 @@ TEST(TipPlausibilityTest, TheHookRefusesATipThatIsNotAtTheNeedlesEnd) {
 
 // Checks 1–3, each on a tip that passes the others, at the rod's end: out of the box, a crooked
 // needle (points 0.8 mm RMS about the axis, more than two 0.31 mm diameters), a footprint whose
-// slope is no bevel's (2°, 75°) or whose silhouette does not fit (label RMS 0.45).
+// slope is no bevel's (2°, 75°: where the sampling tells) or whose silhouette does not fit (label RMS 0.45).
 TEST(TipPlausibilityTest, RefusesATipOutOfTheBoxOrOfANeedleThatIsNoBevelledTube) {
   const Volume v = Rod(kFrom, kTo);
   const Scan s = Flat(v);
@@ -160,11 +162,29 @@ TEST(TipPlausibilityTest, RefusesATipOutOfTheBoxOrOfANeedleThatIsNoBevelledTube)
   crooked.axis_rms_residual_mm = 0.8;
   EXPECT_EQ(check(crooked).status, DetectionStatus::kTipImplausible);
   EXPECT_NE(check(crooked).message.find("straight"), std::string::npos) << check(crooked).message;
+  // On the real scanner's 47 µm lattice a 2° taper is told from a 5° one (their widths differ by
+  // more than a voxel over the last 0.15 mm of the window), a 75° or 85° one not from 60° (all
+  // reach nearly full width within one voxel of the end), so those pass.
+  for (const double bevel_deg : {2.0, 75.0, 85.0}) {
+    NeedleDetection flat = Plausible();
+    flat.taper_slope = std::tan(bevel_deg * M_PI / 180.0);
+    if (bevel_deg < 5.0) {
+      EXPECT_EQ(check(flat).status, DetectionStatus::kTipImplausible) << bevel_deg;
+      EXPECT_NE(check(flat).message.find("bevel"), std::string::npos) << check(flat).message;
+    } else {
+      EXPECT_TRUE(check(flat).ok()) << bevel_deg << "°: " << check(flat).message;
+    }
+  }
+  // On a lattice of 10 µm (the simulator's full size is 5.9 × 24 µm) both are refused.
+  const Volume fine(VoxelType::kUint8, VolumeGeometry{200, 220, 260, 0.01, 0.01, 0.005859375});
   for (const double bevel_deg : {2.0, 75.0}) {
     NeedleDetection flat = Plausible();
     flat.taper_slope = std::tan(bevel_deg * M_PI / 180.0);
-    EXPECT_EQ(check(flat).status, DetectionStatus::kTipImplausible) << bevel_deg;
-    EXPECT_NE(check(flat).message.find("bevel"), std::string::npos) << check(flat).message;
+    flat.tip_raw_mm = flat.tip_mm = kTo;
+    flat.axis = kAxis;
+    CheckTipPlausibility(fine, std::vector<double>(220, 50.0), std::vector<bool>(260, false), std::nullopt, o, &flat);
+    EXPECT_EQ(flat.status, DetectionStatus::kTipImplausible) << bevel_deg;
+    EXPECT_NE(flat.message.find("bevel"), std::string::npos) << flat.message;
   }
   NeedleDetection misfit = Plausible();
   misfit.taper_rms_residual_mm = 0.45;
