@@ -256,6 +256,11 @@ TEST_F(CliTest, RealHexapodFixturesCalibrateWithoutScaleFlagAndRefuseBrokenTips)
   int not_at_end = 0;
   for (const auto& f : ev.at("failed_frames")) not_at_end += f.at("reason") == "tip not at the needle's end";
   EXPECT_EQ(not_at_end, 2) << ev.at("failed_frames").dump();
+  // design.md §3: the refusals, and the outlying frames apart from the errors (none among these 8:
+  // each is within tens of µm of the others).
+  EXPECT_EQ(ev.at("refused_frames"), ev.at("failed_frames"));
+  EXPECT_TRUE(ev.at("outlier_frames").is_array());
+  EXPECT_GT(ev.at("outlier_fence_mm").get<double>(), 0.0);
 
   r = Octcal("calibrate " + data.string() + " --frames 0:23 --detector end --scale rigid");
   EXPECT_EQ(r.exit_code, 1);
@@ -270,6 +275,10 @@ TEST_F(CliTest, RealHexapodFixturesCalibrateWithoutScaleFlagAndRefuseBrokenTips)
   EXPECT_EQ(n.at("scale_model"), "per-axis");
   const std::string chose = n.at("detector_choice");
   EXPECT_NE(chose.find("chosen from the data"), std::string::npos) << chose;
+  // design.md §3: the choice and its reason in one field, too.
+  const std::string reason = n.at("choice_reason");
+  EXPECT_NE(reason.find("mirrored"), std::string::npos) << reason;
+  EXPECT_NE(reason.find("leave-one-out"), std::string::npos) << reason;
 }
 
 // The experiment command end to end at tiny size: every table is there, and the two closed forms

@@ -383,6 +383,7 @@ int RunCalibrate(CalibrateArgs& a) {
   const std::string& scale_reason = chosen.scale_reason;
   const RegistrationSummary& s = chosen.s;
   nlohmann::json j{{"method", ToString(s.method)},
+                   {"choice_reason", "detector: " + detector_reason + "; scale model: " + scale_reason},
                    {"scale_choice", scale_reason},
                    {"detector_choice", detector_reason},
                    {"scale_model", ToString(s.scale_model)},
@@ -512,9 +513,10 @@ int RunEvaluate(EvaluateArgs& a) {
                    {"errors_mm", errors},
                    {"frames", frames},
                    {"failed_frames", failed},
+                   {"refused_frames", failed},
                    {"error_stats_mm", StatsJson(s)},
                    {"outlier_fence_mm", fence_mm},
-                   {"outlying_frames", outlying}};
+                   {"outlier_frames", outlying}};
   std::ostringstream h;
   h << std::fixed << std::setprecision(2) << "held-out error of " << a.calibration << " on " << errors.size()
     << " frames (" << failed.size() << " without a tip): mean " << 1000 * s.mean << " µm, median " << 1000 * s.median
