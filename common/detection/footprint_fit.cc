@@ -184,8 +184,9 @@ FootprintFit FitRolled(const std::vector<WindowSample>& window, double s_max, do
 }  // namespace
 
 FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max, double tau, double length,
-                          double radius, double across_spacing_mm) {
+                          double radius, double across_spacing_mm, bool fit_roll) {
   const FootprintFit symmetric = FitSymmetric(window, s_max, tau, length);
+  if (!fit_roll) return symmetric;
   const FootprintFit rolled = FitRolled(window, s_max, tau, length, radius);
   if (!rolled.ok) return symmetric;
   if (!symmetric.ok) return rolled;

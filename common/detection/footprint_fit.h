@@ -60,8 +60,9 @@ struct FootprintFit {
 /// with k and s₀ — on the simulated side rolls (60°–120°, 240°–300°) the rolled tips scattered
 /// 1.5–2× more than the symmetric ones (docs/real-data.md). `tau` is the sigmoid's width,
 /// `length` the window's length (s₀ stays within ±length of s_max). ok = false with fewer than 8
-/// footprint A-scans or when neither solver gives a usable solution.
+/// footprint A-scans or when neither solver gives a usable solution. `fit_roll` false: the
+/// symmetric fit only.
 FootprintFit FitFootprint(const std::vector<WindowSample>& window, double s_max, double tau, double length,
-                          double radius, double across_spacing_mm);
+                          double radius, double across_spacing_mm, bool fit_roll = true);
 
 }  // namespace octcal::detection

@@ -150,6 +150,11 @@ struct NeedleDetectorOptions {
   double max_width_diameters = 4.0;
   // Tip localisation (axis method).
   double taper_fit_length_mm = 0.3;
+  /// Whether the footprint fit may take a rolled bevel (footprint_fit.h). Off by default: on the
+  /// simulated rolls of 120° and 240° (bevel 20°, small size) the rolled fit's tips scattered
+  /// 2.5× more than the symmetric ones (mean e_i 28.2 and 25.5 µm against 10.9 and 10.2), at 30°
+  /// 2.2× less (5.6 against 12.1 µm) — docs/real-data.md.
+  bool fit_bevel_roll = false;
   /// Tip method `end`: the length L of needle (mm) behind its distal end whose voxels'
   /// centroid is reported.
   double end_window_mm = 0.5;

@@ -174,7 +174,7 @@ void LocateTipAxis(const Volume& volume, const Segmentation& seg, int needle, co
   // direction across it.
   const double across_spacing = std::hypot(across.x() * g.dx_mm, across.y() * g.dy_mm);
   const FootprintFit fit = FitFootprint(window, s_max, 0.3 * std::min(g.dx_mm, g.dy_mm), o.taper_fit_length_mm,
-                                        0.5 * o.needle_diameter_mm, across_spacing);
+                                        0.5 * o.needle_diameter_mm, across_spacing, o.fit_bevel_roll);
   if (!fit.ok) {
     r->status = DetectionStatus::kNoNeedle;
     r->message = "too few footprint A-scans near the needle's end to fit its shape";
