@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The operating room's topology (issue 19, docs/security.md): four network namespaces joined by
+# The operating room's topology (docs/security.md): four network namespaces joined by
 # a Linux bridge stand for its machines, each with its own /dev/shm (a tmpfs bound over it in
 # the host's processes) and only its own identities:
 #   robot-host         10.73.0.11  octcal-robot
