@@ -25,15 +25,20 @@ struct SimRun {
   DriftTrackerSummary last;
 };
 
-// `wrong`: frames whose detected tip is off by the given OCT vector (a detection on the wrong structure).
-SimRun Simulate(const MountDrift& drift, int frames, std::uint64_t seed,
-                const std::vector<std::pair<int, Eigen::Vector3d>>& wrong = {}) {
+// The tiny simulated world with full poses whose mount drifts (and steps) as `drift` says.
+SimulatedWorld DriftingWorld(const MountDrift& drift, std::uint64_t seed) {
   SimulatedWorldOptions o;
   o.geometry = PaperGeometry(VolumeSize::kTiny);
   o.full_poses = true;
   o.mount_drift = drift;
   o.seed = seed;
-  const SimulatedWorld world(o);
+  return SimulatedWorld(o);
+}
+
+// `wrong`: frames whose detected tip is off by the given OCT vector (a detection on the wrong structure).
+SimRun Simulate(const MountDrift& drift, int frames, std::uint64_t seed,
+                const std::vector<std::pair<int, Eigen::Vector3d>>& wrong = {}) {
+  const SimulatedWorld world = DriftingWorld(drift, seed);
   const std::vector<Eigen::Vector3d> moves = world.RandomTrajectory(frames, 1.0);
   std::mt19937 rng(static_cast<std::uint32_t>(seed));
   std::normal_distribution<double> n(0.0, 1.0);
@@ -200,12 +205,7 @@ Trace Follow(const MountDrift& drift, int frames, std::uint64_t seed,
              const std::function<Eigen::Vector3d(double)>& shift, const std::function<bool(int)>& fed,
              const Eigen::Vector3d& tip_sigma_O_mm = Eigen::Vector3d(0.003, 0.003, 0.0015),
              double alarm_threshold_mm = DriftTrackerOptions{}.alarm_threshold_mm) {
-  SimulatedWorldOptions o;
-  o.geometry = PaperGeometry(VolumeSize::kTiny);
-  o.full_poses = true;
-  o.mount_drift = drift;
-  o.seed = seed;
-  const SimulatedWorld world(o);
+  const SimulatedWorld world = DriftingWorld(drift, seed);
   const std::vector<Eigen::Vector3d> moves = world.RandomTrajectory(frames, 1.0);
   std::mt19937 rng(static_cast<std::uint32_t>(seed));
   std::normal_distribution<double> n(0.0, 1.0);
