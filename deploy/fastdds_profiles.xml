@@ -24,6 +24,15 @@
   (seen as a restarted service that got no sample, and as secured pipelines whose estimator
   never heard the operator, with the ports of earlier runs left in /dev/shm). A UDP port of a dead process is
   closed by the kernel, and the next process to bind it starts clean.
+  Discovery on one host is by unicast too, to the ports of participant ids 0-31 on 127.0.0.1
+  (initial peers, maxInitialPeersRange; at most 32 octcal processes per host and domain), not by
+  multicast: Fast DDS 2.9 reads a participant's announcements on one thread per socket, and with
+  a multicast socket beside the unicast one two newly discovered peers can be handled at once;
+  SecurityManager::match_builtin_endpoints then fills one shared temporary for both, and one
+  peer's handshake endpoint is matched with the other's locators. That pair never authenticates:
+  one side re-sent its handshake request every second and the other's replies went to every
+  participant but the requester (seen with tcpdump), with nothing logged: a stuck pair in 5 of 9
+  runs of the two replay tests run side by side, none in 12 since (docs/known-issues.md).
   The calibration and the distortion model are reliable and transient-local with depth 1: a
   late joiner gets the latest at once.
 -->
@@ -35,6 +44,7 @@
         <type>UDPv4</type>
         <sendBufferSize>8388608</sendBufferSize>
         <receiveBufferSize>8388608</receiveBufferSize>
+        <maxInitialPeersRange>32</maxInitialPeersRange>
       </transport_descriptor>
     </transport_descriptors>
 
@@ -48,6 +58,12 @@
             <leaseDuration><sec>5</sec></leaseDuration>
             <leaseAnnouncement><sec>1</sec></leaseAnnouncement>
           </discovery_config>
+          <metatrafficUnicastLocatorList>
+            <locator><udpv4><address>0.0.0.0</address></udpv4></locator>
+          </metatrafficUnicastLocatorList>
+          <initialPeersList>
+            <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
+          </initialPeersList>
         </builtin>
         <useBuiltinTransports>false</useBuiltinTransports>
         <userTransports>

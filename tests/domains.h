@@ -26,6 +26,7 @@ inline constexpr int kDeployProfiles = 98;
 inline constexpr int kPipelineReplayed = 61;
 inline constexpr int kPipelineSimulated = 62;
 inline constexpr int kPipelineReplayedInTheOpen = 65;
+inline constexpr int kPipelineNoVolumes = 63;
 inline constexpr int kSecurity = 70;      ///< 70 to 74, one per case
 inline constexpr int kReplay = 10;        ///< 10 to 15: tiny and small, live, replay and cut
 inline constexpr int kKillRestart = 20;   ///< 20 to 24, one per victim
@@ -33,7 +34,7 @@ inline constexpr int kWriterLeaves = 30;  ///< 30 to 37, one per (leave, when)
 inline constexpr int kLiveMode = 75;      ///< 75 to 77: lossless, reference, latest
 
 /// [first, last] of each entry above.
-inline constexpr std::array<std::pair<int, int>, 15> kRanges = {
+inline constexpr std::array<std::pair<int, int>, 16> kRanges = {
     {{kNavigationBridge, kNavigationBridge},
      {kDistortionCorrection, kDistortionCorrection + 1},
      {kAcquisition, kAcquisition},
@@ -44,6 +45,7 @@ inline constexpr std::array<std::pair<int, int>, 15> kRanges = {
      {kPipelineReplayed, kPipelineReplayed},
      {kPipelineSimulated, kPipelineSimulated},
      {kPipelineReplayedInTheOpen, kPipelineReplayedInTheOpen},
+     {kPipelineNoVolumes, kPipelineNoVolumes},
      {kSecurity, kSecurity + 4},
      {kReplay, kReplay + 5},
      {kKillRestart, kKillRestart + 4},

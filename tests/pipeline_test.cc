@@ -96,6 +96,30 @@ class PipelineTest : public ::testing::Test {
 };
 fs::path PipelineTest::suite_dir_;
 
+// A run whose volumes never come (no acquisition running): the robot controller tries each
+// request the times it is told, then ends the run as failed on octcal/robot/run, and the
+// operator's `calibrate --live` says so at once, with the robot's reason, instead of waiting
+// for its own timeout.
+TEST_F(PipelineTest, ARunWithoutVolumesEndsWithTheRobotsReason) {
+  domain_ = testing::domains::kPipelineNoVolumes;
+  const std::string run = (suite_dir_ / "run").string();
+  Start("octcal-estimation", {});
+  Process& robot = Start("octcal-robot", {"--dataset", run, "--acquisition-timeout", "1", "--retries", "1"});
+  nlohmann::json live;
+  const auto started = std::chrono::steady_clock::now();
+  EXPECT_EQ(Octcal({"calibrate", "--live", "--trajectory", "dataset", "--timeout", "120"}, &live, "live"), 1)
+      << live.dump();
+  // Two tries of about a second each for move 0, then the report: far below the 120 s timeout.
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count(), 60.0) << live.dump();
+  const std::string status = live.value("status", "");
+  EXPECT_NE(status.find("the robot controller ended run"), std::string::npos) << status;
+  EXPECT_NE(status.find("(failed): move 0 was not acquired after 2 tries (no volume acquisition running)"),
+            std::string::npos)
+      << status;
+  EXPECT_NE(robot.Stderr().find("run aborted"), std::string::npos) << robot.Stderr();
+  ASSERT_NO_FATAL_FAILURE(StopAll());
+}
+
 // The distributed pipeline replaying a recorded run gives the offline `octcal calibrate` result:
 // the same detections, corrections and solver on the same data, so to rounding (1e-9).
 // A navigation subscriber started afterwards receives it at once, and a restarted estimator

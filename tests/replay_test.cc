@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <sstream>
 #include <string>
@@ -107,7 +108,7 @@ TEST_P(ReplayTest, ReplayedVolumesGiveTheLiveTips) {
   // Live: the recorder and the tip detection both read the volumes, the echo the tips.
   Process& recorder = Start("octcal-recorder", {"--out", session}, live_domain);
   Process& live_tips =
-      Start("echo", {"echo", "octcal/tip/raw", "--count", std::to_string(kFrames), "--timeout", "600"}, live_domain);
+      Start("echo", {"echo", "octcal/tip/raw", "--count", std::to_string(kFrames), "--timeout", "240"}, live_domain);
   Start("octcal-estimation", {}, live_domain);
   Start("octcal-distortion", {"--model", run + "/dataset.json"}, live_domain);
   Start("octcal-tip-detection", {}, live_domain);
@@ -117,7 +118,7 @@ TEST_P(ReplayTest, ReplayedVolumesGiveTheLiveTips) {
   Start("octcal-acquisition", {"--dataset", run, "--volume-readers", "2"}, live_domain);
   Start("octcal-robot", {"--dataset", run}, live_domain);
   nlohmann::json live;
-  ASSERT_EQ(Octcal({"calibrate", "--live", "--trajectory", "dataset", "--timeout", "600"}, live_domain, &live, "live"),
+  ASSERT_EQ(Octcal({"calibrate", "--live", "--trajectory", "dataset", "--timeout", "240"}, live_domain, &live, "live"),
             0)
       << live.dump();
   ASSERT_EQ(live_tips.WaitFor(60s).value_or(-1), 0) << live_tips.Stderr();
@@ -130,8 +131,7 @@ TEST_P(ReplayTest, ReplayedVolumesGiveTheLiveTips) {
   // the acquisition (DDS Security: the one role that may write volumes).
   Start("octcal-distortion", {"--model", run + "/dataset.json"}, replay_domain);
   Start("octcal-tip-detection", {}, replay_domain);
-  Process& replay_tips =
-      Start("echo", {"echo", "octcal/tip/raw", "--count", std::to_string(kFrames), "--timeout", "600"}, replay_domain);
+  Process& replay_tips = Start("echo", {"echo", "octcal/tip/raw", "--timeout", "240"}, replay_domain);
   ASSERT_NO_FATAL_FAILURE(WaitForReaders(replay_domain, "octcal/tip/raw", 2));  // the distortion and the echo
   nlohmann::json replay;
   ASSERT_EQ(
@@ -139,21 +139,41 @@ TEST_P(ReplayTest, ReplayedVolumesGiveTheLiveTips) {
              replay_domain, &replay, "replay"),
       0)
       << replay.dump();
-  EXPECT_EQ(replay.at("topics").at("octcal/oct/volume"), kFrames);
-  ASSERT_EQ(replay_tips.WaitFor(120s).value_or(-1), 0) << replay_tips.Stderr();
-  const std::vector<nlohmann::json> tips = Tips(replay_tips);
-  ASSERT_EQ(tips.size(), expected.size());
-  // The same voxels through the same detector and model: the same doubles, bit for bit (the
-  // JSON prints them to round-trip precision).
-  int found = 0;
-  for (std::size_t k = 0; k < tips.size(); ++k) {
-    EXPECT_EQ(tips[k].at("header").at("move_id"), expected[k].at("header").at("move_id")) << k;
-    EXPECT_EQ(tips[k].at("volume_time_ns"), expected[k].at("volume_time_ns")) << k;
-    EXPECT_EQ(tips[k].at("status"), expected[k].at("status")) << k;
-    EXPECT_EQ(tips[k].at("tip_mm"), expected[k].at("tip_mm")) << k;
-    EXPECT_EQ(tips[k].at("tip_raw_mm"), expected[k].at("tip_raw_mm")) << k;
-    found += tips[k].at("status") == "ok";
+  EXPECT_TRUE(replay.at("topics_without_subscribers").empty()) << replay.dump();
+  // Every volume the recorder got: the live tips' and, when the robot visited a move again, that
+  // move's first one too. A volatile reader that matched a writer a moment after the writer
+  // matched it skips what was written in between (docs/known-issues.md): the live detection's
+  // first volume (the robot then visits that move again) or the replayed detection's.
+  const int replayed = replay.at("topics").at("octcal/oct/volume").get<int>();
+  EXPECT_GE(replayed, kFrames) << replay.dump();
+  std::vector<nlohmann::json> tips = Tips(replay_tips);
+  for (auto last_growth = std::chrono::steady_clock::now();
+       static_cast<int>(tips.size()) < replayed && std::chrono::steady_clock::now() - last_growth < 15s;) {
+    std::this_thread::sleep_for(100ms);
+    const std::size_t before = tips.size();
+    tips = Tips(replay_tips);
+    if (tips.size() > before) last_growth = std::chrono::steady_clock::now();
   }
+  ASSERT_NO_FATAL_FAILURE(Stop(replay_tips));
+  EXPECT_GE(static_cast<int>(tips.size()), replayed - 1) << replay_tips.Stderr() << "\nreplay: " << replay.dump();
+  // The same voxels through the same detector and model: the same doubles, bit for bit (the
+  // JSON prints them to round-trip precision), for every volume both detections saw.
+  std::map<std::uint64_t, nlohmann::json> live_by_volume;
+  for (const nlohmann::json& t : expected) live_by_volume.emplace(t.at("volume_time_ns").get<std::uint64_t>(), t);
+  int found = 0, compared = 0;
+  for (const nlohmann::json& t : tips) {
+    const auto it = live_by_volume.find(t.at("volume_time_ns").get<std::uint64_t>());
+    if (it == live_by_volume.end()) continue;  // a volume the live detection skipped
+    const nlohmann::json& live_tip = it->second;
+    ++compared;
+    EXPECT_EQ(t.at("header").at("move_id"), live_tip.at("header").at("move_id")) << live_tip.dump();
+    EXPECT_EQ(t.at("status"), live_tip.at("status")) << live_tip.dump();
+    EXPECT_EQ(t.at("tip_mm"), live_tip.at("tip_mm")) << live_tip.dump();
+    EXPECT_EQ(t.at("tip_raw_mm"), live_tip.at("tip_raw_mm")) << live_tip.dump();
+    found += t.at("status") == "ok";
+  }
+  // At most one volume skipped by each detection.
+  EXPECT_GE(compared, kFrames - 1) << replay_tips.Stdout();
   // Most frames must give a tip, or the comparison proves little; tiny volumes (the needle's
   // section a few voxels across) refuse a few of them, in the live run and the replay alike.
   EXPECT_GE(found, kFrames * 3 / 4) << "a replay of refusals proves little";

@@ -2,9 +2,10 @@
 # The README's test command: install what is missing, build, run the whole test suite.
 #
 # A failed test whose processes talk secured DDS (labels dds, security, faults, topology) gets
-# one second run: with Fast DDS 2.9, a pair of secured participants on one host sometimes never
-# matches (docs/known-issues.md), and the test then fails on a timeout whatever the code under
-# test does. Any other failure, or a second failure, fails the suite.
+# one second run: Fast DDS 2.9 left a pair of secured participants on one host unauthenticated
+# now and then (docs/known-issues.md; worked around by unicast discovery, none seen since), and
+# a test then fails on a timeout whatever the code under test does. Any other failure, or a
+# second failure, fails the suite.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 build="${OCTCAL_BUILD_DIR:-$root/build}"

@@ -13,8 +13,9 @@
   The addresses are those of docker/compose.yaml's network and of tests/or_topology.sh's
   namespaces: robot controller host 10.73.0.11, OCT host 10.73.0.12, segmentation workstation
   10.73.0.13, navigation host 10.73.0.14. An OR with other addresses edits them here (and
-  there). Each host's participants take the well-known ports of participant ids 0-3 (Fast DDS
-  sends initial announcements to those): at most four octcal processes per host.
+  there). Each host's participants take the well-known ports of participant ids 0-31 (Fast DDS
+  sends its announcements to those, maxInitialPeersRange): at most 32 octcal processes per host
+  and domain.
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
@@ -24,6 +25,7 @@
         <type>UDPv4</type>
         <sendBufferSize>8388608</sendBufferSize>
         <receiveBufferSize>8388608</receiveBufferSize>
+        <maxInitialPeersRange>32</maxInitialPeersRange>
       </transport_descriptor>
     </transport_descriptors>
 

@@ -3,7 +3,7 @@
 # IDL samples and library types (the core here; detections and registrations in libraries of
 # their own, so that a service links only what it uses).
 octcal_library(dds
-  SOURCES node.cc log.cc data_sharing_files.cc service_main.cc conversions.cc in_place_volume.cc shared_pages.cc sample_checks.cc
+  SOURCES node.cc peer_log.cc log.cc data_sharing_files.cc service_main.cc conversions.cc in_place_volume.cc shared_pages.cc sample_checks.cc
   DEPS octcal::idl octcal::volume octcal::distortion CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)
 target_compile_definitions(octcal_dds PRIVATE
   OCTCAL_DEFAULT_PROFILES_FILE="${PROJECT_SOURCE_DIR}/deploy/fastdds_profiles.xml"

@@ -223,6 +223,12 @@ nlohmann::json ToJson(const msg::RobotState& s) {
 nlohmann::json ToJson(const msg::AcquisitionRequest& s) {
   return {{"header", ToJson(s.header())}, {"flat_slide", s.flat_slide()}};
 }
+nlohmann::json ToJson(const msg::RunStatus& s) {
+  return {{"header", ToJson(s.header())},
+          {"state", NameOrValue(kRunStateNames, s.state())},
+          {"move_count", s.move_count()},
+          {"message", Text(s.message().to_string())}};
+}
 nlohmann::json ToJson(const msg::AcquisitionStatus& s) {
   return {{"header", ToJson(s.header())},
           {"outcome", NameOrValue(kAcquisitionOutcomeNames, s.outcome())},

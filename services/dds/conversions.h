@@ -56,6 +56,11 @@ std::optional<DetectionStatus> FromMsg(msg::TipStatus status);
 /// The names of the IDL's own enums (in JSON and logs).
 inline constexpr EnumNames<msg::ControlCommand, 3> kControlCommandNames{
     {{msg::CONTROL_START, "start"}, {msg::CONTROL_WATCH, "watch"}, {msg::CONTROL_STOP, "stop"}}};
+inline constexpr EnumNames<msg::RunState, 5> kRunStateNames{{{msg::RUN_STARTED, "started"},
+                                                             {msg::RUN_DONE, "done"},
+                                                             {msg::RUN_INCOMPLETE, "incomplete"},
+                                                             {msg::RUN_STOPPED, "stopped"},
+                                                             {msg::RUN_FAILED, "failed"}}};
 inline constexpr EnumNames<msg::AcquisitionOutcome, 2> kAcquisitionOutcomeNames{
     {{msg::ACQUISITION_OK, "ok"}, {msg::ACQUISITION_FAILED, "failed"}}};
 /// As the drift tracker's statuses are named (common/estimation/drift_tracker.h).
@@ -70,6 +75,7 @@ Eigen::Matrix4d MatrixOf(const msg::HandEyeCalibration& calibration);
 
 nlohmann::json ToJson(const msg::SampleHeader& s);
 nlohmann::json ToJson(const msg::RobotState& s);
+nlohmann::json ToJson(const msg::RunStatus& s);
 nlohmann::json ToJson(const msg::AcquisitionRequest& s);
 nlohmann::json ToJson(const msg::AcquisitionStatus& s);
 nlohmann::json ToJson(const msg::SimRobotMotion& s);

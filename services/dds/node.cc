@@ -168,7 +168,10 @@ Node::Node(const NodeOptions& options, eprosima::fastdds::dds::DomainParticipant
         "the network can read and write every octcal topic of domain {}",
         why_off, options.name, options.domain_id);
   }
-  participant_ = factory->create_participant(options.domain_id, qos, listener);
+  // The peer log hears discovery only (no status: with one, it would take the readers' data).
+  participant_ = listener ? factory->create_participant(options.domain_id, qos, listener)
+                          : factory->create_participant(options.domain_id, qos, &peer_log_,
+                                                        eprosima::fastdds::dds::StatusMask::none());
   if (!participant_) {
     throw std::runtime_error("cannot create a DDS participant on domain " + std::to_string(options.domain_id) +
                              (secure ? " with the identity " + options.security_role + " of " + security_dir +
@@ -219,7 +222,7 @@ std::string Node::WhyNoEndpoint(const TopicSpec& spec, const char* verb) const {
 }
 
 eprosima::fastdds::dds::DataWriter* Node::CreateWriter(const TopicSpec& spec, eprosima::fastdds::dds::Topic* topic) {
-  auto* writer = publisher_->create_datawriter_with_profile(topic, std::string(spec.profile));
+  auto* writer = publisher_->create_datawriter_with_profile(topic, std::string(spec.profile), &writer_match_log_);
   if (!writer) {
     throw std::runtime_error(std::string(spec.name) + ": cannot create a writer" + WhyNoEndpoint(spec, "write"));
   }

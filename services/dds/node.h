@@ -35,6 +35,7 @@
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
 #include "services/dds/data_sharing_files.h"
+#include "services/dds/peer_log.h"
 #include "services/dds/topic_types.h"
 #include "services/dds/topics.h"
 
@@ -76,7 +77,8 @@ void DeliverBetweenParticipantsAsBetweenProcesses();
 /// what failed (profile file, participant, type, topic, endpoint).
 class Node {
  public:
-  /// `listener` (optional, outliving the node) hears discovery events.
+  /// `listener` (optional, outliving the node) hears discovery events; without one the node logs
+  /// its peers (peer_log.h).
   explicit Node(const NodeOptions& options, eprosima::fastdds::dds::DomainParticipantListener* listener = nullptr);
   ~Node();
   Node(const Node&) = delete;
@@ -95,6 +97,8 @@ class Node {
 
  private:
   NodeOptions options_;
+  PeerLog peer_log_;
+  WriterMatchLog writer_match_log_;
   eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
   eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
   eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
@@ -231,6 +235,12 @@ class Reader : public eprosima::fastdds::dds::DataReaderListener {
       }
     } while (WaitForUnread(reader_, deadline));
     return nullptr;
+  }
+
+  void on_subscription_matched(eprosima::fastdds::dds::DataReader* reader,
+                               const eprosima::fastdds::dds::SubscriptionMatchedStatus& status) override {
+    TraceMatch("reader", reader->get_topicdescription()->get_name(), status.last_publication_handle,
+               status.current_count, status.current_count_change);
   }
 
   void on_data_available(eprosima::fastdds::dds::DataReader* reader) override {

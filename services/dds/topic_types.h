@@ -62,6 +62,8 @@ bool VisitTopic(const std::string& name, F&& f) {
   using namespace octcal::msg;
   if (name == kRobotState.name)
     f(TypeTag<RobotStatePubSubType>{}, kRobotState);
+  else if (name == kRunStatus.name)
+    f(TypeTag<RunStatusPubSubType>{}, kRunStatus);
   else if (name == kAcquisitionRequest.name)
     f(TypeTag<AcquisitionRequestPubSubType>{}, kAcquisitionRequest);
   else if (name == kAcquisitionStatus.name)

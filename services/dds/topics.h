@@ -16,6 +16,7 @@ struct TopicSpec {
 };
 
 inline constexpr TopicSpec kRobotState{"octcal/robot/state", "octcal::msg::RobotState", "octcal_stream"};
+inline constexpr TopicSpec kRunStatus{"octcal/robot/run", "octcal::msg::RunStatus", "octcal_durable"};
 inline constexpr TopicSpec kAcquisitionRequest{"octcal/acquisition/request", "octcal::msg::AcquisitionRequest",
                                                "octcal_events"};
 inline constexpr TopicSpec kAcquisitionStatus{"octcal/acquisition/status", "octcal::msg::AcquisitionStatus",
@@ -44,9 +45,9 @@ inline constexpr TopicSpec kProgress{"octcal/calibration/progress", "octcal::msg
                                      "octcal_stream"};
 inline constexpr TopicSpec kHealth{"octcal/calibration/health", "octcal::msg::CalibrationHealth", "octcal_durable"};
 
-inline constexpr std::array<TopicSpec, 13> kAllTopics{
-    kRobotState, kAcquisitionRequest, kAcquisitionStatus, kSimRobotMotion, kVolume,   kSlide, kDistortion,
-    kTipRaw,     kTipCorrected,       kControl,           kCalibration,    kProgress, kHealth};
+inline constexpr std::array<TopicSpec, 14> kAllTopics{
+    kRobotState, kRunStatus, kAcquisitionRequest, kAcquisitionStatus, kSimRobotMotion, kVolume,   kSlide,
+    kDistortion, kTipRaw,    kTipCorrected,       kControl,           kCalibration,    kProgress, kHealth};
 
 /// Whether `name` is a topic of volumes (large samples).
 inline constexpr bool IsVolumeTopic(std::string_view name) { return name == kVolume.name || name == kSlide.name; }

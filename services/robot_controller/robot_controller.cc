@@ -57,6 +57,7 @@ RobotController::RobotController(const RobotControllerOptions& options)
     : options_(dds::Validated(options, "robot controller")),
       node_(dds::NamedNode(options.node, "octcal robot controller", "robot")),
       state_writer_(node_, dds::kRobotState),
+      run_writer_(node_, dds::kRunStatus),
       request_writer_(node_, dds::kAcquisitionRequest),
       motion_writer_(node_, dds::kSimRobotMotion),
       status_reader_(node_, dds::kAcquisitionStatus,
@@ -147,7 +148,8 @@ bool RobotController::Acquire(const msg::SampleHeader& header, bool flat_slide, 
   for (int attempt = 0; attempt <= options_.retries; ++attempt) {
     if (queue_.stopped() || abort_run_) return false;
     if (!request_writer_.WaitForReaders(1, timeout_ms, queue_.stop_flag())) {
-      spdlog::warn("run {} move {}: no volume acquisition running (try {} of {})", run_id, move_id, attempt + 1,
+      acquire_failure_ = "no volume acquisition running";
+      spdlog::warn("run {} move {}: {} (try {} of {})", run_id, move_id, acquire_failure_, attempt + 1,
                    options_.retries + 1);
       continue;
     }
@@ -173,14 +175,16 @@ bool RobotController::Acquire(const msg::SampleHeader& header, bool flat_slide, 
       });
     }
     if (!answered) {
-      spdlog::warn("run {} move {}: no acquisition within {} s (try {} of {})", run_id, move_id,
-                   options_.acquisition_timeout_s, attempt + 1, options_.retries + 1);
+      acquire_failure_ = fmt::format("no volume within {} s of the request", options_.acquisition_timeout_s);
+      spdlog::warn("run {} move {}: {} (try {} of {})", run_id, move_id, acquire_failure_, attempt + 1,
+                   options_.retries + 1);
       continue;
     }
     if (!last_status_) return false;  // stopped
     if (last_status_->outcome() == msg::ACQUISITION_OK) return true;
-    spdlog::warn("run {} move {}: acquisition failed: {} (try {} of {})", run_id, move_id,
-                 last_status_->message().to_string(), attempt + 1, options_.retries + 1);
+    acquire_failure_ = "the acquisition failed: " + last_status_->message().to_string();
+    spdlog::warn("run {} move {}: {} (try {} of {})", run_id, move_id, acquire_failure_, attempt + 1,
+                 options_.retries + 1);
   }
   return false;
 }
@@ -225,9 +229,7 @@ bool RobotController::Visit(std::uint32_t run_id, const std::vector<Move>& moves
   }
   if (options_.settle_s > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(options_.settle_s));
   state_writer_.Write(state);
-  if (Acquire(state.header(), false, motion ? &*motion : nullptr)) return true;
-  spdlog::error("run {}: move {} was not acquired after {} tries; run aborted", run_id, move_id, options_.retries + 1);
-  return false;
+  return Acquire(state.header(), false, motion ? &*motion : nullptr);
 }
 
 std::vector<std::uint32_t> RobotController::WaitForTips(std::uint32_t run_id, std::size_t move_count) {
@@ -247,48 +249,65 @@ std::vector<std::uint32_t> RobotController::WaitForTips(std::uint32_t run_id, st
   return missing;
 }
 
-bool RobotController::RunTrajectory(std::uint32_t run_id, const std::string& name, bool watch) {
+RobotController::RunEnd RobotController::RunTrajectory(std::uint32_t run_id, const std::string& name, bool watch) {
   abort_run_ = false;
   std::vector<Move> moves;
   try {
     moves = Trajectory(name);
   } catch (const std::invalid_argument& e) {
-    spdlog::error("run {}: {}", run_id, e.what());
-    return false;
+    RunEnd failed{msg::RUN_FAILED, e.what()};
+    Report(run_id, 0, failed);
+    return failed;
   }
-  spdlog::info("run {}: {} trajectory {} ({} moves)", run_id, watch ? "watching with" : "calibrating with", name,
-               moves.size());
+  const std::size_t n = moves.size();
+  Report(run_id, n,
+         {msg::RUN_STARTED,
+          fmt::format("{} trajectory {} ({} moves)", watch ? "watching with" : "calibrating with", name, n)});
+  const auto stopped = [&](std::size_t k) {
+    return RunEnd{msg::RUN_STOPPED, fmt::format("stopped after {} of {} moves", k, n)};
+  };
+  const auto end = [&](RunEnd e) {
+    Report(run_id, n, e);
+    return e;
+  };
   // Flat-slide volumes first (distortion calibration); their move ids follow the trajectory's.
   if (!watch && world_) {
     for (int s = 0; s < options_.slides; ++s) {
-      const auto slide_id = static_cast<std::uint32_t>(moves.size() + s);
+      const auto slide_id = static_cast<std::uint32_t>(n + s);
       if (!Acquire(dds::MakeHeader(run_id, slide_id, slide_id + 1), true, nullptr)) {
-        spdlog::error("run {}: slide {} was not acquired; run aborted", run_id, s);
-        return false;
+        if (queue_.stopped() || abort_run_) return end(stopped(0));
+        return end({msg::RUN_FAILED, fmt::format("flat slide {} was not acquired after {} tries ({})", s,
+                                                 options_.retries + 1, acquire_failure_)});
       }
     }
   }
   std::vector<FrameTruth> truths;
-  for (std::size_t k = 0; k < moves.size(); ++k) {
-    if (queue_.stopped() || abort_run_) {
-      spdlog::info("run {}: stopped after {} moves", run_id, k);
-      return false;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (queue_.stopped() || abort_run_) return end(stopped(k));
+    if (!Visit(run_id, moves, k, 0, watch, &truths)) {
+      if (queue_.stopped() || abort_run_) return end(stopped(k));
+      return end({msg::RUN_FAILED, fmt::format("move {} was not acquired after {} tries ({})", k, options_.retries + 1,
+                                               acquire_failure_)});
     }
-    if (!Visit(run_id, moves, k, 0, watch, &truths)) return false;
   }
+  RunEnd done{msg::RUN_DONE, "trajectory done"};
   for (int round = 1;; ++round) {
-    const std::vector<std::uint32_t> missing = WaitForTips(run_id, moves.size());
+    const std::vector<std::uint32_t> missing = WaitForTips(run_id, n);
     if (missing.empty()) break;
     const std::string list = fmt::format("{}", fmt::join(missing, ", "));
     if (round > options_.retries) {
-      spdlog::error("run {}: no tip for move(s) {} after {} visits; the run stays incomplete", run_id, list, round);
+      done = {msg::RUN_INCOMPLETE, fmt::format("no tip for move(s) {} after {} visits", list, round)};
       break;
     }
     spdlog::warn("run {}: no tip for move(s) {} within {} s: visiting them again (round {} of {})", run_id, list,
                  options_.tip_wait_s, round, options_.retries);
     for (const std::uint32_t k : missing) {
-      if (queue_.stopped() || abort_run_) return false;
-      if (!Visit(run_id, moves, k, round, watch, nullptr)) return false;
+      if (queue_.stopped() || abort_run_) return end(stopped(n));
+      if (!Visit(run_id, moves, k, round, watch, nullptr)) {
+        if (queue_.stopped() || abort_run_) return end(stopped(n));
+        return end({msg::RUN_FAILED, fmt::format("move {} was not acquired again after {} tries ({})", k,
+                                                 options_.retries + 1, acquire_failure_)});
+      }
     }
   }
   {
@@ -296,8 +315,29 @@ bool RobotController::RunTrajectory(std::uint32_t run_id, const std::string& nam
     for (auto it = tips_seen_.begin(); it != tips_seen_.end();) it = it->first == run_id ? tips_seen_.erase(it) : ++it;
   }
   if (world_ && !options_.truth_out.empty()) WriteJsonFile(TruthJson(*world_, truths), options_.truth_out);
-  spdlog::info("run {}: trajectory done", run_id);
-  return true;
+  return end(done);
+}
+
+void RobotController::Report(std::uint32_t run_id, std::size_t move_count, const RunEnd& end) {
+  switch (end.state) {
+    case msg::RUN_STARTED:
+    case msg::RUN_DONE:
+      spdlog::info("run {}: {}", run_id, end.message);
+      break;
+    case msg::RUN_INCOMPLETE:
+    case msg::RUN_STOPPED:
+      spdlog::warn("run {}: {}", run_id, end.message);
+      break;
+    default:
+      spdlog::error("run {}: {}; run aborted", run_id, end.message);
+      break;
+  }
+  msg::RunStatus status;
+  status.header(dds::MakeHeader(run_id, 0));
+  status.state(end.state);
+  status.move_count(static_cast<std::uint32_t>(move_count));
+  status.message(end.message.substr(0, 256));
+  run_writer_.Write(status);
 }
 
 int RobotController::Run() {
@@ -305,7 +345,7 @@ int RobotController::Run() {
   if (!options_.autostart.empty()) {
     const std::uint32_t run = dds::NewRunId();
     runs_done_.insert(run);
-    if (!RunTrajectory(run, options_.autostart, false)) code = 1;
+    if (RunTrajectory(run, options_.autostart, false).state != msg::RUN_DONE) code = 1;
   }
   queue_.Run();
   return code;

@@ -85,8 +85,15 @@ class RobotController {
     Eigen::Vector3d offset_mm = Eigen::Vector3d::Zero();  ///< Simulated robot: from the start.
     std::size_t frame = 0;                                ///< Dataset: frame number.
   };
+  /// How a run ended, as octcal/robot/run reports it.
+  struct RunEnd {
+    msg::RunState state = msg::RUN_DONE;
+    std::string message;
+  };
   std::vector<Move> Trajectory(const std::string& name) const;
-  bool RunTrajectory(std::uint32_t run_id, const std::string& trajectory, bool watch);
+  RunEnd RunTrajectory(std::uint32_t run_id, const std::string& trajectory, bool watch);
+  /// Logs and publishes a run's state on octcal/robot/run.
+  void Report(std::uint32_t run_id, std::size_t move_count, const RunEnd& end);
   /// Moves to `moves[k]`, publishes its state and acquires its volume (acquisition id
   /// k + 1 + round · kRevisitIdStride); false when it was not acquired. Appends the simulated
   /// frame's truth to *truths when given.
@@ -96,7 +103,7 @@ class RobotController {
   std::vector<std::uint32_t> WaitForTips(std::uint32_t run_id, std::size_t move_count);
   /// Publishes the request (after the simulated motion, if any: both again on every try, so
   /// that nothing depends on a late joiner receiving history) and waits for its status; false
-  /// when every try timed out or failed.
+  /// when every try timed out or failed (acquire_failure_ then says how the last one did).
   bool Acquire(const msg::SampleHeader& header, bool flat_slide, msg::SimRobotMotion* motion);
   void OnControl(const msg::CalibrationControl& control);
   void OnStatus(const msg::AcquisitionStatus& status);
@@ -113,6 +120,7 @@ class RobotController {
   std::mutex status_mutex_;
   std::condition_variable status_cv_;
   std::optional<msg::AcquisitionStatus> last_status_;
+  std::string acquire_failure_;  ///< Why the last try of Acquire failed (the queue's thread only).
   std::set<std::uint32_t> runs_done_;
   std::mutex tips_mutex_;
   std::condition_variable tips_cv_;
@@ -120,6 +128,7 @@ class RobotController {
 
   dds::Node node_;
   dds::Writer<msg::RobotStatePubSubType> state_writer_;
+  dds::Writer<msg::RunStatusPubSubType> run_writer_;
   dds::Writer<msg::AcquisitionRequestPubSubType> request_writer_;
   dds::Writer<msg::SimRobotMotionPubSubType> motion_writer_;
   dds::Reader<msg::AcquisitionStatusPubSubType> status_reader_;

@@ -141,6 +141,14 @@ int RunLive(const CalibrateArgs& a) {
         result = *c;
         cv.notify_all();
       });
+  // The robot controller's end of the run, when it ended without completing it.
+  std::optional<msg::RunStatus> run_end;
+  dds::Reader<msg::RunStatusPubSubType> run_reader(node, dds::kRunStatus, [&](std::shared_ptr<const msg::RunStatus> r) {
+    if (r->header().run_id() != run_id || r->state() == msg::RUN_STARTED || r->state() == msg::RUN_DONE) return;
+    std::lock_guard<std::mutex> lock(mutex);
+    run_end = *r;
+    cv.notify_all();
+  });
   dds::Reader<msg::CalibrationProgressPubSubType> progress_reader(
       node, dds::kProgress, [&](std::shared_ptr<const msg::CalibrationProgress> p) {
         if (p->header().run_id() != run_id) return;
@@ -186,7 +194,7 @@ int RunLive(const CalibrateArgs& a) {
         std::optional<Progress> bar;  // once the run's length is known
         const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(a.timeout_s);
         std::unique_lock<std::mutex> lock(mutex);
-        while (!result && !watch_done() && !stopped) {
+        while (!result && !watch_done() && !stopped && !run_end) {
           if (std::chrono::steady_clock::now() > deadline) return kExitFailure;
           cv.wait_for(lock, std::chrono::milliseconds(100));
           if (progress && progress->pairs_expected() > 0) {
@@ -232,10 +240,12 @@ int RunLive(const CalibrateArgs& a) {
     control.command(msg::CONTROL_STOP);
     control_writer.Write(control);
     control_writer.WaitForAcknowledgments(std::chrono::milliseconds(1000));
-    const std::string why = stopped
-                                ? "interrupted"
-                                : std::string(a.watch ? "the watch run did not finish" : "no complete calibration") +
-                                      " within " + std::to_string(static_cast<int>(a.timeout_s)) + " s";
+    const std::string why =
+        stopped   ? "interrupted"
+        : run_end ? "the robot controller ended run " + std::to_string(run_id) + " (" +
+                        dds::ToJson(*run_end).at("state").get<std::string>() + "): " + run_end->message().to_string()
+                  : std::string(a.watch ? "the watch run did not finish" : "no complete calibration") + " within " +
+                        std::to_string(static_cast<int>(a.timeout_s)) + " s";
     return Fail(why + (progress ? " (" + std::to_string(progress->observations()) + " of " +
                                       std::to_string(progress->pairs_expected()) +
                                       " moves observed: " + progress->message().to_string() + ")"
