@@ -13,8 +13,8 @@ from pathlib import Path
 root = Path(__file__).resolve().parent.parent
 problems = []
 topics = set(re.findall(r'TopicSpec k\w+\{"(octcal/[a-z_/]+)"', (root / "services/dds/topics.h").read_text()))
-if len(topics) != 13:
-    problems.append(f"topics.h: found {len(topics)} topics, expected 13")
+if len(topics) != 14:
+    problems.append(f"topics.h: found {len(topics)} topics, expected 14")
 
 rules = {}  # (role, kind) -> topics
 for n, line in enumerate((root / "deploy/security/roles.txt").read_text().splitlines(), 1):
@@ -32,7 +32,7 @@ roles = {r for r, _ in rules}
 
 # The issue's table: the one role that writes each topic.
 writer = {
-    "octcal/robot/state": "robot", "octcal/acquisition/request": "robot", "octcal/sim/robot_motion": "robot",
+    "octcal/robot/state": "robot", "octcal/robot/run": "robot", "octcal/acquisition/request": "robot", "octcal/sim/robot_motion": "robot",
     "octcal/oct/volume": "acquisition", "octcal/oct/slide": "acquisition", "octcal/acquisition/status": "acquisition",
     "octcal/tip/raw": "tip-detection",
     "octcal/tip/corrected": "distortion", "octcal/oct/distortion": "distortion",
