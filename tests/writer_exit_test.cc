@@ -108,7 +108,10 @@ TEST_P(WriterLeavesTest, TheReaderSurvivesAndTakesTheNextWriter) {
   switch (when) {
     case When::kInHistory: {
       // The volume may be gone with its writer; if it is still there it must be whole, or refused.
-      if (std::optional<dds::LoanedVolume> taken = reader.TakeNext(1s)) loan.emplace(std::move(*taken));
+      // "Written" is the writer's word: the reader may match the writer, and see the volume, a
+      // second or more after it (the writer's side of a match comes first), so wait for it
+      // long enough that it cannot come after the next writer's (once 1 s was too short).
+      if (std::optional<dds::LoanedVolume> taken = reader.TakeNext(5s)) loan.emplace(std::move(*taken));
       if (loan) {
         try {
           view = loan->View();
