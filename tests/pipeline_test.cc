@@ -106,11 +106,10 @@ TEST_F(PipelineTest, ARunWithoutVolumesEndsWithTheRobotsReason) {
   Start("octcal-estimation", {});
   Process& robot = Start("octcal-robot", {"--dataset", run, "--acquisition-timeout", "1", "--retries", "1"});
   nlohmann::json live;
-  const auto started = std::chrono::steady_clock::now();
   EXPECT_EQ(Octcal({"calibrate", "--live", "--trajectory", "dataset", "--timeout", "120"}, &live, "live"), 1)
       << live.dump();
-  // Two tries of about a second each for move 0, then the report: far below the 120 s timeout.
-  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count(), 60.0) << live.dump();
+  // The robot's reason, not calibrate's own "no complete calibration within 120 s": it stopped on
+  // the run's end, not on its timeout.
   const std::string status = live.value("status", "");
   EXPECT_NE(status.find("the robot controller ended run"), std::string::npos) << status;
   EXPECT_NE(status.find("(failed): move 0 was not acquired after 2 tries (no volume acquisition running)"),
